@@ -1,0 +1,199 @@
+"""Newmark's method on q'' = g(t, q, q'), with a Newton (chord) solve of each step.
+
+Average acceleration (newmark_beta = 1/4, newmark_gamma = 1/2) is unconditionally stable
+for the linear scene and second-order accurate. The unknown of a step is the new
+acceleration x; the residual x - g(t1, q1(x), q1'(x)) is driven to zero with the Jacobian
+I - h^2 beta dg/dq - h gamma dg/dq' factorised once per step. The prescribed scene is linear,
+so its exact Jacobian converges in one iteration; the torque scene's state-dependent mass
+matrix needs a few.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.linalg import lu_factor, lu_solve
+from hubrod_sweep.kernels.output import observe, store, substeps
+from hubrod_sweep.kernels.rhs import accel, accel_jacobian
+from hubrod_sweep.kernels.status import NEWTON_FAILED, NONFINITE, OK
+
+# Average-acceleration parameters (trapezoidal rule): unconditionally stable, order 2.
+NEWMARK_BETA = 0.25
+NEWMARK_GAMMA = 0.5
+# Newton stops when max|dx| <= NEWTON_TOL * max|x| ...
+NEWTON_TOL = 1e-12
+# ... or gives up after this many iterations.
+NEWTON_MAX_ITER = 25
+
+
+@kernel
+def newmark_step(
+    scene,
+    t1,
+    h,
+    q,
+    qd,
+    acc,
+    prm,
+    M,
+    A,
+    a,
+    b,
+    nm_beta,
+    nm_gamma,
+    tol,
+    max_iter,
+    q1,
+    qd1,
+    x,
+    g,
+    Jq,
+    Jqd,
+    Jmat,
+    piv,
+    dx,
+):
+    """One Newmark step to time ``t1``; new (q, q', q'') go into (q1, qd1, x).
+
+    The inputs q, qd, acc are not modified; the remaining arrays are work space.
+
+    Returns
+    -------
+    status : int
+    """
+    nq = q.shape[0]
+    hb = h * h * nm_beta
+    hg = h * nm_gamma
+    for i in range(nq):
+        # predictors: the parts of q1, q1' known before the new acceleration
+        q1[i] = q[i] + h * qd[i] + h * h * (0.5 - nm_beta) * acc[i]
+        qd1[i] = qd[i] + h * (1.0 - nm_gamma) * acc[i]
+        x[i] = acc[i]
+    qs = q1.copy()
+    qds = qd1.copy()
+    for i in range(nq):
+        q1[i] = qs[i] + hb * x[i]
+        qd1[i] = qds[i] + hg * x[i]
+    accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
+    accel_jacobian(scene, t1, q1, qd1, prm, M, A, a, b, g, Jq, Jqd)
+    for i in range(nq):
+        for j in range(nq):
+            Jmat[i, j] = -hb * Jq[i, j] - hg * Jqd[i, j]
+        Jmat[i, i] += 1.0
+    if not lu_factor(Jmat, piv):
+        return NEWTON_FAILED
+    for _ in range(max_iter):
+        for i in range(nq):
+            dx[i] = g[i] - x[i]
+        lu_solve(Jmat, piv, dx)
+        step = 0.0
+        size = 0.0
+        for i in range(nq):
+            x[i] += dx[i]
+            step = max(step, abs(dx[i]))
+            size = max(size, abs(x[i]))
+            q1[i] = qs[i] + hb * x[i]
+            qd1[i] = qds[i] + hg * x[i]
+        if not np.isfinite(step):
+            return NONFINITE
+        accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
+        if step <= tol * size:
+            return OK
+    return NEWTON_FAILED
+
+
+@kernel
+def newmark_solve(
+    scene,
+    prm,
+    M,
+    A,
+    a,
+    b,
+    y0,
+    t_nodes,
+    save_rows,
+    dt,
+    probe,
+    n_peak,
+    bound,
+    nm_beta,
+    nm_gamma,
+    tol,
+    max_iter,
+    samples,
+    peaks,
+):
+    """Integrate with Newmark steps of at most ``dt``, landing on every node.
+
+    Parameters and result as ``rk4.rk4_solve``, plus the Newmark parameters ``nm_beta``,
+    ``nm_gamma`` and the Newton tolerance ``tol`` and iteration cap ``max_iter``.
+    """
+    ny = y0.shape[0]
+    nq = ny // 2
+    q = y0[:nq].copy()
+    qd = y0[nq:].copy()
+    acc = np.empty(nq)
+    accel(scene, t_nodes[0], q, qd, prm, M, A, a, b, acc)
+    q1 = np.empty(nq)
+    qd1 = np.empty(nq)
+    x = np.empty(nq)
+    g = np.empty(nq)
+    Jq = np.empty((nq, nq))
+    Jqd = np.empty((nq, nq))
+    Jmat = np.empty((nq, nq))
+    piv = np.empty(nq, dtype=np.int64)
+    dx = np.empty(nq)
+    y = y0.copy()
+    peaks[:] = 0.0
+    status = observe(probe, n_peak, y, bound, peaks)
+    if status != OK:
+        return status
+    if save_rows[0] >= 0:
+        store(probe, y, save_rows[0], samples)
+    for k in range(t_nodes.shape[0] - 1):
+        t0 = t_nodes[k]
+        span = t_nodes[k + 1] - t0
+        nsub = substeps(span, dt)
+        h = span / nsub
+        for j in range(nsub):
+            status = newmark_step(
+                scene,
+                t0 + (j + 1) * h,
+                h,
+                q,
+                qd,
+                acc,
+                prm,
+                M,
+                A,
+                a,
+                b,
+                nm_beta,
+                nm_gamma,
+                tol,
+                max_iter,
+                q1,
+                qd1,
+                x,
+                g,
+                Jq,
+                Jqd,
+                Jmat,
+                piv,
+                dx,
+            )
+            if status != OK:
+                return status
+            q, q1 = q1, q
+            qd, qd1 = qd1, qd
+            acc, x = x, acc
+            y[:nq] = q
+            y[nq:] = qd
+            status = observe(probe, n_peak, y, bound, peaks)
+            if status != OK:
+                return status
+        if save_rows[k + 1] >= 0:
+            store(probe, y, save_rows[k + 1], samples)
+    return OK

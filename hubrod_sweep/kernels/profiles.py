@@ -1,0 +1,43 @@
+"""Prescribed hub speed (eq. 27) and hub torque (eq. 28) as scalar kernels."""
+
+from __future__ import annotations
+
+import math
+
+from hubrod_sweep.kernels.jit import kernel
+
+TWO_PI = 2.0 * math.pi
+
+
+@kernel
+def speed_profile(t, gamma0, T):
+    """Speed ratio gamma and its rate gamma' at time t for the profile of eq. (27).
+
+    Spin-up on [0, T], steady gamma0 on [T, 2T], spin-down on [2T, 3T], rest after.
+    gamma' is continuous; gamma'' jumps at T, 2T, 3T.
+
+    Returns
+    -------
+    (gamma, gamma_dot) : tuple of float
+    """
+    if t <= 0.0:
+        return 0.0, 0.0
+    s = TWO_PI * t / T
+    if t <= T:
+        return gamma0 * t / T - gamma0 / TWO_PI * math.sin(s), gamma0 / T * (1.0 - math.cos(s))
+    if t <= 2.0 * T:
+        return gamma0, 0.0
+    if t <= 3.0 * T:
+        return (
+            -gamma0 * (t - 3.0 * T) / T + gamma0 / TWO_PI * math.sin(s),
+            -gamma0 / T * (1.0 - math.cos(s)),
+        )
+    return 0.0, 0.0
+
+
+@kernel
+def torque_profile(t, E0, T):
+    """Torque ratio E(t) of eq. (28): E0 sin(2 pi t / T) on [0, T], zero after."""
+    if t <= 0.0 or t >= T:
+        return 0.0
+    return E0 * math.sin(TWO_PI * t / T)

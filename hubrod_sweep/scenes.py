@@ -1,0 +1,267 @@
+"""Which model and kernel each scene uses, and how one case is run.
+
+A case is a plain mapping of input names to scalars (``grid.case_inputs``). Each scene's
+``simulate`` returns plain arrays keyed by output name; ``dataset`` labels them. Each scene
+models only what it needs: the prescribed scene has no hub equation, the modes scene no
+time stepping.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from hubrod_sweep import modal, modes
+from hubrod_sweep.kernels import layout
+from hubrod_sweep.kernels.newmark import (
+    NEWMARK_BETA,
+    NEWMARK_GAMMA,
+    NEWTON_MAX_ITER,
+    NEWTON_TOL,
+    newmark_solve,
+)
+from hubrod_sweep.kernels.profiles import speed_profile
+from hubrod_sweep.kernels.rk4 import rk4_solve
+
+# |tip deflection| / L (or |root moment| L / EI) beyond which a run counts as diverged.
+DIVERGENCE_BOUND = 1e6
+# Nodes closer than this fraction of dt are merged (a breakpoint on a sample time).
+NODE_MERGE = 1e-9
+
+# Monitored outputs, in probe-row order; each has a "_max" summary.
+MONITORED = ("tip_v", "tip_w", "root_mv", "root_mw")
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    """Nodes the integrator lands on and which of them are stored.
+
+    Attributes
+    ----------
+    nodes : ndarray, shape (n_nodes,)
+    save_rows : ndarray of int64, shape (n_nodes,)
+        Row in the sample array, or -1.
+    tau : ndarray, shape (n_save,)
+        The stored sample times.
+    """
+
+    nodes: np.ndarray
+    save_rows: np.ndarray
+    tau: np.ndarray
+
+
+def time_grid(t_end: float, save_dt: float, dt: float, breakpoints=()) -> TimeGrid:
+    """Sample times k save_dt in [0, t_end] merged with the forcing's breakpoints and t_end."""
+    n_save = int(np.floor(t_end / save_dt + 1e-9)) + 1
+    tau = np.arange(n_save) * save_dt
+    extra = [t for t in (*breakpoints, t_end) if 0.0 < t <= t_end]
+    nodes = np.concatenate([tau, extra])
+    order = np.argsort(nodes, kind="stable")
+    nodes = nodes[order]
+    rows = np.concatenate([np.arange(n_save), -np.ones(len(extra), dtype=np.int64)])[order]
+    keep = np.concatenate([[True], np.diff(nodes) > NODE_MERGE * dt])
+    # a merged duplicate keeps the sample row of whichever copy carried one
+    groups = np.cumsum(keep) - 1
+    merged_rows = np.full(int(groups[-1]) + 1, -1, dtype=np.int64)
+    np.maximum.at(merged_rows, groups, rows)
+    return TimeGrid(nodes=nodes[keep], save_rows=merged_rows, tau=tau)
+
+
+def build_model(inputs: Mapping) -> modal.RodModel:
+    """The rod model named by ``inputs['model']`` (galerkin or liu)."""
+    factory = modal.MODELS[inputs.get("model", "galerkin")]
+    return factory(float(inputs["alpha"]), float(inputs["beta"]), int(inputs["N"]))
+
+
+def probes(model: modal.RodModel, offset_q: int, nq: int, with_modal: bool) -> np.ndarray:
+    """Rows giving tip_v, tip_w, root_mv, root_mw (and c, e) from the state y = (q, q').
+
+    ``offset_q`` is where c starts in q (1 when q begins with theta).
+
+    Returns
+    -------
+    probe : ndarray, shape (4 [+ 2N], 2 nq)
+    """
+    n = model.n
+    rows = []
+    for vec, block in (
+        (model.tip, 0),
+        (model.tip, 1),
+        (model.root_moment, 0),
+        (model.root_moment, 1),
+    ):
+        r = np.zeros(2 * nq)
+        r[offset_q + block * n : offset_q + (block + 1) * n] = vec
+        rows.append(r)
+    if with_modal:
+        eye = np.eye(2 * nq)
+        rows.extend(eye[offset_q : offset_q + 2 * n])
+    return np.array(rows)
+
+
+def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
+    A, b = model.derived()
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(MONITORED))
+    args = (
+        scene_id,
+        prm,
+        model.M,
+        A,
+        model.a,
+        b,
+        y0,
+        grid.nodes,
+        grid.save_rows,
+        float(inputs["dt"]),
+        probe,
+        len(MONITORED),
+        DIVERGENCE_BOUND,
+    )
+    method = inputs.get("method", "rk4")
+    if method == "rk4":
+        status = rk4_solve(*args, samples, peaks)
+    elif method == "newmark":
+        status = newmark_solve(
+            *args, NEWMARK_BETA, NEWMARK_GAMMA, NEWTON_TOL, NEWTON_MAX_ITER, samples, peaks
+        )
+    else:
+        raise ValueError(f"unknown method {method!r}")
+    return int(status), samples, peaks
+
+
+def _pack(samples, peaks, status, n, with_modal, extra_rows=(), full_state=False):
+    out = {name: samples[:, i] for i, name in enumerate(MONITORED)}
+    out.update({f"{name}_max": peaks[i] for i, name in enumerate(MONITORED)})
+    k = len(MONITORED)
+    if with_modal:
+        out["c"] = samples[:, k : k + n]
+        out["e"] = samples[:, k + n : k + 2 * n]
+        k += 2 * n
+    for i, name in enumerate(extra_rows):
+        out[name] = samples[:, k + i]
+    if full_state:
+        out["state"] = samples[:, k + len(extra_rows) :]
+    out["status"] = status
+    return out
+
+
+def simulate_prescribed(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """One case of the prescribed scene: hub speed from eq. (27), rod from rest.
+
+    Returns
+    -------
+    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma
+    (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal``
+    also c, e (n_save, N); with ``full_state`` the whole state y = (c, e, c', e') as
+    ``state`` (n_save, 4N). ``model`` replaces the one ``inputs`` describe (for tests).
+    """
+    model = model or build_model(inputs)
+    n = model.n
+    gamma0, T = float(inputs["gamma0"]), float(inputs["T"])
+    grid = time_grid(
+        float(inputs["t_end"]),
+        float(inputs["save_dt"]),
+        float(inputs["dt"]),
+        breakpoints=(T, 2.0 * T, 3.0 * T),
+    )
+    prm = np.zeros(layout.N_PARAMS)
+    prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = gamma0, T, float(inputs["delta"])
+    probe = probes(model, 0, 2 * n, with_modal)
+    if full_state:
+        probe = np.vstack([probe, np.eye(4 * n)])
+    status, samples, peaks = _integrate(
+        layout.PRESCRIBED, inputs, model, prm, np.zeros(4 * n), grid, probe
+    )
+    out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
+    out["gamma"] = np.array([speed_profile(t, gamma0, T)[0] for t in grid.tau])
+    out["tau"] = grid.tau
+    return out
+
+
+def torque_j_eff(model: modal.RodModel, eta_h: float, eta_1: float, delta: float) -> float:
+    """eta_H + eta_1 + delta^2 (m_t - a^T M^-1 a): the constant coefficient of gamma'."""
+    _, b = model.derived()
+    return eta_h + eta_1 + delta**2 * (model.m_t - model.a @ b)
+
+
+def simulate_torque(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """One case of the torque scene: hub and rod from rest, torque of eq. (28).
+
+    Returns the outputs of ``simulate_prescribed`` plus theta (n_save,); gamma is computed;
+    ``state`` is y = (theta, c, e, gamma, c', e'), shape (n_save, 4N + 2).
+    """
+    model = model or build_model(inputs)
+    n = model.n
+    T = float(inputs["T"])
+    grid = time_grid(
+        float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"]), breakpoints=(T,)
+    )
+    prm = np.zeros(layout.N_PARAMS)
+    prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = (
+        float(inputs["E0"]),
+        T,
+        float(inputs["delta"]),
+    )
+    prm[layout.P_JEFF] = torque_j_eff(
+        model, float(inputs["eta_h"]), float(inputs["eta_1"]), float(inputs["delta"])
+    )
+    nq = 2 * n + 1
+    probe = probes(model, 1, nq, with_modal)
+    hub = np.zeros((2, 2 * nq))
+    hub[0, 0] = 1.0  # theta
+    hub[1, nq] = 1.0  # gamma
+    probe = np.vstack([probe, hub] + ([np.eye(2 * nq)] if full_state else []))
+    status, samples, peaks = _integrate(
+        layout.TORQUE, inputs, model, prm, np.zeros(2 * nq), grid, probe
+    )
+    out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
+    out["tau"] = grid.tau
+    return out
+
+
+def simulate_modes(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """Rotating-frame frequencies at steady speed ``gamma`` and the rest frequencies.
+
+    Returns
+    -------
+    dict: frequency (count,), omega (count,) (NaN beyond what the model has), status.
+    """
+    model = model or build_model(inputs)
+    count = int(inputs["count"])
+    mu = modes.rotating_frequencies(model, float(inputs["gamma"]))
+    omega = modes.rest_frequencies(model)
+    frequency = np.full(count, np.nan)
+    rest = np.full(count, np.nan)
+    frequency[: min(count, mu.size)] = mu[:count]
+    rest[: min(count, omega.size)] = omega[:count]
+    return {"frequency": frequency, "omega": rest, "status": 0}
+
+
+SCENES = {
+    "prescribed": simulate_prescribed,
+    "torque": simulate_torque,
+    "modes": simulate_modes,
+}
+
+
+def simulate(scene: str, inputs: Mapping, **options) -> dict:
+    """Run one case of ``scene`` (a key of ``SCENES``); options as the scene's function."""
+    return SCENES[scene](inputs, **options)
