@@ -21,7 +21,7 @@ from hubrod_sweep.kernels.status import NEWTON_FAILED, NONFINITE, OK
 # Average-acceleration parameters (trapezoidal rule): unconditionally stable, order 2.
 NEWMARK_BETA = 0.25
 NEWMARK_GAMMA = 0.5
-# Newton stops when max|dx| <= NEWTON_TOL * max|x| ...
+# Newton stops when the step changes q and q' by at most NEWTON_TOL relative (max-norm) ...
 NEWTON_TOL = 1e-12
 # ... or gives up after this many iterations.
 NEWTON_MAX_ITER = 25
@@ -88,17 +88,21 @@ def newmark_step(
             dx[i] = g[i] - x[i]
         lu_solve(Jmat, piv, dx)
         step = 0.0
-        size = 0.0
+        q_size = 0.0
+        qd_size = 0.0
         for i in range(nq):
             x[i] += dx[i]
             step = max(step, abs(dx[i]))
-            size = max(size, abs(x[i]))
             q1[i] = qs[i] + hb * x[i]
             qd1[i] = qds[i] + hg * x[i]
+            q_size = max(q_size, abs(q1[i]))
+            qd_size = max(qd_size, abs(qd1[i]))
         if not np.isfinite(step):
             return NONFINITE
         accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
-        if step <= tol * size:
+        # converged when the change of the new state, not of the acceleration, is below
+        # tol: the acceleration carries the round-off of A q (|A| ~ lambda_N^4) itself
+        if hb * step <= tol * q_size and hg * step <= tol * qd_size:
             return OK
     return NEWTON_FAILED
 

@@ -81,8 +81,9 @@ def test_prescribed_accel_lockstep(n, alpha, beta):
         np.testing.assert_allclose(out, ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize("n, alpha, beta, eta", [(1, 0.5, 1.0, 2.0), (4, 0.5, 1.0, 20.0),
-                                                 (6, 3.0, 0.6, 0.01)])  # fmt: skip
+@pytest.mark.parametrize(
+    "n, alpha, beta, eta", [(1, 0.5, 1.0, 2.0), (4, 0.5, 1.0, 20.0), (6, 3.0, 0.6, 0.01)]
+)
 def test_torque_accel_lockstep(n, alpha, beta, eta):
     rng = np.random.default_rng(10 + n)
     m = modal.galerkin(alpha, beta, n)
@@ -95,8 +96,9 @@ def test_torque_accel_lockstep(n, alpha, beta, eta):
         qd = rng.normal(size=2 * n + 1)
         out = np.empty(2 * n + 1)
         accel(layout.TORQUE, t, q, qd, prm, m.M, A, m.a, b, out)
-        ref = numpy_torque(t, q[1 : n + 1], q[n + 1 :], qd[0], qd[1 : n + 1], qd[n + 1 :], m,
-                           delta, eta, E0, T)  # fmt: skip
+        ref = numpy_torque(
+            t, q[1 : n + 1], q[n + 1 :], qd[0], qd[1 : n + 1], qd[n + 1 :], m, delta, eta, E0, T
+        )
         np.testing.assert_allclose(out, ref, rtol=1e-9, atol=1e-10 * np.abs(ref).max())
 
 
