@@ -24,7 +24,13 @@ from typing import Any
 import numpy as np
 
 SCENES = ("prescribed", "torque", "modes")
-MODELS = ("galerkin", "liu")
+MODELS = ("galerkin", "liu", "exact")
+#: Structural models each scene can use ("exact": the two-segment frequency equation).
+SCENE_MODELS: dict[str, tuple[str, ...]] = {
+    "prescribed": ("galerkin", "liu"),
+    "torque": ("galerkin",),
+    "modes": ("galerkin", "liu", "exact"),
+}
 STORES = ("full", "summary")
 METHODS = ("rk4", "newmark")
 
@@ -99,6 +105,7 @@ _SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
     "method": ("str", *_one_of(METHODS, "method")),
     "model": ("str", *_one_of(MODELS, "model")),
     "store": ("str", *_one_of(STORES, "store")),
+    "substep": ("bool", *_ANY),
     "scene": ("str", *_one_of(SCENES, "scene")),
     "name": ("str", _NAME_RE.fullmatch, "must be non-empty and use only A-Z a-z 0-9 _ . -"),
     "output": ("str", bool, "must not be empty"),
@@ -114,7 +121,7 @@ _SECTIONS: dict[str, tuple[str, ...]] = {
     "motion": ("gamma0", "T"),
     "torque": ("E0", "T"),
     "modes": ("gamma", "count"),
-    "time": ("t_end", "dt", "method", "save_dt"),
+    "time": ("t_end", "dt", "method", "save_dt", "substep"),
     "sweep": (),
 }
 # bare name -> (Study attribute, field); "T" depends on the scene
@@ -207,6 +214,7 @@ class Time:
     dt: float = 0.01
     method: str = "rk4"
     save_dt: float = 0.05
+    substep: bool = False  # take smaller steps when dt is beyond RK4's stability limit
 
 
 @dataclass(frozen=True)
@@ -241,7 +249,10 @@ def _suggest(name: str, valid: Iterable[str]) -> str:
 
 def _coerce(name: str, value: Any, source: str, key: str, specs: Mapping = _SPECS) -> Any:
     kind, test, problem = specs[name]
-    if kind == "str":
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, value, f"must be true or false, not {value!r}")
+    elif kind == "str":
         if not isinstance(value, str):
             raise ConfigError(source, key, value, f"must be a string, not {type(value).__name__}")
     elif isinstance(value, bool | np.bool_) or not isinstance(
@@ -282,6 +293,12 @@ def _check_used(name: str, scene: str, source: str, key: str, value: Any) -> Non
     if name not in SCENE_INPUTS[scene]:
         used = ", ".join(SCENE_INPUTS[scene])
         raise ConfigError(source, key, value, f"not used by scene {scene!r} (it uses {used})")
+
+
+def _check_model(model: str, scene: str, source: str, key: str) -> None:
+    if model not in SCENE_MODELS[scene]:
+        valid = ", ".join(map(repr, SCENE_MODELS[scene]))
+        raise ConfigError(source, key, model, f"not a model of scene {scene!r} (valid: {valid})")
 
 
 def _time_problem(t_end: float, dt: float, save_dt: float) -> str | None:
@@ -375,6 +392,7 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
         key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
     info, system = StudyInfo(**coerced("study")), _build_system(tables["system"], source)
+    _check_model(info.model, info.scene, source, "study.model")
     parts = (Motion(**coerced("motion")), Torque(**coerced("torque")), Modes(**coerced("modes")))
     return Study(info, system, *parts, time, (), text, source), tables["sweep"]
 
@@ -403,6 +421,8 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
             value = None if raw is None else _coerce(name, os.fspath(raw), src, key)
         else:
             value = _coerce(name, raw, src, key)
+        if name == "model":
+            _check_model(value, scene, src, key)
         attr, field = _field(name, scene, src)
         groups.setdefault(attr, {})[field] = value**2 / 8 if name == "d_over_l" else value
     new = {attr: dataclasses.replace(getattr(study, attr), **kw) for attr, kw in groups.items()}

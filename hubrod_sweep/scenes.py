@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import modal, modes
-from hubrod_sweep.kernels import layout
+from hubrod_sweep import exact, modal, modes
+from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.newmark import (
     NEWMARK_BETA,
     NEWMARK_GAMMA,
@@ -29,6 +29,14 @@ from hubrod_sweep.kernels.rk4 import rk4_solve
 DIVERGENCE_BOUND = 1e6
 # Nodes closer than this fraction of dt are merged (a breakpoint on a sample time).
 NODE_MERGE = 1e-9
+
+# |tip deflection| / L beyond which the linear (small-deflection) model is not trusted: the
+# case keeps its numbers but gets status LINEAR_LIMIT instead of OK.
+LINEAR_BOUND = 0.1
+# RK4's stability interval on the imaginary axis is |h lambda| <= 2 sqrt(2); keep a margin.
+RK4_STABILITY = 2.8
+# With time.substep = true, steps are shortened to this fraction of the stability limit.
+SUBSTEP_SAFETY = 0.9
 
 # Monitored outputs, in probe-row order; each has a "_max" summary.
 MONITORED = ("tip_v", "tip_w", "root_mv", "root_mw")
@@ -101,8 +109,74 @@ def probes(model: modal.RodModel, offset_q: int, nq: int, with_modal: bool) -> n
     return np.array(rows)
 
 
+class StabilityError(ValueError):
+    """A case whose time step is beyond the method's stability limit (an input error).
+
+    Attributes ``key``, ``value``, ``problem`` name the offending input, as ConfigError does.
+    """
+
+    def __init__(self, key: str, value: float, problem: str) -> None:
+        super().__init__(f"{key} = {value!r}: {problem}")
+        self.key, self.value, self.problem = key, value, problem
+
+
+def fastest_rate(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
+    """Largest |eigenvalue| of the linearised rotating-frame system over the run.
+
+    The rotating-frame frequencies are omega_k +- gamma (MODEL.md), so the fastest is
+    omega_max + max|gamma|; for the torque scene max|gamma| is bounded by the torque's largest
+    impulse |E0| T / pi over the constant part J_eff of the hub's inertia.
+    """
+    omega_max = float(model.frequencies()[-1])
+    if scene == "prescribed":
+        return omega_max + abs(float(inputs["gamma0"]))
+    j_eff = torque_j_eff(
+        model, float(inputs["eta_h"]), float(inputs["eta_1"]), float(inputs["delta"])
+    )
+    return omega_max + abs(float(inputs["E0"])) * float(inputs["T"]) / (np.pi * j_eff)
+
+
+def step_size(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
+    """The largest step the integrator may take: dt, checked against RK4's stability limit.
+
+    Raises
+    ------
+    StabilityError
+        If the method is RK4, dt is beyond the limit and ``substep`` is not set.
+    """
+    dt = float(inputs["dt"])
+    if inputs.get("method", "rk4") != "rk4":
+        return dt
+    rate = fastest_rate(scene, inputs, model)
+    stable = RK4_STABILITY / rate
+    if dt <= stable:
+        return dt
+    if inputs.get("substep", False):
+        return SUBSTEP_SAFETY * stable
+    problem = (
+        f"beyond RK4's stability limit for N = {model.n} (fastest rate {rate:.6g}, "
+        f"dt * rate = {dt * rate:.3g} > {RK4_STABILITY}); the largest stable dt is "
+        f"{stable:.6g}. Use a smaller dt, method = 'newmark', or time.substep = true"
+    )
+    raise StabilityError("time.dt", dt, problem)
+
+
+def preflight(scene: str, inputs: Mapping) -> None:
+    """Check a case before running it (stability of the time step); raises StabilityError."""
+    if scene in ("prescribed", "torque"):
+        step_size(scene, inputs, build_model(inputs))
+
+
+def _flag_linear_limit(out: dict) -> dict:
+    if out["status"] == status.OK and max(out["tip_v_max"], out["tip_w_max"]) > LINEAR_BOUND:
+        out["status"] = status.LINEAR_LIMIT
+    return out
+
+
 def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
     A, b = model.derived()
+    scene = "prescribed" if scene_id == layout.PRESCRIBED else "torque"
+    dt = step_size(scene, inputs, model)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(MONITORED))
     args = (
@@ -115,7 +189,7 @@ def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
         y0,
         grid.nodes,
         grid.save_rows,
-        float(inputs["dt"]),
+        dt,
         probe,
         len(MONITORED),
         DIVERGENCE_BOUND,
@@ -183,7 +257,7 @@ def simulate_prescribed(
     out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
     out["gamma"] = np.array([speed_profile(t, gamma0, T)[0] for t in grid.tau])
     out["tau"] = grid.tau
-    return out
+    return _flag_linear_limit(out)
 
 
 def torque_j_eff(model: modal.RodModel, eta_h: float, eta_1: float, delta: float) -> float:
@@ -229,7 +303,7 @@ def simulate_torque(
     )
     out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
     out["tau"] = grid.tau
-    return out
+    return _flag_linear_limit(out)
 
 
 def simulate_modes(
@@ -244,10 +318,16 @@ def simulate_modes(
     -------
     dict: frequency (count,), omega (count,) (NaN beyond what the model has), status.
     """
-    model = model or build_model(inputs)
     count = int(inputs["count"])
-    mu = modes.rotating_frequencies(model, float(inputs["gamma"]))
-    omega = modes.rest_frequencies(model)
+    gamma = float(inputs["gamma"])
+    if inputs.get("model") == "exact":
+        # isotropic rod: mu = |omega_k - gamma|, omega_k + gamma exactly (MODEL.md)
+        omega = exact.point_mass_frequencies(float(inputs["alpha"]), float(inputs["beta"]), count)
+        mu = np.sort(np.r_[np.abs(omega - gamma), omega + gamma])
+    else:
+        model = model or build_model(inputs)
+        mu = modes.rotating_frequencies(model, gamma)
+        omega = modes.rest_frequencies(model)
     frequency = np.full(count, np.nan)
     rest = np.full(count, np.nan)
     frequency[: min(count, mu.size)] = mu[:count]

@@ -90,7 +90,7 @@ def test_defaults_match_contract(tmp_path):
     assert s.sweep == () and s.n_cases == 1
     assert s.source == str(write(tmp_path, "")) and s.text.startswith("[study]")
     assert SCENES == ("prescribed", "torque", "modes")
-    assert METHODS == ("rk4", "newmark") and MODELS == ("galerkin", "liu")
+    assert METHODS == ("rk4", "newmark") and MODELS == ("galerkin", "liu", "exact")
     assert STORES == ("full", "summary")
 
 
@@ -622,3 +622,33 @@ def test_input_value(tmp_path):
     m = load_study(write(tmp_path, "", scene="modes"))
     with pytest.raises(ConfigError, match="not an input of scene 'modes'"):
         input_value(m, "T")
+
+
+@pytest.mark.parametrize(
+    "scene, model, ok",
+    [
+        ("modes", "exact", True),
+        ("prescribed", "liu", True),
+        ("prescribed", "exact", False),
+        ("torque", "liu", False),
+        ("torque", "galerkin", True),
+    ],
+)
+def test_model_must_fit_scene(scene, model, ok):
+    data = {"study": {"name": "s", "scene": scene, "model": model}}
+    if ok:
+        assert load_study(data).info.model == model
+    else:
+        with pytest.raises(ConfigError, match="not a model of scene"):
+            load_study(data)
+    # the same rule holds for overrides
+    if not ok:
+        with pytest.raises(ConfigError, match="not a model of scene|not used by scene"):
+            load_study({"study": {"name": "s", "scene": scene}}, model=model)
+
+
+def test_substep_is_a_boolean():
+    base = {"study": {"name": "s", "scene": "prescribed"}}
+    assert load_study({**base, "time": {"substep": True}}).time.substep is True
+    with pytest.raises(ConfigError, match="true or false"):
+        load_study({**base, "time": {"substep": 1}})

@@ -1,0 +1,111 @@
+"""Scenes: time grids, the RK4 stability check, sub-stepping and the linear-range flag."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hubrod_sweep import modal, scenes
+from hubrod_sweep.kernels import status
+
+
+def test_time_grid_lands_on_breakpoints_and_samples():
+    g = scenes.time_grid(60.0, 0.05, 0.01, breakpoints=(15.0, 30.0, 45.0, 17.123))
+    assert g.tau.size == 1201
+    assert 17.123 in g.nodes and g.save_rows[g.nodes == 17.123][0] == -1
+    # breakpoints on a sample time are merged into it, keeping the sample row
+    assert np.sum(np.isclose(g.nodes, 15.0)) == 1
+    assert np.array_equal(g.save_rows[g.save_rows >= 0], np.arange(1201))
+    assert np.all(np.diff(g.nodes) > 0)
+
+
+def test_t_end_not_on_a_sample_is_still_reached():
+    g = scenes.time_grid(1.03, 0.1, 0.01)
+    assert g.nodes[-1] == 1.03 and g.tau[-1] == pytest.approx(1.0)
+
+
+def test_rk4_step_beyond_stability_is_refused_with_the_limit(fig05):
+    fig05.update(N=12, dt=0.05)
+    with pytest.raises(scenes.StabilityError) as err:
+        scenes.simulate("prescribed", fig05)
+    omega_max = modal.galerkin(0.1, 1.0, 12).frequencies()[-1]
+    limit = scenes.RK4_STABILITY / (omega_max + fig05["gamma0"])
+    assert err.value.key == "time.dt" and err.value.value == 0.05
+    assert f"{limit:.6g}" in err.value.problem
+    # just inside the limit it runs and is stable; Newmark runs at any step
+    out = scenes.simulate("prescribed", {**fig05, "dt": 0.99 * limit})
+    assert out["status"] == status.OK
+    out = scenes.simulate("prescribed", {**fig05, "method": "newmark"})
+    assert out["status"] == status.OK
+
+
+def test_the_limit_is_sharp(fig05):
+    """Past 2 sqrt(2) / rate RK4 really blows up: the check is not arbitrary."""
+    fig05.update(N=6, t_end=60.0)
+    model = modal.galerkin(0.1, 1.0, 6)
+    rate = scenes.fastest_rate("prescribed", fig05, model)
+    from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_T, PRESCRIBED
+    from hubrod_sweep.kernels.rk4 import rk4_solve
+
+    A, b = model.derived()
+    prm = np.zeros(N_PARAMS)
+    prm[P_AMP], prm[P_T], prm[P_DELTA] = 0.2, 15.0, 0.1
+    probe = scenes.probes(model, 0, 12, False)
+    results = {}
+    for factor in (0.95, 1.1):
+        dt = factor * 2 * np.sqrt(2) / rate
+        n = int(60.0 / dt)
+        nodes = np.arange(n + 1) * dt
+        rows = -np.ones(n + 1, dtype=np.int64)
+        peaks = np.zeros(4)
+        results[factor] = rk4_solve(
+            PRESCRIBED,
+            prm,
+            model.M,
+            A,
+            model.a,
+            b,
+            np.zeros(24),
+            nodes,
+            rows,
+            dt,
+            probe,
+            4,
+            1e3,
+            np.zeros((0, 4)),
+            peaks,
+        )
+    assert results[0.95] == status.OK
+    assert results[1.1] in (status.DIVERGED, status.NONFINITE)
+
+
+def test_substep_takes_smaller_steps(fig05):
+    fig05.update(N=12, dt=0.05, substep=True)
+    sub = scenes.simulate("prescribed", fig05)
+    fine = scenes.simulate("prescribed", {**fig05, "dt": 0.001, "substep": False})
+    assert sub["status"] == status.OK
+    assert np.abs(sub["tip_v"] - fine["tip_v"]).max() < 1e-6 * np.abs(fine["tip_v"]).max()
+
+
+def test_large_deflection_is_flagged_not_hidden(fig05):
+    # resonance: gamma0 at the first frequency, strong eccentricity -> |v|/L > 0.1
+    w1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]
+    fig05.update(gamma0=w1, delta=5.0, dt=0.005)
+    out = scenes.simulate("prescribed", fig05)
+    assert out["tip_v_max"] > scenes.LINEAR_BOUND
+    assert out["status"] == status.LINEAR_LIMIT
+    assert np.all(np.isfinite(out["tip_v"]))
+
+
+def test_divergence_is_a_status_not_an_exception(fig05):
+    model = modal.galerkin(0.1, 1.0, 4)
+    bad = modal.RodModel(
+        M=model.M,
+        K0=-model.K0,
+        a=model.a,
+        m_t=model.m_t,
+        tip=model.tip,
+        root_moment=model.root_moment,
+    )
+    out = scenes.simulate("prescribed", {**fig05, "method": "newmark"}, model=bad)
+    assert out["status"] in (status.DIVERGED, status.NONFINITE)
