@@ -643,7 +643,7 @@ def test_model_must_fit_scene(scene, model, ok):
             load_study(data)
     # the same rule holds for overrides
     if not ok:
-        with pytest.raises(ConfigError, match="not a model of scene|not used by scene"):
+        with pytest.raises(ConfigError, match=r"not a model of scene|not used by scene"):
             load_study({"study": {"name": "s", "scene": scene}}, model=model)
 
 
