@@ -25,6 +25,10 @@ NEWMARK_GAMMA = 0.5
 NEWTON_TOL = 1e-12
 # ... or gives up after this many iterations.
 NEWTON_MAX_ITER = 25
+# A factorisation kept from earlier steps is rebuilt when it needs more iterations than this.
+REFRESH_AFTER = 3
+# ... or when the step size differs by more than this fraction from the one it was built for.
+JAC_STEP_CHANGE = 0.01
 
 
 @kernel
@@ -52,11 +56,15 @@ def newmark_step(
     Jqd,
     Jmat,
     piv,
+    jac_h,
     dx,
 ):
     """One Newmark step to time ``t1``; new (q, q', q'') go into (q1, qd1, x).
 
-    The inputs q, qd, acc are not modified; the remaining arrays are work space.
+    The inputs q, qd, acc are not modified. ``Jmat``/``piv`` carry the LU factors of the
+    iteration matrix between steps and ``jac_h[0]`` the step they were built for (0: none):
+    a factorisation is reused while it converges within ``REFRESH_AFTER`` iterations and is
+    rebuilt at the current iterate otherwise (chord method). Other arrays are work space.
 
     Returns
     -------
@@ -76,14 +84,22 @@ def newmark_step(
         q1[i] = qs[i] + hb * x[i]
         qd1[i] = qds[i] + hg * x[i]
     accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
-    accel_jacobian(scene, t1, q1, qd1, prm, M, A, a, b, g, Jq, Jqd)
-    for i in range(nq):
-        for j in range(nq):
-            Jmat[i, j] = -hb * Jq[i, j] - hg * Jqd[i, j]
-        Jmat[i, i] += 1.0
-    if not lu_factor(Jmat, piv):
-        return NEWTON_FAILED
-    for _ in range(max_iter):
+    # a factorisation for a step within JAC_STEP_CHANGE of h still converges (chord method)
+    refresh = abs(jac_h[0] - h) > JAC_STEP_CHANGE * h
+    fresh = False
+    for it in range(max_iter):
+        if refresh:
+            accel_jacobian(scene, t1, q1, qd1, prm, M, A, a, b, g, Jq, Jqd)
+            for i in range(nq):
+                for j in range(nq):
+                    Jmat[i, j] = -hb * Jq[i, j] - hg * Jqd[i, j]
+                Jmat[i, i] += 1.0
+            if not lu_factor(Jmat, piv):
+                jac_h[0] = 0.0
+                return NEWTON_FAILED
+            jac_h[0] = h
+            refresh = False
+            fresh = True
         for i in range(nq):
             dx[i] = g[i] - x[i]
         lu_solve(Jmat, piv, dx)
@@ -104,6 +120,8 @@ def newmark_step(
         # tol: the acceleration carries the round-off of A q (|A| ~ lambda_N^4) itself
         if hb * step <= tol * q_size and hg * step <= tol * qd_size:
             return OK
+        if not fresh and it + 1 >= REFRESH_AFTER:
+            refresh = True
     return NEWTON_FAILED
 
 
@@ -148,6 +166,7 @@ def newmark_solve(
     Jqd = np.empty((nq, nq))
     Jmat = np.empty((nq, nq))
     piv = np.empty(nq, dtype=np.int64)
+    jac_h = np.zeros(1)
     dx = np.empty(nq)
     y = y0.copy()
     peaks[:] = 0.0
@@ -186,6 +205,7 @@ def newmark_solve(
                 Jqd,
                 Jmat,
                 piv,
+                jac_h,
                 dx,
             )
             if status != OK:
