@@ -118,10 +118,10 @@ _PHYS_ORDER = ("m", "L", "d", "E", "rho", "r0", "J_H", "b")
 _SECTIONS: dict[str, tuple[str, ...]] = {
     "study": ("name", "scene", "output", "model", "store"),
     "system": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", "N", "physical"),
-    "motion": ("gamma0", "T"),
+    "motion": ("gamma0", "T", "physical"),
     "torque": ("E0", "T"),
     "modes": ("gamma", "count"),
-    "time": ("t_end", "dt", "method", "save_dt", "substep"),
+    "time": ("t_end", "dt", "method", "save_dt", "substep", "physical"),
     "sweep": (),
 }
 # bare name -> (Study attribute, field); "T" depends on the scene
@@ -356,6 +356,36 @@ def _physical(phys: Mapping, source: str, beta_given: bool) -> dict[str, Any]:
     return out
 
 
+# SI keys of [motion.physical] / [time.physical] -> (dimensionless input, conversion kind):
+# a speed in rad/s is divided by the time scale, a time in s multiplied by it.
+_PHYS_TIMES = {
+    "motion": {"omega": ("gamma0", "speed"), "T": ("T", "time")},
+    "time": {"t_end": ("t_end", "time"), "dt": ("dt", "time"), "save_dt": ("save_dt", "time")},
+}
+
+
+def _physical_times(table: Mapping, section: str, system: System, source: str) -> dict:
+    """Dimensionless motion or time inputs from their SI form in ``[<section>.physical]``."""
+    if "physical" not in table:
+        return {}
+    phys = _table(table, "physical", source, f"{section}.")
+    keys = _PHYS_TIMES[section]
+    _check_keys(phys, keys, f"{section}.physical.", source)
+    if system.time_scale is None:
+        problem = "needs [system.physical] (its time scale converts seconds and rad/s)"
+        raise ConfigError(source, f"{section}.physical", None, problem)
+    out = {}
+    for key, raw in phys.items():
+        name, kind = keys[key]
+        dotted = f"{section}.physical.{key}"
+        if name in table:
+            problem = f"give either {section}.{name} or {dotted}, not both"
+            raise ConfigError(source, dotted, raw, problem)
+        value = _coerce(name, raw, source, dotted)
+        out[name] = value / system.time_scale if kind == "speed" else value * system.time_scale
+    return out
+
+
 def _build_system(table: Mapping, source: str) -> System:
     kw = {k: _coerce(k, v, source, f"system.{k}") for k, v in table.items() if k != "physical"}
     if "d_over_l" in kw:
@@ -384,16 +414,21 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
             raise ConfigError(source, f"study.{k}", None, "required key is missing")
 
     def coerced(s: str) -> dict[str, Any]:
-        return {k: _coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items()}
+        kw = {k: _coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"}
+        return kw
 
-    time = Time(**coerced("time"))
+    system = _build_system(tables["system"], source)
+    time_kw, motion_kw = coerced("time"), coerced("motion")
+    time_kw.update(_physical_times(tables["time"], "time", system, source))
+    motion_kw.update(_physical_times(tables["motion"], "motion", system, source))
+    time = Time(**time_kw)
     problem = _time_problem(time.t_end, time.dt, time.save_dt)
     if problem:
         key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
-    info, system = StudyInfo(**coerced("study")), _build_system(tables["system"], source)
+    info = StudyInfo(**coerced("study"))
     _check_model(info.model, info.scene, source, "study.model")
-    parts = (Motion(**coerced("motion")), Torque(**coerced("torque")), Modes(**coerced("modes")))
+    parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
     return Study(info, system, *parts, time, (), text, source), tables["sweep"]
 
 

@@ -652,3 +652,41 @@ def test_substep_is_a_boolean():
     assert load_study({**base, "time": {"substep": True}}).time.substep is True
     with pytest.raises(ConfigError, match="true or false"):
         load_study({**base, "time": {"substep": 1}})
+
+
+SI_TABLE1 = {"m": 0.3, "L": 0.3, "d": 0.003, "E": 100e9, "rho": 7.2e3, "r0": 0.1, "J_H": 0.01}
+
+
+def test_motion_and_time_in_si_units_are_converted():
+    data = {
+        "study": {"name": "fig02", "scene": "prescribed"},
+        "system": {"physical": SI_TABLE1},
+        "motion": {"physical": {"omega": 2.0, "T": 15.0}},
+        "time": {"physical": {"t_end": 15.0, "dt": 0.001, "save_dt": 0.01}},
+    }
+    s = load_study(data)
+    ts = s.system.time_scale
+    assert ts == pytest.approx(31.06, abs=0.01)
+    assert s.motion.gamma0 == pytest.approx(2.0 / ts)
+    assert s.motion.T == pytest.approx(15.0 * ts)
+    assert (s.time.t_end, s.time.dt, s.time.save_dt) == pytest.approx(
+        (15 * ts, 1e-3 * ts, 1e-2 * ts)
+    )
+
+
+def test_si_motion_needs_physical_system_and_excludes_the_dimensionless_key():
+    base = {"study": {"name": "s", "scene": "prescribed"}}
+    with pytest.raises(ConfigError, match=r"needs \[system.physical\]"):
+        load_study({**base, "motion": {"physical": {"omega": 2.0}}})
+    with pytest.raises(ConfigError, match="not both"):
+        load_study(
+            {
+                **base,
+                "system": {"physical": SI_TABLE1},
+                "motion": {"gamma0": 0.1, "physical": {"omega": 2.0}},
+            }
+        )
+    with pytest.raises(ConfigError, match="did you mean 'omega'"):
+        load_study(
+            {**base, "system": {"physical": SI_TABLE1}, "motion": {"physical": {"omegaa": 2.0}}}
+        )
