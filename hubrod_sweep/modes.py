@@ -48,6 +48,59 @@ def rotating_frequencies(model: RodModel, gamma: float) -> np.ndarray:
     return mu[1::2]  # each mu appears as the pair +-i mu
 
 
+# Whirl labels: in the direction of the hub's rotation (seen from fixed axes) or against it.
+FORWARD, BACKWARD = 1, -1
+
+
+def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...]:
+    """Rotating-frame frequencies with the branch each belongs to, from the eigenvectors.
+
+    Each eigenvector is projected on the modes of the rod at rest (its largest share names
+    the mode k) and the phase between its radial and tangential parts gives the direction
+    of its whirl in the rotating frame; adding gamma gives the direction in fixed axes:
+    forward (with the hub, mu = |omega_k - gamma|) or backward (mu = omega_k + gamma). The
+    labels follow a branch through crossings, where sorting by value would swap them.
+
+    Returns
+    -------
+    mu : ndarray, shape (2N,)
+        Frequencies, ascending.
+    mode : ndarray of int, shape (2N,)
+        Mode number k (1-based) of each frequency.
+    whirl : ndarray of int, shape (2N,)
+        FORWARD or BACKWARD.
+    """
+    n = model.n
+    S = state_matrix(model, gamma)
+    lam, vec = np.linalg.eig(S)
+    keep = lam.imag > 0  # one of each pair +-i mu; mu = 0 (gamma = omega_k) handled below
+    if np.count_nonzero(keep) < 2 * n:
+        keep = np.argsort(-lam.imag)[: 2 * n]
+    lam, vec = lam[keep], vec[:, keep]
+    L = np.tril(cho_factor(model.M, lower=True)[0])
+    Linv = np.linalg.inv(L)
+    K = Linv @ model.K0 @ Linv.T
+    _, V = np.linalg.eigh(0.5 * (K + K.T))
+    zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
+    share = np.abs(zc) ** 2 + np.abs(ze) ** 2
+    mode = np.argmax(share, axis=0) + 1
+    k = mode - 1
+    cols = np.arange(lam.size)
+    # e = -i c: the deflection c + i e turns forward (with the hub) in the rotating frame
+    turn = -np.sign(np.imag(np.conj(zc[k, cols]) * ze[k, cols]))
+    mu = np.abs(lam.imag)
+    whirl = np.where(turn * mu + gamma > 0, FORWARD, BACKWARD)
+    for kk in range(1, n + 1):
+        pair = np.nonzero(mode == kk)[0]
+        if pair.size == 2 and whirl[pair[0]] == whirl[pair[1]]:
+            # a degenerate pair (gamma = 0: any mix of the two whirls is an eigenvector):
+            # the lower frequency is the forward one, |omega_k - gamma| <= omega_k + gamma
+            lo, hi = pair[np.argsort(mu[pair], kind="stable")]
+            whirl[lo], whirl[hi] = FORWARD, BACKWARD
+    order = np.argsort(mu, kind="stable")
+    return mu[order], mode[order], whirl[order]
+
+
 def rest_frequencies(model: RodModel) -> np.ndarray:
     """omega_k, square roots of the eigenvalues of (K0, M), ascending. Shape (N,)."""
     return model.frequencies()
@@ -59,4 +112,12 @@ def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray
     return np.linalg.solve(K, gamma**2 * delta * model.a)
 
 
-__all__ = ["rest_frequencies", "rotating_frequencies", "state_matrix", "steady_deflection"]
+__all__ = [
+    "BACKWARD",
+    "FORWARD",
+    "labelled_frequencies",
+    "rest_frequencies",
+    "rotating_frequencies",
+    "state_matrix",
+    "steady_deflection",
+]

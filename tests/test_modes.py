@@ -84,3 +84,18 @@ def test_steady_deflection_grows_towards_resonance():
     tips = [abs(m.tip @ modes.steady_deflection(m, g * w1, 0.1)) for g in (0.5, 0.9, 0.99)]
     assert tips[0] < tips[1] < tips[2]
     assert tips[2] > 10 * tips[1]
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.5, 2.9, 10.0, 20.0, 60.0])
+def test_branch_labels_follow_each_mode_and_whirl(gamma):
+    m = modal.galerkin(0.1, 1.0, 4)
+    omega = modes.rest_frequencies(m)
+    mu, mode, whirl = modes.labelled_frequencies(m, gamma)
+    np.testing.assert_allclose(mu, modes.rotating_frequencies(m, gamma), atol=1e-10)
+    expected = np.where(
+        whirl == modes.FORWARD, np.abs(omega[mode - 1] - gamma), omega[mode - 1] + gamma
+    )
+    np.testing.assert_allclose(mu, expected, atol=1e-9)
+    # each mode appears once per whirl, also through the crossings at gamma = 10, 20, 60
+    for k in range(1, 5):
+        assert sorted(whirl[mode == k]) == [modes.BACKWARD, modes.FORWARD]
