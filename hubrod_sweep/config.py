@@ -32,7 +32,14 @@ SCENE_MODELS: dict[str, tuple[str, ...]] = {
     "modes": ("galerkin", "liu", "exact"),
 }
 STORES = ("full", "summary")
-METHODS = ("rk4", "newmark")
+METHODS = ("rk4", "newmark", "modal")
+#: Time integration methods each time-stepped scene can use ("modal": exact propagation of
+#: the fixed-axes oscillators, prescribed scene only).
+SCENE_METHODS: dict[str, tuple[str, ...]] = {
+    "prescribed": ("rk4", "newmark", "modal"),
+    "torque": ("rk4", "newmark"),
+    "modes": METHODS,
+}
 
 _TIME_INPUTS = ("t_end", "dt", "save_dt", "method")
 _TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
@@ -428,6 +435,10 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
     info = StudyInfo(**coerced("study"))
     _check_model(info.model, info.scene, source, "study.model")
+    if time.method not in SCENE_METHODS[info.scene]:
+        valid = ", ".join(map(repr, SCENE_METHODS[info.scene]))
+        problem = f"not a method of scene {info.scene!r} (valid: {valid})"
+        raise ConfigError(source, "time.method", time.method, problem)
     parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
     return Study(info, system, *parts, time, (), text, source), tables["sweep"]
 
@@ -458,6 +469,9 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
             value = _coerce(name, raw, src, key)
         if name == "model":
             _check_model(value, scene, src, key)
+        if name == "method" and value not in SCENE_METHODS[scene]:
+            valid = ", ".join(map(repr, SCENE_METHODS[scene]))
+            raise ConfigError(src, key, value, f"not a method of scene {scene!r} (valid: {valid})")
         attr, field = _field(name, scene, src)
         groups.setdefault(attr, {})[field] = value**2 / 8 if name == "d_over_l" else value
     new = {attr: dataclasses.replace(getattr(study, attr), **kw) for attr, kw in groups.items()}

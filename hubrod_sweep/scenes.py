@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import exact, modal, modes
+from hubrod_sweep import exact, fixed_axes, modal, modes
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.newmark import (
     NEWMARK_BETA,
@@ -194,16 +194,17 @@ def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
         len(MONITORED),
         DIVERGENCE_BOUND,
     )
-    method = inputs.get("method", "rk4")
-    if method == "rk4":
-        status = rk4_solve(*args, samples, peaks)
-    elif method == "newmark":
-        status = newmark_solve(
-            *args, NEWMARK_BETA, NEWMARK_GAMMA, NEWTON_TOL, NEWTON_MAX_ITER, samples, peaks
-        )
-    else:
-        raise ValueError(f"unknown method {method!r}")
+    status = STEPPERS[inputs.get("method", "rk4")](args, samples, peaks)
     return int(status), samples, peaks
+
+
+# Fixed-step integrators over the (q, q') form, by method name: (common args, out arrays).
+STEPPERS = {
+    "rk4": lambda args, samples, peaks: rk4_solve(*args, samples, peaks),
+    "newmark": lambda args, samples, peaks: newmark_solve(
+        *args, NEWMARK_BETA, NEWMARK_GAMMA, NEWTON_TOL, NEWTON_MAX_ITER, samples, peaks
+    ),
+}
 
 
 def _pack(samples, peaks, status, n, with_modal, extra_rows=(), full_state=False):
@@ -237,6 +238,8 @@ def simulate_prescribed(
     also c, e (n_save, N); with ``full_state`` the whole state y = (c, e, c', e') as
     ``state`` (n_save, 4N). ``model`` replaces the one ``inputs`` describe (for tests).
     """
+    if inputs.get("method", "rk4") == "modal":  # exact propagation in fixed axes
+        return fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
     model = model or build_model(inputs)
     n = model.n
     gamma0, T = float(inputs["gamma0"]), float(inputs["T"])

@@ -1,0 +1,477 @@
+"""Prescribed scene solved in fixed axes: N independent oscillators, propagated exactly.
+
+With Z = (c + i e) e^{i theta} the prescribed scene is M Z'' + K0 Z = delta a F(tau),
+F = (gamma^2 - i gamma') e^{i theta} (MODEL.md). With the M-orthonormal eigenvectors Phi
+of (K0, M) (Phi^T M Phi = I, Phi^T K0 Phi = diag(omega^2)) and Z = Phi eta, every mode obeys
+
+    eta_k'' + omega_k^2 eta_k = delta p_k F(tau),   p = Phi^T a,
+
+and a step of length h from s = 0 is, exactly (variation of constants),
+
+    eta(h)  =  cos(omega h) eta(0) + sin(omega h)/omega eta'(0)
+               + delta p_k int_0^h sin(omega (h - s))/omega F(s) ds
+    eta'(h) = -omega sin(omega h) eta(0) + cos(omega h) eta'(0)
+               + delta p_k int_0^h cos(omega (h - s)) F(s) ds.
+
+Base-velocity form. F = H' with H = -i gamma e^{i theta} (-delta H is the velocity
+i gamma delta e^{i theta} of the clamp), and inside one phase of eq. (27) H is analytic:
+    H' = F = (gamma^2 - i gamma') e^{i theta},
+    H'' = F' = (3 gamma gamma' + i (gamma^3 - gamma'')) e^{i theta}.
+On each step H is replaced by its quintic Hermite interpolant P (values H, H', H'' at both
+ends) and F by P', a quartic that matches F and F' at both ends and whose integral over the
+step is H(h) - H(0) exactly (the impulse of the step is exact, so slow modes, whose kernel
+is nearly constant, get the quadrature of a degree-5 rule). The two integrals of the kernels
+times P' are evaluated exactly (Filon-type) through the moments
+
+    A_m(x) = int_0^1 cos(x v) v^m dv,   B_m(x) = int_0^1 sin(x v)/x v^m dv,   x = omega h,
+
+by their Taylor series for small x and by the exact recurrence (integration by parts) for
+larger x, so the rule is accurate for any omega h: nothing limits the step but the
+smoothness of the forcing (local error O(h^7), global O(h^6)). The propagator and the
+weights depend only on (omega_k, h); they are computed once per step length.
+
+gamma'' jumps at T, 2T, 3T: every step lies inside one phase (the caller puts nodes there)
+and evaluates that phase's formulas at its two ends, so one-sided values are exact.
+
+Outputs are rotating-frame quantities r . (c + i e) = e^{-i theta} (r^T Phi) eta for the
+rows r (tip, root moment, ...): the caller passes out_rows = R Phi and gets the real and
+imaginary part of each row (tip_v = Re, tip_w = Im for the tip row).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.output import substeps
+from hubrod_sweep.kernels.profiles import speed_profile
+from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
+
+TWO_PI = 2.0 * math.pi
+# Below this omega h the kernel moments come from their Taylor series, above it from the
+# upward recurrence (whose error growth m (m - 1) / x^2 stays below 3 for x >= 2, m <= 4).
+SERIES_BELOW = 2.0
+# Terms of that series: x^(2k) / (2k)! < 1e-21 at x = 2 for k = 14.
+SERIES_TERMS = 14
+# Number of moments: P' is a quartic in v, so A_0..A_4 and B_0..B_4.
+N_MOMENTS = 5
+# Data of one step, in the order of HERMITE: H(h) - H(0), h F(0), h^2 F'(0), h F(h), h^2 F'(h).
+N_DATA = 5
+# A step length within this relative distance of the previous one reuses its propagator and
+# weights (spans between equally spaced samples differ by round-off only).
+STEP_REUSE_RTOL = 1e-13
+
+# Coefficient of v^m (v = 1 - u, the scaled time left to the end of the step) in P'(u) per
+# unit of each datum: P = quintic Hermite of H on u in [0, 1] from H, dH/du, d2H/du2 at both
+# ends (dH/du = h F, d2H/du2 = h^2 F'). Derived with sympy; the rows of H(0) and H(h) are
+# opposite, so they combine into the difference H(h) - H(0).
+HERMITE = (
+    (0.0, 0.0, 30.0, -60.0, 30.0),  # H(h) - H(0)
+    (0.0, 0.0, -12.0, 28.0, -15.0),  # h F(0)
+    (0.0, 0.0, -1.5, 4.0, -2.5),  # h^2 F'(0)
+    (1.0, 0.0, -18.0, 32.0, -15.0),  # h F(h)
+    (0.0, -1.0, 4.5, -6.0, 2.5),  # h^2 F'(h)
+)
+
+
+@kernel
+def profile_phase(t, gamma0, T, phase):
+    """theta, gamma, gamma', gamma'' of eq. (27) from the formulas of one phase.
+
+    Evaluating a phase's formulas at its end points gives the one-sided limits there
+    (gamma'' jumps at T, 2T, 3T; theta, gamma, gamma' are continuous).
+
+    Parameters
+    ----------
+    t : float
+        Time.
+    gamma0, T : float
+        Steady speed ratio and phase duration.
+    phase : int
+        0 before the start, 1 spin-up [0, T], 2 steady [T, 2T], 3 spin-down [2T, 3T],
+        4 at rest after 3T.
+
+    Returns
+    -------
+    (theta, gamma, gamma_dot, gamma_ddot) : tuple of float
+    """
+    if phase == 1:
+        s = TWO_PI * t / T
+        sn = math.sin(s)
+        cs = math.cos(s)
+        # 1 - cos s without cancellation near s = 0
+        one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
+        theta = gamma0 * t * t / (2.0 * T) - gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
+        gamma = gamma0 * t / T - gamma0 / TWO_PI * sn
+        return theta, gamma, gamma0 / T * one_m_cos, gamma0 * TWO_PI / (T * T) * sn
+    if phase == 2:
+        return gamma0 * (t - 0.5 * T), gamma0, 0.0, 0.0
+    if phase == 3:
+        r = t - 3.0 * T  # in [-T, 0]; 2 pi t / T and 2 pi r / T differ by 6 pi
+        s = TWO_PI * r / T
+        sn = math.sin(s)
+        cs = math.cos(s)
+        one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
+        theta = (
+            1.5 * gamma0 * T
+            - gamma0 * (r * r - T * T) / (2.0 * T)
+            + gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
+        )
+        gamma = -gamma0 * r / T + gamma0 / TWO_PI * sn
+        return theta, gamma, -gamma0 / T * one_m_cos, -gamma0 * TWO_PI / (T * T) * sn
+    if phase == 4:
+        return 2.0 * gamma0 * T, 0.0, 0.0, 0.0
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@kernel
+def phase_of(t, T):
+    """Phase (as in ``profile_phase``) that contains time ``t``; ends belong to the left."""
+    if t <= 0.0:
+        return 0
+    if t <= T:
+        return 1
+    if t <= 2.0 * T:
+        return 2
+    if t <= 3.0 * T:
+        return 3
+    return 4
+
+
+@kernel
+def theta_profile(t, gamma0, T):
+    """Hub angle theta(t) = int_0^t gamma for the speed profile of eq. (27).
+
+    theta = gamma0 t^2 / (2T) - gamma0 T (1 - cos(2 pi t / T)) / (4 pi^2)      on [0, T],
+    theta = gamma0 T / 2 + gamma0 (t - T)                                       on [T, 2T],
+    theta = 3 gamma0 T / 2 - gamma0 ((t - 3T)^2 - T^2) / (2T)
+            + gamma0 T (1 - cos(2 pi t / T)) / (4 pi^2)                         on [2T, 3T],
+    theta = 2 gamma0 T after 3T, 0 before 0 (continuous at T, 2T, 3T).
+
+    Parameters
+    ----------
+    t, gamma0, T : float
+
+    Returns
+    -------
+    theta : float
+    """
+    return profile_phase(t, gamma0, T, phase_of(t, T))[0]
+
+
+@kernel
+def profile_samples(tau, gamma0, T, gamma, theta):
+    """gamma (as ``profiles.speed_profile``) and theta at the times ``tau``, in place.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (n,)
+    gamma0, T : float
+    gamma, theta : ndarray, shape (n,)
+        Filled.
+    """
+    for i in range(tau.shape[0]):
+        gamma[i] = speed_profile(tau[i], gamma0, T)[0]
+        theta[i] = theta_profile(tau[i], gamma0, T)
+
+
+@kernel
+def kernel_moments(x, A, B):
+    """Moments A_m = int_0^1 cos(x v) v^m dv and B_m = int_0^1 sin(x v)/x v^m dv.
+
+    Taylor series for x < SERIES_BELOW (B is regular at x = 0), else the recurrence
+    A_m = (sin x - m x B_{m-1}) / x, B_m = (m A_{m-1} - cos x + [m = 0]) / x^2.
+
+    Parameters
+    ----------
+    x : float
+        omega h >= 0.
+    A, B : ndarray, shape (N_MOMENTS,)
+        Filled in place.
+    """
+    nm = A.shape[0]
+    if x < SERIES_BELOW:
+        x2 = x * x
+        for m in range(nm):
+            sa = 0.0
+            sb = 0.0
+            term_a = 1.0  # (-1)^k x^(2k) / (2k)!
+            term_b = 1.0  # (-1)^k x^(2k) / (2k + 1)!
+            for k in range(SERIES_TERMS):
+                sa += term_a / (m + 2 * k + 1)
+                sb += term_b / (m + 2 * k + 2)
+                term_a *= -x2 / ((2 * k + 1) * (2 * k + 2))
+                term_b *= -x2 / ((2 * k + 2) * (2 * k + 3))
+            A[m] = sa
+            B[m] = sb
+        return
+    sn = math.sin(x)
+    cs = math.cos(x)
+    A[0] = sn / x
+    B[0] = (1.0 - cs) / (x * x)
+    for m in range(1, nm):
+        A[m] = (sn - m * x * B[m - 1]) / x
+        B[m] = (m * A[m - 1] - cs) / (x * x)
+
+
+@kernel
+def step_coefficients(omega, phi_a, delta, h, prop, w_eta, w_deta, A, B):
+    """Propagator and forcing weights of one step of length ``h`` for every mode.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Natural frequencies (>= 0).
+    phi_a : ndarray, shape (N,)
+        p = Phi^T a.
+    delta : float
+        Eccentricity (the forcing is delta p_k F).
+    h : float
+        Step length.
+    prop : ndarray, shape (3, N)
+        Filled with cos(omega h), sin(omega h)/omega, -omega sin(omega h).
+    w_eta, w_deta : ndarray, shape (N_DATA, N)
+        Filled with the weights of the step data (``HERMITE`` order) in eta(h) and eta'(h).
+    A, B : ndarray, shape (N_MOMENTS,)
+        Work space.
+    """
+    n = omega.shape[0]
+    for k in range(n):
+        x = omega[k] * h
+        kernel_moments(x, A, B)
+        prop[0, k] = math.cos(x)
+        prop[1, k] = h * A[0]  # sin(x)/omega = h sin(x)/x
+        prop[2, k] = -omega[k] * math.sin(x)
+        scale = delta * phi_a[k]
+        for j in range(N_DATA):
+            se = 0.0
+            sd = 0.0
+            for m in range(N_MOMENTS):
+                se += HERMITE[j][m] * B[m]
+                sd += HERMITE[j][m] * A[m]
+            w_eta[j, k] = scale * h * se
+            w_deta[j, k] = scale * sd
+
+
+@kernel
+def forcing_data(t, gamma0, T, phase):
+    """H = -i gamma e^{i theta}, F = H' and F' = H'' at ``t``, and e^{i theta}.
+
+    Parameters
+    ----------
+    t, gamma0, T : float
+    phase : int
+        Phase whose formulas are used (see ``profile_phase``).
+
+    Returns
+    -------
+    tuple of float
+        (Re H, Im H, Re F, Im F, Re F', Im F', cos theta, sin theta).
+    """
+    theta, g, gd, gdd = profile_phase(t, gamma0, T, phase)
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    g2 = g * g
+    a = 3.0 * g * gd
+    b = g2 * g - gdd
+    return (
+        g * st,
+        -g * ct,
+        g2 * ct + gd * st,
+        g2 * st - gd * ct,
+        a * ct - b * st,
+        a * st + b * ct,
+        ct,
+        st,
+    )
+
+
+@kernel
+def _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks):
+    """Peaks of the first ``n_peak`` rows at the current state; returns a status."""
+    n = er.shape[0]
+    for r in range(n_peak):
+        zr = 0.0
+        zi = 0.0
+        for k in range(n):
+            zr += out_rows[r, k] * er[k]
+            zi += out_rows[r, k] * ei[k]
+        # the two parts of z e^{-i theta}
+        v_re = abs(zr * ct + zi * st)
+        v_im = abs(zi * ct - zr * st)
+        if not (math.isfinite(v_re) and math.isfinite(v_im)):
+            return NONFINITE
+        if v_re > peaks[2 * r]:
+            peaks[2 * r] = v_re
+        if v_im > peaks[2 * r + 1]:
+            peaks[2 * r + 1] = v_im
+        if v_re > bound or v_im > bound:
+            return DIVERGED
+    return OK
+
+
+@kernel
+def _store(out_rows, er, ei, dr, di, ct, st, row, samples, states):
+    """samples[row] = (Re, Im) of each row of out_rows @ eta e^{-i theta}; states[row]."""
+    n = er.shape[0]
+    for r in range(out_rows.shape[0]):
+        zr = 0.0
+        zi = 0.0
+        for k in range(n):
+            zr += out_rows[r, k] * er[k]
+            zi += out_rows[r, k] * ei[k]
+        samples[row, 2 * r] = zr * ct + zi * st
+        samples[row, 2 * r + 1] = zi * ct - zr * st
+    if states.shape[0] > 0:
+        for k in range(n):
+            states[row, 0, k] = er[k]
+            states[row, 1, k] = ei[k]
+            states[row, 2, k] = dr[k]
+            states[row, 3, k] = di[k]
+
+
+@kernel
+def modal_solve(
+    omega,
+    phi_a,
+    out_rows,
+    gamma0,
+    T,
+    delta,
+    t_nodes,
+    save_rows,
+    dt,
+    n_peak,
+    bound,
+    samples,
+    peaks,
+    states,
+):
+    """Prescribed scene from rest, mode by mode in fixed axes, steps of at most ``dt``.
+
+    Every step is propagated exactly for the Hermite-quintic forcing (module docstring),
+    so the method is stable for any step; accuracy is set by the forcing's smoothness only.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Natural frequencies sqrt(eig(K0, M)), >= 0.
+    phi_a : ndarray, shape (N,)
+        Phi^T a, with Phi the M-orthonormal eigenvectors (Phi^T M Phi = I).
+    out_rows : ndarray, shape (n_rows, N)
+        Rows R Phi of the rotating-frame outputs: row r gives the complex output
+        z_r = (R Phi)[r] @ eta e^{-i theta} = R[r] @ (c + i e).
+    gamma0, T : float
+        Speed profile of eq. (27).
+    delta : float
+        Eccentricity r0 / L.
+    t_nodes : ndarray, shape (n_nodes,)
+        Increasing times the integration lands on, from t_nodes[0] >= 0 with the rod at
+        rest there (t_nodes[0] = 0 for eq. (27)); must contain T, 2T, 3T where they lie in
+        the range (otherwise a step straddling a jump of gamma'' is only low-order accurate).
+    save_rows : ndarray of int, shape (n_nodes,)
+        Row of ``samples`` to fill at each node, or -1.
+    dt : float
+        Largest step.
+    n_peak : int
+        The first ``n_peak`` rows are monitored at every step (both parts).
+    bound : float
+        Divergence bound on |monitored output|.
+    samples : ndarray, shape (n_save, 2 n_rows)
+        Column 2r gets Re z_r, column 2r + 1 gets Im z_r at the save nodes (with rows
+        (tip, root_moment): tip_v, tip_w, root_mv, root_mw); rows after a failure are left
+        untouched.
+    peaks : ndarray, shape (2 n_peak,)
+        Largest |Re z_r| and |Im z_r| over all steps, same column order as ``samples``.
+    states : ndarray, shape (n_save, 4, N) or (0, 4, N)
+        If not empty, filled at the save nodes with Re eta, Im eta, Re eta', Im eta'.
+
+    Returns
+    -------
+    status : int
+        A code from ``status`` (OK, NONFINITE or DIVERGED).
+    """
+    n = omega.shape[0]
+    er = np.zeros(n)
+    ei = np.zeros(n)
+    dr = np.zeros(n)
+    di = np.zeros(n)
+    prop = np.empty((3, n))
+    w_eta = np.empty((N_DATA, n))
+    w_deta = np.empty((N_DATA, n))
+    A = np.empty(N_MOMENTS)
+    B = np.empty(N_MOMENTS)
+    dre = np.empty(N_DATA)
+    dim = np.empty(N_DATA)
+    peaks[:] = 0.0
+    t_start = t_nodes[0]
+    phase = phase_of(t_start, T)
+    h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(t_start, gamma0, T, phase)
+    status = _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks)
+    if status != OK:
+        return status
+    if save_rows[0] >= 0:
+        _store(out_rows, er, ei, dr, di, ct, st, save_rows[0], samples, states)
+    h_prev = -1.0
+    for kn in range(t_nodes.shape[0] - 1):
+        t0 = t_nodes[kn]
+        span = t_nodes[kn + 1] - t0
+        nsub = substeps(span, dt)
+        h = span / nsub
+        if abs(h - h_prev) > STEP_REUSE_RTOL * h:
+            step_coefficients(omega, phi_a, delta, h, prop, w_eta, w_deta, A, B)
+            h_prev = h
+        for j in range(nsub):
+            ta = t0 + j * h
+            tb = t_nodes[kn + 1] if j == nsub - 1 else ta + h
+            step_phase = phase_of(ta + 0.5 * h, T)
+            if step_phase != phase:
+                # a breakpoint: the left data from this step's phase (one-sided gamma'')
+                phase = step_phase
+                h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(ta, gamma0, T, phase)
+            h1r, h1i, f1r, f1i, g1r, g1i, ct, st = forcing_data(tb, gamma0, T, phase)
+            hh = h * h
+            dre[0] = h1r - h0r
+            dim[0] = h1i - h0i
+            dre[1] = h * f0r
+            dim[1] = h * f0i
+            dre[2] = hh * g0r
+            dim[2] = hh * g0i
+            dre[3] = h * f1r
+            dim[3] = h * f1i
+            dre[4] = hh * g1r
+            dim[4] = hh * g1i
+            check = 0.0
+            for k in range(n):
+                c = prop[0, k]
+                s = prop[1, k]
+                ms = prop[2, k]
+                fer = 0.0
+                fei = 0.0
+                fdr = 0.0
+                fdi = 0.0
+                for q in range(N_DATA):
+                    fer += w_eta[q, k] * dre[q]
+                    fei += w_eta[q, k] * dim[q]
+                    fdr += w_deta[q, k] * dre[q]
+                    fdi += w_deta[q, k] * dim[q]
+                ner = c * er[k] + s * dr[k] + fer
+                nei = c * ei[k] + s * di[k] + fei
+                ndr = ms * er[k] + c * dr[k] + fdr
+                ndi = ms * ei[k] + c * di[k] + fdi
+                er[k] = ner
+                ei[k] = nei
+                dr[k] = ndr
+                di[k] = ndi
+                check += ner + nei + ndr + ndi
+            if not math.isfinite(check):
+                return NONFINITE
+            status = _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks)
+            if status != OK:
+                return status
+            h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
+        if save_rows[kn + 1] >= 0:
+            _store(out_rows, er, ei, dr, di, ct, st, save_rows[kn + 1], samples, states)
+    return OK
