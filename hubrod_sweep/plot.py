@@ -1,0 +1,223 @@
+"""Figures drawn from a study's Dataset alone: tip trajectories, time histories, Campbell
+diagrams and frequency-against-parameter curves.
+
+``python -m hubrod_sweep plot results/<name>.nc`` writes ``<name>_<kind>.png`` beside the
+file (or into ``--output-dir``). The scene and the phase lengths come from the Dataset's
+attributes, the curves from its swept dimensions.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # no screen: files only
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+
+# Largest number of cases drawn as separate curves in one panel.
+MAX_CURVES = 12
+# Resolution of the written figures [dots per inch].
+DPI = 130
+# Phase names of the prescribed speed profile, eq. (27), and their colours.
+PHASES = (
+    ("spin-up", "tab:blue"),
+    ("steady", "tab:green"),
+    ("spin-down", "tab:orange"),
+    ("free", "tab:gray"),
+)
+TIME_LABEL = r"$\tau$ (dimensionless time)"
+LABELS = {
+    "tip_v": r"$v/L$ (radial tip deflection)",
+    "tip_w": r"$w/L$ (tangential tip deflection)",
+    "gamma": r"$\gamma$ (speed ratio)",
+    "gamma_dot": r"$\dot\gamma$",
+    "theta": r"$\theta$ (rad)",
+    "root_mv": r"$M_v L/EI$",
+    "root_mw": r"$M_w L/EI$",
+}
+SYMBOLS = {
+    "alpha": r"\alpha",
+    "beta": r"\beta",
+    "delta": r"\delta",
+    "gamma0": r"\gamma_0",
+    "gamma": r"\gamma",
+    "eta_h": r"\eta_H",
+    "eta_1": r"\eta_1",
+    "E0": r"\bar E_0",
+}
+
+
+def _swept(ds: xr.Dataset, tail: tuple[str, ...]) -> list[str]:
+    return [d for d in ds["status"].dims if d not in tail]
+
+
+def _label(name: str, value) -> str:
+    sym = SYMBOLS.get(name)
+    if isinstance(value, float | np.floating):
+        value = f"{value:g}"
+    return f"${sym}$ = {value}" if sym else f"{name} = {value}"
+
+
+def _cases(ds: xr.Dataset, dims: list[str]):
+    """(label, selection dict) for every case, at most MAX_CURVES of them."""
+    values = [ds[d].values for d in dims]
+    for combo in itertools.islice(itertools.product(*values), MAX_CURVES):
+        sel = dict(zip(dims, combo, strict=True))
+        yield ", ".join(_label(k, v) for k, v in sel.items()), sel
+
+
+def _phase_edges(ds: xr.Dataset) -> list[float]:
+    T = ds.attrs.get("T")
+    if not isinstance(T, int | float | np.number):
+        return []
+    return [T, 2 * T, 3 * T] if ds.attrs.get("scene") == "prescribed" else [T]
+
+
+def trajectory(ds: xr.Dataset, ax) -> None:
+    """Tip trajectory w/L against v/L; for one case its phases coloured."""
+    dims = _swept(ds, ())
+    edges = [0.0, *_phase_edges(ds), np.inf]
+    for label, sel in _cases(ds, dims):
+        case = ds.sel(sel) if sel else ds
+        v, w, tau = case["tip_v"].values, case["tip_w"].values, case["tau"].values
+        if dims:
+            ax.plot(v, w, lw=1.0, label=label)
+            continue
+        names = (
+            PHASES
+            if ds.attrs.get("scene") == "prescribed"
+            else (("torque on", "tab:blue"), ("torque off", "tab:gray"))
+        )
+        for (lo, hi), (name, colour) in zip(itertools.pairwise(edges), names, strict=False):
+            part = (tau >= lo) & (tau <= hi)
+            if part.any():
+                ax.plot(v[part], w[part], color=colour, lw=1.0, label=name)
+    ax.set_xlabel(LABELS["tip_v"])
+    ax.set_ylabel(LABELS["tip_w"])
+    ax.axhline(0.0, color="k", lw=0.4)
+    ax.legend(fontsize=7)
+    ax.set_title("tip trajectory (rotating frame)")
+
+
+def phases(ds: xr.Dataset, axes) -> None:
+    """The tip trajectory of one prescribed case, one panel per phase, each to its own scale."""
+    edges = [0.0, *_phase_edges(ds), np.inf]
+    v, w, tau = ds["tip_v"].values, ds["tip_w"].values, ds["tau"].values
+    for ax, (lo, hi), (name, colour) in zip(
+        axes.flat, itertools.pairwise(edges), PHASES, strict=False
+    ):
+        part = (tau >= lo) & (tau <= hi)
+        ax.plot(v[part], w[part], color=colour, lw=1.0)
+        ax.set_title(f"{name}: {lo:g} <= tau <= {hi:g}", fontsize=9)
+        ax.set_xlabel(LABELS["tip_v"], fontsize=8)
+        ax.set_ylabel(LABELS["tip_w"], fontsize=8)
+        ax.ticklabel_format(style="sci", scilimits=(-2, 2))
+
+
+def histories(ds: xr.Dataset, axes) -> None:
+    """tip_v, tip_w and the hub's gamma (and theta) against tau."""
+    dims = _swept(ds, ())
+    names = ["tip_v", "tip_w"] + [n for n in ("gamma", "theta") if n in ds]
+    for ax, name in zip(axes, names, strict=False):
+        for label, sel in _cases(ds, dims):
+            case = ds.sel(sel) if sel else ds
+            ax.plot(case["tau"], case[name], lw=1.0, label=label or None)
+        for edge in _phase_edges(ds):
+            ax.axvline(edge, color="k", lw=0.4, ls=":")
+        ax.set_ylabel(LABELS.get(name, name))
+    axes[-1].set_xlabel(TIME_LABEL)
+    if dims:
+        axes[0].legend(fontsize=7)
+
+
+def campbell(ds: xr.Dataset, ax) -> None:
+    """Rotating-frame frequencies against gamma, one curve per branch (or per sorted mode)."""
+    others = [d for d in _swept(ds, ("mode",)) if d != "gamma"]
+    styles = itertools.cycle(["-", "--", ":", "-."])
+    for label, sel in _cases(ds, others) if others else [("", {})]:
+        case = ds.sel(sel) if sel else ds
+        ls = next(styles)
+        if "branch_frequency" in case:
+            for k in case["branch_mode"].values:
+                for whirl, colour in (("forward", "tab:blue"), ("backward", "tab:red")):
+                    f = case["branch_frequency"].sel(branch_mode=k, whirl=whirl)
+                    ax.plot(case["gamma"], f, color=colour, ls=ls, lw=1.0)
+        else:
+            for m in case["mode"].values:
+                ax.plot(case["gamma"], case["frequency"].sel(mode=m), ls=ls, lw=1.0)
+        if label:
+            ax.plot([], [], "k", ls=ls, label=label)
+    ax.set_xlabel(LABELS["gamma"])
+    ax.set_ylabel(r"$\mu$ (rotating-frame frequency)")
+    ax.set_title("Campbell diagram (blue: forward whirl, red: backward)")
+    if others:
+        ax.legend(fontsize=7)
+
+
+def frequency_curves(ds: xr.Dataset, ax) -> None:
+    """The fundamental frequency against the first swept input, one curve per other case."""
+    dims = _swept(ds, ("mode",))
+    x, rest = dims[0], dims[1:]
+    for label, sel in _cases(ds, rest) if rest else [("", {})]:
+        case = ds.sel(sel) if sel else ds
+        ax.plot(case[x], case["frequency"].isel(mode=0), marker=".", lw=1.0, label=label or None)
+    ax.set_xlabel(f"${SYMBOLS[x]}$" if x in SYMBOLS else x)
+    ax.set_ylabel(r"$\mu_1$ (fundamental rotating-frame frequency)")
+    if rest:
+        ax.legend(fontsize=7)
+
+
+def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
+    """The figures that fit the Dataset's scene and dimensions, by kind."""
+    figures = {}
+    if ds.attrs.get("scene") in ("prescribed", "torque") and "tip_v" in ds:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        trajectory(ds, ax)
+        figures["trajectory"] = fig
+        n = 3 if "theta" not in ds else 4
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n), sharex=True)
+        histories(ds, axes)
+        figures["history"] = fig
+        if ds.attrs.get("scene") == "prescribed" and not _swept(ds, ()) and _phase_edges(ds):
+            fig, axes = plt.subplots(2, 2, figsize=(8, 6.5))
+            phases(ds, axes)
+            figures["phases"] = fig
+    elif ds.attrs.get("scene") == "modes":
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        if "gamma" in ds.dims:
+            campbell(ds, ax)
+            figures["campbell"] = fig
+        elif _swept(ds, ("mode",)):
+            frequency_curves(ds, ax)
+            figures["frequency"] = fig
+        else:
+            plt.close(fig)
+    return figures
+
+
+def plot_file(path: str | Path, output_dir: str | Path | None = None) -> list[Path]:
+    """Draw the figures of a study output file; returns the PNG paths written.
+
+    Parameters
+    ----------
+    path : str or Path
+        A NetCDF file written by hubrod_sweep.
+    output_dir : str or Path, optional
+        Where to write the PNGs (default: beside the file).
+    """
+    path = Path(path)
+    out_dir = Path(output_dir) if output_dir else path.parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        for kind, fig in draw(ds.load()).items():
+            target = out_dir / f"{path.stem}_{kind}.png"
+            fig.tight_layout()
+            fig.savefig(target, dpi=DPI)
+            plt.close(fig)
+            written.append(target)
+    return written
