@@ -233,13 +233,22 @@ def simulate_prescribed(
 
     Returns
     -------
-    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma
-    (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal``
+    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma,
+    gamma_dot (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal``
     also c, e (n_save, N); with ``full_state`` the whole state y = (c, e, c', e') as
     ``state`` (n_save, 4N). ``model`` replaces the one ``inputs`` describe (for tests).
     """
     if inputs.get("method", "rk4") == "modal":  # exact propagation in fixed axes
-        return fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
+        out = fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
+    else:
+        out = _prescribed_stepped(inputs, with_modal, full_state, model)
+    out["gamma_dot"] = np.array(
+        [speed_profile(t, float(inputs["gamma0"]), float(inputs["T"]))[1] for t in out["tau"]]
+    )
+    return out
+
+
+def _prescribed_stepped(inputs, with_modal, full_state, model):
     model = model or build_model(inputs)
     n = model.n
     gamma0, T = float(inputs["gamma0"]), float(inputs["T"])

@@ -173,8 +173,11 @@ def test_matches_dop853_at_the_sample_step(references, n):
 def test_output_keys_and_shapes_match_the_rk4_path():
     inputs = {**FIG05, "dt": 0.01}
     rk4 = scenes.simulate("prescribed", inputs, with_modal=True, full_state=True)
-    out = simulate_prescribed_modal(inputs, with_modal=True, full_state=True)
+    out = scenes.simulate(
+        "prescribed", {**inputs, "method": "modal"}, with_modal=True, full_state=True
+    )
     assert set(out) == set(rk4)
+    assert set(simulate_prescribed_modal(inputs)) == set(rk4) - {"c", "e", "state", "gamma_dot"}
     for key, value in rk4.items():
         assert np.shape(out[key]) == np.shape(value), key
     np.testing.assert_array_equal(out["tau"], rk4["tau"])
