@@ -159,9 +159,10 @@ def campbell(ds: xr.Dataset, ax) -> None:
 
 
 def frequency_curves(ds: xr.Dataset, ax) -> None:
-    """The fundamental frequency against the first swept input, one curve per other case."""
+    """The fundamental frequency against the longest swept axis, one curve per other case."""
     dims = _swept(ds, ("mode",))
-    x, rest = dims[0], dims[1:]
+    x = max(dims, key=lambda d: ds.sizes[d])
+    rest = [d for d in dims if d != x]
     for label, sel in _cases(ds, rest) if rest else [("", {})]:
         case = ds.sel(sel) if sel else ds
         ax.plot(case[x], case["frequency"].isel(mode=0), marker=".", lw=1.0, label=label or None)
