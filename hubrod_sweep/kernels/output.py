@@ -3,14 +3,25 @@
 Outputs are linear in the state: ``probe @ y``. The first ``n_peak`` rows are monitored at
 every step (their largest |value| is kept and checked against the divergence bound); all
 rows are stored at the sample times.
+
+An output row is nonzero only over one block of the state (the tip row over c, say), so
+``row_support`` finds each row's nonzero column range once per run and
+``observe_support`` / ``store_support`` sum over it alone: the same numbers bit for bit (the
+skipped terms are exact zeros) for a quarter of the work of the dense ``observe`` / ``store``
+at N = 4.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
+
+# The largest finite float64: |x| <= it is false exactly when x is NaN or infinite.
+LARGEST_FLOAT = float(np.finfo(np.float64).max)
 
 
 @kernel
@@ -32,6 +43,94 @@ def observe(probe, n_peak, y, bound, peaks):
         if not math.isfinite(y[j]):
             return NONFINITE
     return OK
+
+
+@kernel
+def row_support(probe):
+    """Column range [lo[r], hi[r]) holding every nonzero of row r of ``probe``.
+
+    Returns
+    -------
+    lo, hi : ndarray of int64, shape (n_out,)
+        An all-zero row gets the empty range lo = hi = 0.
+    """
+    n_out, ny = probe.shape
+    lo = np.zeros(n_out, dtype=np.int64)
+    hi = np.zeros(n_out, dtype=np.int64)
+    for r in range(n_out):
+        first = ny
+        last = -1
+        for j in range(ny):
+            if probe[r, j] != 0.0:
+                first = min(first, j)
+                last = j
+        if last >= 0:
+            lo[r] = first
+            hi[r] = last + 1
+    return lo, hi
+
+
+@kernel
+def all_finite(y):
+    """True if no entry of ``y`` is NaN or infinite.
+
+    |x| <= the largest float is false exactly for NaN and +-inf; and-ing booleans (unlike
+    an early return) lets the loop run in SIMD lanes.
+    """
+    finite = True
+    for j in range(y.shape[0]):
+        finite &= abs(y[j]) <= LARGEST_FLOAT
+    return finite
+
+
+@kernel
+def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
+    """``observe`` with each monitored row summed over its support only; same result.
+
+    ``observe`` returns NONFINITE, peaks untouched, as soon as any state entry is not
+    finite (the zero weights turn it into a NaN in the first row), so the state is checked
+    first here.
+
+    Parameters
+    ----------
+    probe : ndarray, shape (n_out, ny)
+    n_peak : int
+        The first n_peak rows are monitored.
+    lo, hi : ndarray of int64, shape (n_out,)
+        From ``row_support``.
+    y : ndarray, shape (ny,)
+    bound : float
+    peaks : ndarray, shape (n_peak,)
+        Updated in place.
+
+    Returns
+    -------
+    status : int
+    """
+    if not all_finite(y):
+        return NONFINITE
+    for r in range(n_peak):
+        s = 0.0
+        for j in range(lo[r], hi[r]):
+            s += probe[r, j] * y[j]
+        v = abs(s)
+        if not math.isfinite(v):
+            return NONFINITE
+        if v > peaks[r]:
+            peaks[r] = v
+        if v > bound:
+            return DIVERGED
+    return OK
+
+
+@kernel
+def store_support(probe, lo, hi, y, row, samples):
+    """samples[row] = probe @ y, each row summed over its support (as ``store``, bit for bit)."""
+    for r in range(probe.shape[0]):
+        s = 0.0
+        for j in range(lo[r], hi[r]):
+            s += probe[r, j] * y[j]
+        samples[row, r] = s
 
 
 @kernel

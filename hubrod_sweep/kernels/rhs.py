@@ -11,6 +11,13 @@ side) and Re likewise, eliminating c'' and e'' leaves
     J_eff gamma' = R_theta + (M e)^T Rc - (M c + delta a)^T Re
     c'' = Rc + e gamma',   e'' = Re - (c + delta b) gamma'
 where J_eff = eta_H + eta_1 + delta^2 (m_t - a^T b) is constant (MODEL.md).
+
+Two layers: ``prescribed_rates`` / ``torque_rates`` take the forcing already evaluated
+(gamma, gamma' or the torque) and read q, q' at offsets into their arrays; ``accel`` and
+the ``*_accel`` functions evaluate the forcing at t and call them. RK4 calls the rates
+directly: its stages share forcing values (two profile evaluations per step, not four) and
+it keeps q and q' in one vector y = (q, q') (offsets, not slice views: a view costs a
+reference-count update per call in numba, which at N = 4 is as dear as the arithmetic).
 """
 
 from __future__ import annotations
@@ -23,6 +30,124 @@ from hubrod_sweep.kernels.profiles import speed_profile, torque_profile
 
 # Relative step of the forward-difference Jacobian (about sqrt of machine epsilon).
 FD_STEP = 1.4901161193847656e-08
+
+
+@kernel
+def prescribed_rates(g, gd, d, q, iq, qd, iqd, A, b, out, io):
+    """Accelerations (c'', e'') of the prescribed scene for given gamma, gamma'.
+
+    Parameters
+    ----------
+    g, gd : float
+        Speed ratio gamma and its rate gamma'.
+    d : float
+        Eccentricity delta.
+    q, qd : ndarray
+        (c, e) = q[iq : iq + 2N] and (c', e') = qd[iqd : iqd + 2N] (may be one array).
+    iq, iqd : int
+    A : ndarray, shape (N, N)
+    b : ndarray, shape (N,)
+    out : ndarray
+        (c'', e'') is written into out[io : io + 2N].
+    io : int
+    """
+    n = b.shape[0]
+    g2 = g * g
+    for i in range(n):
+        # c and e share A: one pass over its row gives both products
+        ac = 0.0
+        ae = 0.0
+        for j in range(n):
+            ac += A[i, j] * q[iq + j]
+            ae += A[i, j] * q[iq + n + j]
+        ci = q[iq + i]
+        ei = q[iq + n + i]
+        out[io + i] = 2.0 * g * qd[iqd + n + i] - ac + g2 * ci + gd * ei + g2 * d * b[i]
+        out[io + n + i] = -2.0 * g * qd[iqd + i] - ae + g2 * ei - gd * ci - gd * d * b[i]
+
+
+@kernel
+def torque_rates(torque, d, j_eff, q, iq, qd, iqd, M, A, a, b, out, io):
+    """Accelerations (gamma', c'', e'') of the torque scene for a given hub torque.
+
+    Parameters
+    ----------
+    torque : float
+        Torque ratio E at the current time.
+    d, j_eff : float
+        Eccentricity delta and the constant coefficient J_eff of gamma'.
+    q, qd : ndarray
+        (theta, c, e) = q[iq : iq + 2N + 1], (gamma, c', e') = qd[iqd : iqd + 2N + 1].
+    iq, iqd : int
+    M, A : ndarray, shape (N, N)
+    a, b : ndarray, shape (N,)
+    out : ndarray
+        (gamma', c'', e'') is written into out[io : io + 2N + 1].
+    io : int
+    """
+    # three small kernels rather than one: numba then drops every reference-count update
+    # on the arrays (it keeps them in a function this size, at a cost of a few atomic
+    # operations per call, as dear as the arithmetic at N = 4)
+    g = qd[iqd]
+    _free_rod_rates(g, d, q, iq + 1, qd, iqd + 1, A, b, out, io + 1)
+    r_theta_sum, coupling = _hub_coupling(d, q, iq + 1, qd, iqd + 1, M, a, out, io + 1)
+    gdot = (torque - 2.0 * g * r_theta_sum + coupling) / j_eff
+    out[io] = gdot
+    _add_hub_rate(gdot, d, q, iq + 1, b, out, io + 1)
+
+
+@kernel
+def _free_rod_rates(g, d, q, ic, qd, icd, A, b, out, ir):
+    """Rc, Re (the rod's accelerations at gamma' = 0) into out[ir : ir + 2N].
+
+    c = q[ic : ic + N], e follows; c' = qd[icd : icd + N], e' follows.
+    """
+    n = b.shape[0]
+    g2 = g * g
+    for i in range(n):
+        ac = 0.0
+        ae = 0.0
+        for j in range(n):
+            ac += A[i, j] * q[ic + j]
+            ae += A[i, j] * q[ic + n + j]
+        ci = q[ic + i]
+        ei = q[ic + n + i]
+        out[ir + i] = 2.0 * g * qd[icd + n + i] + g2 * (d * b[i] + ci) - ac
+        out[ir + n + i] = -2.0 * g * qd[icd + i] + g2 * ei - ae
+
+
+@kernel
+def _hub_coupling(d, q, ic, qd, icd, M, a, out, ir):
+    """delta a.c' + c.M c' + e.M e' and (M e).Rc - (M c + delta a).Re, in one pass over M.
+
+    The hub equation reads J_eff gamma' = E - 2 gamma (first) + (second); Rc, Re are
+    out[ir : ir + 2N] from ``_free_rod_rates``.
+    """
+    n = a.shape[0]
+    r_theta_sum = 0.0
+    coupling = 0.0
+    for i in range(n):
+        mc = 0.0
+        me = 0.0
+        mcd = 0.0
+        med = 0.0
+        for j in range(n):
+            mc += M[i, j] * q[ic + j]
+            me += M[i, j] * q[ic + n + j]
+            mcd += M[i, j] * qd[icd + j]
+            med += M[i, j] * qd[icd + n + j]
+        r_theta_sum += d * a[i] * qd[icd + i] + q[ic + i] * mcd + q[ic + n + i] * med
+        coupling += me * out[ir + i] - (mc + d * a[i]) * out[ir + n + i]
+    return r_theta_sum, coupling
+
+
+@kernel
+def _add_hub_rate(gdot, d, q, ic, b, out, ir):
+    """c'' = Rc + e gamma', e'' = Re - (c + delta b) gamma', in place in out[ir :]."""
+    n = b.shape[0]
+    for i in range(n):
+        out[ir + i] += q[ic + n + i] * gdot
+        out[ir + n + i] -= (q[ic + i] + d * b[i]) * gdot
 
 
 @kernel
@@ -39,20 +164,8 @@ def prescribed_accel(t, q, qd, prm, M, A, a, b, out):
     a, b : ndarray, shape (N,)
     out : ndarray, shape (2N,)
     """
-    n = b.shape[0]
     g, gd = speed_profile(t, prm[P_AMP], prm[P_T])
-    g2 = g * g
-    d = prm[P_DELTA]
-    for i in range(n):
-        ac = 0.0
-        ae = 0.0
-        for j in range(n):
-            ac += A[i, j] * q[j]
-            ae += A[i, j] * q[n + j]
-        ci = q[i]
-        ei = q[n + i]
-        out[i] = 2.0 * g * qd[n + i] - ac + g2 * ci + gd * ei + g2 * d * b[i]
-        out[n + i] = -2.0 * g * qd[i] - ae + g2 * ei - gd * ci - gd * d * b[i]
+    prescribed_rates(g, gd, prm[P_DELTA], q, 0, qd, 0, A, b, out, 0)
 
 
 @kernel
@@ -66,44 +179,8 @@ def torque_accel(t, q, qd, prm, M, A, a, b, out):
     out : ndarray, shape (2N + 1,)
     Other parameters as in ``prescribed_accel``.
     """
-    n = b.shape[0]
-    d = prm[P_DELTA]
-    g = qd[0]
-    g2 = g * g
     torque = torque_profile(t, prm[P_AMP], prm[P_T])
-    # R_theta = E - 2 gamma (delta a.c' + c.M c' + e.M e'); the couplings (M e).Rc and
-    # (M c + delta a).Re are accumulated in the same pass
-    r_theta_sum = 0.0
-    coupling = 0.0
-    rc = out[1 : n + 1]  # Rc and Re are built in place, then corrected by gamma'
-    re = out[n + 1 :]
-    for i in range(n):
-        ac = 0.0
-        ae = 0.0
-        for j in range(n):
-            ac += A[i, j] * q[1 + j]
-            ae += A[i, j] * q[1 + n + j]
-        ci = q[1 + i]
-        ei = q[1 + n + i]
-        rc[i] = 2.0 * g * qd[1 + n + i] + g2 * (d * b[i] + ci) - ac
-        re[i] = -2.0 * g * qd[1 + i] + g2 * ei - ae
-    for i in range(n):
-        mc = 0.0
-        me = 0.0
-        mcd = 0.0
-        med = 0.0
-        for j in range(n):
-            mc += M[i, j] * q[1 + j]
-            me += M[i, j] * q[1 + n + j]
-            mcd += M[i, j] * qd[1 + j]
-            med += M[i, j] * qd[1 + n + j]
-        r_theta_sum += d * a[i] * qd[1 + i] + q[1 + i] * mcd + q[1 + n + i] * med
-        coupling += me * rc[i] - (mc + d * a[i]) * re[i]
-    gdot = (torque - 2.0 * g * r_theta_sum + coupling) / prm[P_JEFF]
-    out[0] = gdot
-    for i in range(n):
-        rc[i] += q[1 + n + i] * gdot
-        re[i] -= (q[1 + i] + d * b[i]) * gdot
+    torque_rates(torque, prm[P_DELTA], prm[P_JEFF], q, 0, qd, 0, M, A, a, b, out, 0)
 
 
 @kernel

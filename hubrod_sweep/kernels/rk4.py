@@ -1,21 +1,68 @@
-"""Classical fixed-step RK4 over the scenes' first-order form y = (q, q')."""
+"""Classical fixed-step RK4 over the scenes' first-order form y = (q, q').
+
+``rk4_step`` is the textbook step (four calls of ``derivative``); ``rk4_solve`` does the same
+arithmetic, stage for stage, with the per-step costs that are not arithmetic on the state
+taken out (at N = 4 they were most of the step):
+
+- the forcing (the speed profile's sin and cos, or the torque's sin) is evaluated twice
+  per step, at t + h/2 (shared by stages 2 and 3) and at t + h (which is also stage 1 of
+  the next step), not four times;
+- the stage loop and the scene's rates sit in ``rk4_solve`` itself. In a function that
+  calls one LLVM has not inlined (the torque scene's rates are too large to inline),
+  numba's reference-count pruning leaves an increment and a decrement of every array
+  argument in place (seen in the LLVM IR), each an atomic operation: done per stage, in
+  a helper, that cost more than the whole prescribed right-hand side at N = 4. In
+  ``rk4_solve`` it happens once per run;
+- no slice views (each one is a reference-counted object), no array swaps: y is updated
+  in place;
+- outputs are summed over their nonzero columns only (``output.observe_support``).
+
+The results are those of ``rk4_step`` to round-off: stage 4 of a step is evaluated at
+t0 + (j + 1) h (at the node itself for the last sub-step) rather than at (t0 + j h) + h,
+an ulp away.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.output import observe, store, substeps
-from hubrod_sweep.kernels.rhs import accel
+from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T, PRESCRIBED
+from hubrod_sweep.kernels.output import observe_support, row_support, store_support, substeps
+from hubrod_sweep.kernels.profiles import speed_profile, torque_profile
+from hubrod_sweep.kernels.rhs import prescribed_rates, torque_rates
 from hubrod_sweep.kernels.status import OK
+
+# Stages of the classical RK4 scheme.
+N_STAGES = 4
+
+
+@kernel
+def forcing(scene, t, prm):
+    """The scene's time-dependent input at t: (gamma, gamma') or (torque, 0.0)."""
+    if scene == PRESCRIBED:
+        return speed_profile(t, prm[P_AMP], prm[P_T])
+    return torque_profile(t, prm[P_AMP], prm[P_T]), 0.0
+
+
+@kernel
+def velocity_part(z, out, io):
+    """out[io : io + nq] = q' of the state z = (q, q'): the first half of y'."""
+    nq = z.shape[0] // 2
+    for i in range(nq):
+        out[io + i] = z[nq + i]
 
 
 @kernel
 def derivative(scene, t, y, prm, M, A, a, b, out):
     """y' = (q', g(t, q, q')) for y = (q, q'), written into ``out``."""
     nq = y.shape[0] // 2
-    out[:nq] = y[nq:]
-    accel(scene, t, y[:nq], y[nq:], prm, M, A, a, b, out[nq:])
+    f0, f1 = forcing(scene, t, prm)
+    velocity_part(y, out, 0)
+    if scene == PRESCRIBED:
+        prescribed_rates(f0, f1, prm[P_DELTA], y, 0, y, nq, A, b, out, nq)
+    else:
+        torque_rates(f0, prm[P_DELTA], prm[P_JEFF], y, 0, y, nq, M, A, a, b, out, nq)
 
 
 @kernel
@@ -79,30 +126,54 @@ def rk4_solve(
         A code from ``status``.
     """
     ny = y0.shape[0]
+    nq = ny // 2
+    d = prm[P_DELTA]
+    j_eff = prm[P_JEFF]
     y = y0.copy()
-    y_new = np.empty(ny)
-    k1 = np.empty(ny)
-    k2 = np.empty(ny)
-    k3 = np.empty(ny)
-    k4 = np.empty(ny)
-    tmp = np.empty(ny)
+    k = np.empty(N_STAGES * ny)  # k1..k4, one after the other
+    z = np.empty(ny)  # the state a stage is evaluated at
+    lo, hi = row_support(probe)
     peaks[:] = 0.0
-    status = observe(probe, n_peak, y, bound, peaks)
+    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
     if status != OK:
         return status
     if save_rows[0] >= 0:
-        store(probe, y, save_rows[0], samples)
-    for k in range(t_nodes.shape[0] - 1):
-        t0 = t_nodes[k]
-        span = t_nodes[k + 1] - t0
+        store_support(probe, lo, hi, y, save_rows[0], samples)
+    f_start = forcing(scene, t_nodes[0], prm)
+    for node in range(t_nodes.shape[0] - 1):
+        t0 = t_nodes[node]
+        span = t_nodes[node + 1] - t0
         nsub = substeps(span, dt)
         h = span / nsub
         for j in range(nsub):
-            rk4_step(scene, t0 + j * h, h, y, prm, M, A, a, b, y_new, k1, k2, k3, k4, tmp)
-            y, y_new = y_new, y
-            status = observe(probe, n_peak, y, bound, peaks)
+            # the last sub-step ends on the node itself, so the forcing there is exact
+            t_end = t_nodes[node + 1] if j == nsub - 1 else t0 + (j + 1) * h
+            f_mid = forcing(scene, t0 + j * h + 0.5 * h, prm)
+            f_end = forcing(scene, t_end, prm)
+            for stage in range(N_STAGES):
+                f0, f1 = f_start if stage == 0 else (f_end if stage == N_STAGES - 1 else f_mid)
+                ko = stage * ny
+                # z = y, y + h/2 k1, y + h/2 k2, y + h k3 (the loops are written out here:
+                # a helper that numba does not inline costs a call per stage)
+                if stage == 0:
+                    for i in range(ny):
+                        z[i] = y[i]
+                else:
+                    c = h if stage == N_STAGES - 1 else 0.5 * h
+                    for i in range(ny):
+                        z[i] = y[i] + c * k[ko - ny + i]
+                for i in range(nq):
+                    k[ko + i] = z[nq + i]
+                if scene == PRESCRIBED:
+                    prescribed_rates(f0, f1, d, z, 0, z, nq, A, b, k, ko + nq)
+                else:
+                    torque_rates(f0, d, j_eff, z, 0, z, nq, M, A, a, b, k, ko + nq)
+            for i in range(ny):
+                y[i] = y[i] + h / 6.0 * (k[i] + 2.0 * (k[ny + i] + k[2 * ny + i]) + k[3 * ny + i])
+            f_start = f_end  # stage 1 of the next step
+            status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
             if status != OK:
                 return status
-        if save_rows[k + 1] >= 0:
-            store(probe, y, save_rows[k + 1], samples)
+        if save_rows[node + 1] >= 0:
+            store_support(probe, lo, hi, y, save_rows[node + 1], samples)
     return OK

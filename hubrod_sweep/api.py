@@ -1,0 +1,276 @@
+"""Run a study from Python: ``hubrod_sweep.run("study.toml", N=8) -> xarray.Dataset``.
+
+The command line (``hubrod_sweep.cli``) is a thin layer over :func:`prepare` and
+:func:`execute`.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from hubrod_sweep import casestore, netcdf, scenes, sweep
+from hubrod_sweep.config import ConfigError, Study, load_study
+from hubrod_sweep.dataset import Layout, build_dataset, make_layout
+from hubrod_sweep.grid import Grid, make_grid, plan_chunks
+from hubrod_sweep.kernels.status import describe
+from hubrod_sweep.progress import Progress, format_seconds
+
+# Directory of the default output file results/<name>.nc (relative to the working directory).
+RESULTS_DIR = "results"
+# Suffix of the sidecar directory that holds an unfinished run's chunks next to the output
+# (results/x.nc -> results/x.ckpt/).
+SIDECAR_SUFFIX = ".ckpt"
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A validated study with its case grid and output layout; nothing has run yet."""
+
+    study: Study
+    grid: Grid
+    layout: Layout
+
+
+@dataclass
+class RunSummary:
+    """What a run did: cases, how many were reused, wall time, outcome counts, output file."""
+
+    name: str
+    n_cases: int
+    reused: int
+    seconds: float
+    status_counts: dict[int, int] = field(default_factory=dict)
+    output: Path | None = None
+
+    @property
+    def failed(self) -> int:
+        """Cases with a non-zero status."""
+        return sum(k for code, k in self.status_counts.items() if code != 0)
+
+    def line(self) -> str:
+        """One line for the terminal: cases, wall time, rate, failures by status, output."""
+        run = self.n_cases - self.reused
+        rate = f", {run / self.seconds:.1f} cases/s" if self.seconds > 0 and run else ""
+        reused = f" ({self.reused} reused from an interrupted run)" if self.reused else ""
+        noun = "case" if self.n_cases == 1 else "cases"
+        text = f"{self.name}: {self.n_cases} {noun}{reused} in {format_seconds(self.seconds)}"
+        if self.failed:
+            parts = [
+                f"{k} {describe(code)} (status {code})"
+                for code, k in sorted(self.status_counts.items())
+                if code != 0
+            ]
+            outcome = f"{self.failed} failed: " + "; ".join(parts)
+        else:
+            outcome = "all ok"
+        where = f" -> {self.output}" if self.output else ""
+        return f"{text}{rate}; {outcome}{where}"
+
+
+def prepare(study: str | os.PathLike | Mapping | Study, **overrides: Any) -> Prepared:
+    """Validate a study and fix its grid and output layout.
+
+    Parameters
+    ----------
+    study : str, PathLike, dict or Study
+        A study file, a dict with its structure, or an already loaded study.
+    **overrides
+        Inputs replaced by bare name (see ``config.load_study``).
+
+    Returns
+    -------
+    Prepared
+
+    Raises
+    ------
+    ConfigError
+        For any invalid input.
+    """
+    if isinstance(study, Study):
+        loaded = study.replace_inputs(**overrides) if overrides else study
+    else:
+        loaded = load_study(study, **overrides)
+    grid = make_grid(loaded)
+    return Prepared(study=loaded, grid=grid, layout=make_layout(loaded, grid))
+
+
+def output_path(study: Study, output: str | os.PathLike | None = None) -> Path:
+    """The output file: ``output``, else ``[study].output``, else ``results/<name>.nc``."""
+    if output is not None:
+        return Path(output)
+    if study.info.output:
+        return Path(study.info.output)
+    return Path(RESULTS_DIR) / f"{study.info.name}.nc"
+
+
+def sidecar(path: Path) -> Path:
+    """Directory holding the finished chunks of an unfinished run writing ``path``."""
+    return path.with_name(path.stem + SIDECAR_SUFFIX)
+
+
+def _check_output(study: Study, path: Path) -> None:
+    if path.is_dir():
+        raise ConfigError(study.source, "output", str(path), "is a directory, not a file")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        problem = f"cannot create the output directory ({exc.strerror or exc})"
+        raise ConfigError(study.source, "output", str(path), problem) from None
+    if not os.access(path.parent, os.W_OK):
+        raise ConfigError(study.source, "output", str(path), "output directory is not writable")
+
+
+def execute(
+    prepared: Prepared,
+    output: str | os.PathLike | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    resume: bool = False,
+    chunk_size: int | None = None,
+    processes: bool | None = None,
+) -> tuple[xr.Dataset | None, RunSummary]:
+    """Run a prepared study; write it to ``output`` if given.
+
+    Parameters
+    ----------
+    prepared : Prepared
+    output : str or PathLike, optional
+        NetCDF file to write (temporary name, then rename). Without it nothing is written
+        and the Dataset is assembled in memory.
+    workers : int, optional
+        Local workers; default ``os.cpu_count()``.
+    scheduler : str, optional
+        Address of an existing dask.distributed scheduler.
+    progress : bool
+        Show a progress bar on stderr for runs longer than a couple of seconds.
+    resume : bool
+        Reuse the chunks an interrupted run writing the same ``output`` finished.
+    chunk_size : int, optional
+        Cases per chunk (default: chosen per group from the estimated case cost).
+    processes : bool, optional
+        Local workers are processes (True) or threads (False); by default processes when
+        there are several workers and the run is long (``sweep.choose_processes``).
+
+    Returns
+    -------
+    (Dataset or None, RunSummary)
+        The Dataset (opened lazily from ``output`` when one is written).
+    """
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    start = time.perf_counter()
+    study, grid, layout = prepared.study, prepared.grid, prepared.layout
+    path = Path(output) if output is not None else None
+    if path is not None:
+        _check_output(study, path)
+    if processes is None:
+        processes = sweep.choose_processes(grid, workers)
+    with sweep.connect(workers, scheduler, processes) as client:
+        threads = sum(client.nthreads().values())
+        chunks = plan_chunks(grid, threads, chunk_size)
+        if path is not None:
+            store: Any = casestore.DiskStore(layout, sidecar(path), chunks, resume)
+        else:
+            store = casestore.MemoryStore(layout, chunks)
+        reused = sum(store.chunks[c].size for c in store.done)
+        bar = Progress(grid.n_cases, enabled=progress, done=reused)
+        try:
+            sweep.execute(client, layout, store, bar.advance)
+        except scenes.StabilityError as exc:  # an input error that a worker found
+            bar.close()
+            store.close(remove=True)
+            raise ConfigError(study.source, exc.key, exc.value, exc.problem) from None
+        except BaseException:
+            bar.close()
+            store.close(remove=False)  # a DiskStore stays for --resume
+            raise
+    bar.close()
+    summary = RunSummary(
+        name=study.info.name,
+        n_cases=grid.n_cases,
+        reused=reused,
+        seconds=time.perf_counter() - start,
+        status_counts=casestore.status_counts(store, grid.n_cases),
+        output=path,
+    )
+    if path is None:
+        n = grid.n_cases
+        ds = build_dataset(layout, {name: store.read(name, 0, n) for name in layout.variables})
+        return ds, summary
+    try:
+        netcdf.write_netcdf(layout, store, path)
+    except BaseException:
+        store.close(remove=False)
+        raise
+    store.close(remove=True)
+    summary.seconds = time.perf_counter() - start
+    return xr.open_dataset(path, engine="netcdf4"), summary
+
+
+def run(
+    study: str | os.PathLike | Mapping | Study,
+    output: str | os.PathLike | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    *,
+    resume: bool = False,
+    chunk_size: int | None = None,
+    processes: bool | None = None,
+    **overrides: Any,
+) -> xr.Dataset:
+    """Run a study and return its labelled Dataset.
+
+    Parameters
+    ----------
+    study : str, PathLike, dict or Study
+        A study file, or a dict with the TOML's structure.
+    output : str or PathLike, optional
+        Write the NetCDF file here; by default nothing is written.
+    workers : int, optional
+        Local parallel workers (threads); default the machine's cores.
+    scheduler : str, optional
+        Run on an existing dask.distributed scheduler (``tcp://host:port``).
+    progress : bool
+        Progress bar on stderr for runs longer than a couple of seconds.
+    resume : bool
+        With ``output``: continue an interrupted run of the same study.
+    chunk_size : int, optional
+        Cases per dask task (default: about a quarter second of work).
+    processes : bool, optional
+        Local workers are processes (True) or threads (False); by default processes for
+        long runs on several workers.
+    **overrides
+        Inputs replaced by bare name, e.g. ``N=8``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims: the swept keys in study order, then ``tau``/``mode`` (and ``mode_index``).
+        When ``output`` is given, the Dataset is opened lazily from that file.
+
+    Raises
+    ------
+    ConfigError
+        For invalid input.
+    """
+    prepared = prepare(study, **overrides)
+    ds, _ = execute(
+        prepared,
+        output=output,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        resume=resume,
+        chunk_size=chunk_size,
+        processes=processes,
+    )
+    return ds

@@ -1,0 +1,208 @@
+"""The command line: ``python -m hubrod_sweep STUDY.toml [options]`` (see CONTRACT.md).
+
+``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot`` will be one)
+goes to that handler; anything else is a study file run by :func:`run_study`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from hubrod_sweep import __version__, api
+from hubrod_sweep.config import ConfigError
+from hubrod_sweep.grid import describe
+
+PROG = "python -m hubrod_sweep"
+EXIT_OK = 0  # the run finished (diverged cases only show in their status)
+EXIT_FAILED = 1  # the run itself failed
+EXIT_INVALID = 2  # invalid input: study file, option or output path
+EXIT_INTERRUPTED = 130  # stopped by Ctrl-C; finished chunks are kept for --resume
+
+# First-argument subcommands -> handler(argv) -> exit status; others are study files.
+SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {}
+
+DESCRIPTION = """\
+Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
+the swept inputs, in the order the file lists them), in parallel on dask workers, written
+to one labelled NetCDF file."""
+
+EPILOG = f"""\
+output file:
+  --output PATH if given, else [study].output from the study file, else
+  results/<study name>.nc (relative to the working directory). The parent directory is
+  created. The file is written under a temporary name next to it and renamed when
+  complete, so it never exists half-written. While a run is going, finished chunks are
+  kept in <output stem>.ckpt/ (removed once the file is written).
+
+exit status:
+  {EXIT_OK}    the run finished; cases that diverged are not failures of the run, they get a
+       non-zero `status` in the output (the summary line counts them)
+  {EXIT_FAILED}    the run itself failed (worker error, scheduler unreachable, disk full, ...)
+  {EXIT_INVALID}    invalid input: one line on stderr naming the file, key, value and problem
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C): rerun with --resume to continue
+
+examples:
+  {PROG} studies/example_sweep.toml
+  {PROG} studies/example_sweep.toml --dry-run
+  {PROG} big.toml --output /scratch/big.nc --workers 8 --quiet
+  {PROG} big.toml --scheduler tcp://10.0.0.5:8786"""
+
+
+class _UsageError(Exception):
+    """A bad command line (raised instead of argparse's usage-and-exit)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(message)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, not {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the study runner."""
+    parser = _Parser(
+        prog=PROG,
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("study", metavar="STUDY.toml", help="the study file to run")
+    parser.add_argument(
+        "--output",
+        metavar="PATH",
+        help="NetCDF file to write (default: [study].output, else results/<name>.nc)",
+    )
+    parser.add_argument(
+        "--workers",
+        metavar="K",
+        type=_positive_int,
+        help="local parallel workers (default: the machine's cores); ignored with --scheduler",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing dask.distributed scheduler, e.g. tcp://host:8786 (its "
+        "workers need hubrod_sweep installed)",
+    )
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument(
+        "--processes",
+        dest="processes",
+        action="store_const",
+        const=True,
+        help="local workers are processes (one thread each); the default for runs "
+        "estimated at 20 s or more of one-core work",
+    )
+    kind.add_argument(
+        "--threads",
+        dest="processes",
+        action="store_const",
+        const=False,
+        help="local workers are threads of this process; the default for shorter runs",
+    )
+    parser.add_argument(
+        "--chunk-size",
+        metavar="C",
+        type=_positive_int,
+        help="cases per dask task (default: about 0.25 s of work per task)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run writing the same output: chunks kept in "
+        "<output stem>.ckpt/ from a run of the same study are reused, the rest are run "
+        "(without a matching record the whole grid runs)",
+    )
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="validate the study, print the case count, the grid and the output path; run nothing",
+    )
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar (it shows only on a terminal, for runs longer than a couple of "
+        "seconds); the one-line summary is still printed",
+    )
+    parser.add_argument("--version", action="version", version=f"hubrod_sweep {__version__}")
+    return parser
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _dry_run(prepared: api.Prepared, output: str) -> None:
+    study, layout = prepared.study, prepared.layout
+    print(f"study {study.info.name} from {study.source}: store = {study.info.store!r}")
+    for line in describe(prepared.grid):
+        print(line)
+    print(f"variables: {', '.join(layout.variables)}")
+    print(f"output: {output}")
+
+
+def run_study(argv: Sequence[str]) -> int:
+    """Run (or with --dry-run describe) a study from command-line arguments.
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The arguments after the program name.
+
+    Returns
+    -------
+    int
+        Exit status: 0 ok, 1 run failed, 2 invalid input, 130 interrupted.
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except _UsageError as exc:
+        print(f"error: {_one_line(exc)} (see {PROG} --help)", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        prepared = api.prepare(args.study)
+        path = api.output_path(prepared.study, args.output)
+        if args.dry_run:
+            _dry_run(prepared, str(path))
+            return EXIT_OK
+        ds, summary = api.execute(
+            prepared,
+            output=path,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet and sys.stderr.isatty(),
+            resume=args.resume,
+            chunk_size=args.chunk_size,
+            processes=args.processes,
+        )
+        ds.close()
+    except ConfigError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("error: interrupted; rerun with --resume to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+    print(summary.line())
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m hubrod_sweep`` and the ``hubrod-sweep`` script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        return SUBCOMMANDS[argv[0]](argv[1:])
+    return run_study(argv)

@@ -1,0 +1,94 @@
+"""A one-line progress bar on stderr: cases done of total, rate and time left."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+# The bar appears only once a run has taken this long [s], so short runs stay silent.
+SHOW_AFTER = 2.0
+# Least time between two redraws [s].
+REDRAW_EVERY = 0.2
+# Width of the bar itself, in characters.
+BAR_WIDTH = 28
+
+
+def format_seconds(seconds: float) -> str:
+    """``"4.2 s"``, ``"3m05s"`` or ``"2h07m"``."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    minutes, secs = divmod(int(round(seconds)), 60)
+    if minutes < 60:
+        return f"{minutes}m{secs:02d}s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m"
+
+
+class Progress:
+    """Counts finished cases and redraws a bar on ``stream`` when enabled.
+
+    Parameters
+    ----------
+    total : int
+        Cases in the run.
+    enabled : bool
+        Draw the bar at all (callers pass False for ``--quiet`` or a non-terminal stderr).
+    done : int
+        Cases already finished (a resumed run).
+    stream : text stream, optional
+        Where to draw; stderr by default.
+    show_after : float
+        Seconds before the bar first appears.
+    """
+
+    def __init__(
+        self,
+        total: int,
+        enabled: bool = True,
+        done: int = 0,
+        stream: TextIO | None = None,
+        show_after: float = SHOW_AFTER,
+    ) -> None:
+        self.total, self.done, self.enabled = total, done, enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.show_after = show_after
+        self.start = time.perf_counter()
+        self._first = done
+        self._drawn = False
+        self._last = -float("inf")
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the run started."""
+        return time.perf_counter() - self.start
+
+    def line(self) -> str:
+        """The bar's text: bar, cases done/total, rate and time left."""
+        elapsed = self.elapsed
+        rate = (self.done - self._first) / elapsed if elapsed > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else float("inf")
+        filled = int(BAR_WIDTH * self.done / max(1, self.total))
+        bar = "#" * filled + "-" * (BAR_WIDTH - filled)
+        eta = format_seconds(left) if left != float("inf") else "?"
+        return f"[{bar}] {self.done}/{self.total} cases  {rate:.1f} cases/s  ETA {eta}"
+
+    def advance(self, cases: int) -> None:
+        """Record ``cases`` more finished cases and redraw if due."""
+        self.done += cases
+        if not self.enabled:
+            return
+        now = self.elapsed
+        if now < self.show_after or (now - self._last < REDRAW_EVERY and self.done < self.total):
+            return
+        self._last = now
+        self.stream.write("\r" + self.line())
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """End the bar's line (if it was drawn)."""
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False

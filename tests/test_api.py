@@ -1,0 +1,130 @@
+"""The Python API: run(study, **overrides), output rules, resume of an interrupted run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import ClassVar
+
+import pytest
+import xarray as xr
+
+import hubrod_sweep
+from hubrod_sweep import api, casestore, scenes
+from hubrod_sweep.config import ConfigError, load_study
+from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
+
+SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.2, 0.3], "beta": [0.5, 1.0]})
+
+
+def test_run_writes_nothing_without_output(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    ds = hubrod_sweep.run(SWEEP, workers=2)
+    assert isinstance(ds, xr.Dataset) and ds.tip_v.dims == ("alpha", "beta", "tau")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_overrides_replace_inputs_and_drop_their_axis(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(
+        '[study]\nname = "s"\nscene = "prescribed"\n[time]\nt_end = 2.0\n'
+        "[sweep]\nalpha = [0.0, 0.1]\nN = [2, 3]\n"
+    )
+    ds = hubrod_sweep.run(path, workers=1, N=2, gamma0=0.3)
+    assert ds.tip_v.dims == ("alpha", "tau") and ds.attrs["N"] == 2
+    assert ds.attrs["gamma0"] == 0.3 and ds.attrs["study_file"] == str(path)
+    with pytest.raises(ConfigError, match=r"overrides\.beta"):
+        hubrod_sweep.run(path, beta=2.0)
+
+
+def test_output_path_rule():
+    s = load_study(PRESCRIBED)
+    assert api.output_path(s) == Path("results/small.nc")
+    assert api.output_path(s, "x/y.nc") == Path("x/y.nc")
+    with_output = load_study(study(PRESCRIBED, study={"output": "out/here.nc"}))
+    assert api.output_path(with_output) == Path("out/here.nc")
+    assert api.output_path(with_output, "else.nc") == Path("else.nc")
+
+
+def test_output_creates_the_directory_and_removes_the_sidecar(tmp_path):
+    path = tmp_path / "deep" / "er" / "out.nc"
+    with hubrod_sweep.run(SWEEP, output=path, workers=2) as ds:
+        assert ds.sizes["alpha"] == 4
+    assert [p.name for p in path.parent.iterdir()] == ["out.nc"]
+
+
+def test_output_that_is_a_directory_is_an_input_error(tmp_path):
+    with pytest.raises(ConfigError, match="is a directory"):
+        hubrod_sweep.run(PRESCRIBED, output=tmp_path)
+
+
+class _Interrupt(casestore.DiskStore):
+    """A disk store whose run is interrupted after ``limit`` chunks."""
+
+    limit = 3
+
+    def write(self, chunk_id, results):
+        if len(self.done) >= self.limit:
+            raise KeyboardInterrupt
+        super().write(chunk_id, results)
+
+
+class _Counting(casestore.DiskStore):
+    """A disk store that records the chunks written into it."""
+
+    ran: ClassVar[list] = []
+
+    def write(self, chunk_id, results):
+        self.ran.append(chunk_id)
+        super().write(chunk_id, results)
+
+
+def test_resume_reuses_finished_chunks_and_gives_the_same_file(tmp_path, monkeypatch):
+    path = tmp_path / "out.nc"
+    reference = hubrod_sweep.run(SWEEP, workers=1)
+    monkeypatch.setattr(casestore, "DiskStore", _Interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        hubrod_sweep.run(SWEEP, output=path, workers=2, chunk_size=1)
+    assert not path.exists() and api.sidecar(path).is_dir()
+    monkeypatch.undo()
+
+    monkeypatch.setattr(casestore, "DiskStore", _Counting)
+    prepared = api.prepare(SWEEP)
+    ds, summary = api.execute(prepared, output=path, workers=2, resume=True)
+    assert summary.reused == _Interrupt.limit and len(_Counting.ran) == 8 - _Interrupt.limit
+    assert "reused" in summary.line() and not api.sidecar(path).exists()
+    assert_same_arrays(reference, ds)
+    ds.close()
+
+
+def test_resume_of_another_study_starts_over(tmp_path, monkeypatch):
+    path = tmp_path / "out.nc"
+    monkeypatch.setattr(casestore, "DiskStore", _Interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        hubrod_sweep.run(SWEEP, output=path, workers=1, chunk_size=1)
+    monkeypatch.undo()
+    other = study(SWEEP, system={"delta": 0.2})
+    ds, summary = api.execute(api.prepare(other), output=path, workers=1, resume=True)
+    assert summary.reused == 0
+    assert_same_arrays(hubrod_sweep.run(other, workers=1), ds)
+    ds.close()
+
+
+def test_summary_line_counts_failures_by_status():
+    summary = api.RunSummary("s", 10, 0, 2.0, {0: 7, 2: 3}, Path("o.nc"))
+    line = summary.line()
+    assert "10 cases" in line and "3 failed" in line and "status 2" in line and "o.nc" in line
+    assert "all ok" in api.RunSummary("s", 1, 0, 0.5, {0: 1}).line()
+
+
+def test_a_stability_error_from_a_worker_is_an_input_error(monkeypatch):
+    def unstable(scene, inputs, **options):
+        raise scenes.StabilityError("time.dt", 0.5, "beyond the limit")
+
+    monkeypatch.setattr(scenes, "simulate", unstable)
+    with pytest.raises(ConfigError, match=r"time\.dt = 0\.5: beyond the limit"):
+        hubrod_sweep.run(PRESCRIBED, workers=1)
+
+
+def test_workers_must_be_positive():
+    with pytest.raises(ValueError, match="workers"):
+        hubrod_sweep.run(PRESCRIBED, workers=0)

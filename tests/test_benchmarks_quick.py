@@ -1,0 +1,71 @@
+"""The benchmarks' quick modes run to the end and write their tables (not their figures' values).
+
+Each script runs in a fresh interpreter, as it is meant to be run, with its output sent to a
+temporary directory.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks"
+# Generous: a quick run takes seconds, plus the numba compile of a cold cache.
+TIMEOUT_SECONDS = 600
+WP_CASES = ("fig05_N4", "fig05_N12", "fig08_N4")
+
+
+def run_quick(script: str, out: pathlib.Path, *extra: str) -> str:
+    res = subprocess.run(
+        [sys.executable, str(BENCH / script), "--quick", "--out", str(out), *extra],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_SECONDS,
+        check=False,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res.stdout
+
+
+def read_csv(path: pathlib.Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_work_precision_quick_writes_tables_figures_and_summary(tmp_path):
+    run_quick("work_precision.py", tmp_path)
+    for case in WP_CASES:
+        rows = read_csv(tmp_path / f"work_precision_{case}.csv")
+        methods = {r["method"] for r in rows}
+        assert {"rk4", "newmark", "RK45", "DOP853", "LSODA"} <= methods
+        assert ("modal" in methods) == case.startswith("fig05")
+        assert all(float(r["seconds"]) > 0 for r in rows)
+        assert (tmp_path / f"work_precision_{case}.png").stat().st_size > 0
+    summary = json.loads((tmp_path / "work_precision_summary.json").read_text())
+    assert summary["quick"] is True
+    assert set(summary["times_at_target_seconds"]) == set(WP_CASES)
+    assert "fig05_N12: rk4 / modal" in summary["ratios"]
+
+
+def test_spatial_error_quick_writes_tables(tmp_path):
+    run_quick("spatial_error.py", tmp_path)
+    spatial = read_csv(tmp_path / "spatial_error.csv")
+    assert {r["case"] for r in spatial} == {"fig05", "fig08"}
+    cheapest = read_csv(tmp_path / "spatial_error_cheapest.csv")
+    assert len(cheapest) == 6  # 2 cases x 3 targets
+    assert (tmp_path / "spatial_error.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("script", ["rk4_roofline.py", "kernel_speed.py"])
+def test_other_benchmarks_quick_write_json(tmp_path, script):
+    run_quick(script, tmp_path)
+    outputs = list(tmp_path.glob("*.json"))
+    assert len(outputs) == 1
+    assert json.loads(outputs[0].read_text())
