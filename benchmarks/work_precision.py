@@ -1,0 +1,339 @@
+"""Work-precision diagrams: time per case against relative tip error, every method side by side.
+
+Run on demand from the repository root:
+
+    python benchmarks/work_precision.py [--wait-idle 600]   (about 10 minutes)
+    python benchmarks/work_precision.py --quick --out DIR    (a few seconds: tiny ladders)
+
+Writes, per case (fig05_N4, fig05_N12, fig08_N4; see ``precision_common``):
+``work_precision_<case>.csv`` (one row per run) and ``work_precision_<case>.png`` (log-log,
+error on x, time per case on y, one curve per method); and ``work_precision_summary.json``
+with the time each method needs at a relative error of 1e-6 (log-log interpolation on its
+Pareto front) and the ratios asked for in issue 7. The results directory is
+``results/benchmarks`` unless ``--out`` says otherwise.
+
+Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, for the
+prescribed scene, modal (ladders of dt), all through ``scenes.simulate``; scipy's RK45,
+DOP853 and LSODA on a plain numpy right-hand side at a ladder of rtol (atol = rtol times
+the case's largest |tip|). The engine's steps land on every sample, so its dt is
+save_dt / m for whole m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+import precision_common as pc
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT_DIR = ROOT / "results" / "benchmarks"
+# The error at which times are compared.
+TARGET_ERROR = 1e-6
+# Targets of issue 7 (ratios of times at TARGET_ERROR).
+TARGET_RK4_VS_DOP853 = {"fig05_N4": 300.0, "fig08_N4": 100.0}
+TARGET_MODAL_VS_RK4 = {"fig05_N12": 10.0}
+# Ladders. Engine: dt = save_dt / m. RK4 starts at the smallest stable m and multiplies it
+# by these factors; Newmark and modal use the m listed.
+RK4_FACTORS = (1.0, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0)
+NEWMARK_M = (1, 2, 4, 8, 16, 32, 64, 128)
+MODAL_M = (1, 2, 4, 8)
+# scipy: rtol ladders (half decades around the target error).
+RTOLS = (1e-3, 1e-4, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 1e-9, 1e-10)
+# RK45 (fifth order) gets slow at tight tolerances; its ladder stops here.
+RK45_TIGHTEST = 1e-9
+SCIPY_METHODS = ("RK45", "DOP853", "LSODA")
+# Quick mode: tiny ladders on a short interval.
+QUICK_T_END = 1.0
+QUICK_RK4_FACTORS = (1.0, 2.0)
+QUICK_NEWMARK_M = (4, 8)
+QUICK_MODAL_M = (1, 2)
+QUICK_RTOLS = (1e-5, 1e-7)
+QUICK_REPEATS = 1
+# Marker and colour per method in the diagrams.
+STYLE = {
+    "rk4": ("o", "C0"),
+    "newmark": ("s", "C1"),
+    "modal": ("D", "C2"),
+    "RK45": ("v", "C3"),
+    "DOP853": ("^", "C4"),
+    "LSODA": ("x", "C5"),
+}
+CSV_FIELDS = (
+    "case",
+    "method",
+    "knob",
+    "value",
+    "steps_or_nfev",
+    "error",
+    "seconds",
+    "repeats",
+    "other_load",
+)
+
+
+def engine_ladder(case: pc.Case, method: str, quick: bool) -> list[int]:
+    """The m (dt = save_dt / m) of one engine method for ``case``."""
+    save_dt = case.inputs["save_dt"]
+    if method == "rk4":
+        m_min = 1
+        while not pc.rk4_stable(case, save_dt / m_min):
+            m_min += 1
+        factors = QUICK_RK4_FACTORS if quick else RK4_FACTORS
+        return sorted({math.ceil(m_min * f) for f in factors})
+    if method == "newmark":
+        return list(QUICK_NEWMARK_M if quick else NEWMARK_M)
+    return list(QUICK_MODAL_M if quick else MODAL_M)
+
+
+def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]:
+    """Every run of one case: the table rows and the reference's description."""
+    ref = pc.reference(case)
+    scale = pc.tip_scale(ref)
+    repeats = QUICK_REPEATS if quick else pc.REPEATS
+    # quick runs only check that everything runs: no long batches, no load checks
+    batch = 0.0 if quick else pc.MIN_BATCH_SECONDS
+    retries = 0 if quick else pc.LOAD_RETRIES
+    rows = []
+    idle = pc.wait_for_idle(wait)
+
+    def add(method, knob, value, steps, out, seconds, n, load):
+        err = pc.tip_error(out["tip_v"], out["tip_w"], ref["tip_v"], ref["tip_w"])
+        rows.append(
+            {
+                "case": case.name,
+                "method": method,
+                "knob": knob,
+                "value": value,
+                "steps_or_nfev": steps,
+                "error": err,
+                "seconds": seconds,
+                "repeats": n,
+                "other_load": load,
+            }
+        )
+        print(
+            f"  {case.name:10s} {method:8s} {knob}={value:<10.4g} error {err:9.3e}  "
+            f"{1e3 * seconds:10.3f} ms  ({steps} {'steps' if knob == 'dt' else 'evals'}, "
+            f"{n} repeats, other load {load:.2f} cores)",
+            flush=True,
+        )
+
+    methods = ["rk4", "newmark"] + (["modal"] if case.scene == "prescribed" else [])
+    for method in methods:
+        for m in engine_ladder(case, method, quick):
+            dt = case.inputs["save_dt"] / m
+            seconds, n, out, load = pc.timed(
+                lambda dt=dt, method=method: pc.run_engine(case, method, dt),
+                repeats,
+                min_batch=batch,
+                retries=retries,
+            )
+            add(method, "dt", dt, pc.engine_steps(case, dt), out, seconds, n, load)
+    for method in SCIPY_METHODS:
+        for rtol in QUICK_RTOLS if quick else RTOLS:
+            if method == "RK45" and rtol < RK45_TIGHTEST:
+                continue
+            seconds, n, out, load = pc.timed(
+                lambda rtol=rtol, method=method: pc.run_scipy(case, method, rtol, rtol * scale),
+                repeats,
+                min_batch=batch,
+                retries=retries,
+            )
+            add(method, "rtol", rtol, out["nfev"], out, seconds, n, load)
+    info = {
+        "reference": ref["how"],
+        "reference_check": ref["check"],
+        "reference_check_difference": ref["check_difference"],
+        "atol_scale": scale,
+        "idle_fraction_before": idle,
+    }
+    return rows, info
+
+
+def pareto(rows: list[dict]) -> list[tuple[float, float]]:
+    """(error, seconds) of the runs no other run beats on both, by increasing error."""
+    pts = sorted((r["error"], r["seconds"]) for r in rows if np.isfinite(r["error"]))
+    front = []
+    for err, sec in pts:
+        if not front or sec < front[-1][1]:
+            front.append((err, sec))
+    return front
+
+
+def time_at(rows: list[dict], target: float = TARGET_ERROR) -> dict:
+    """Seconds a method needs for relative error ``target``, from its Pareto front.
+
+    Interpolated log-log between the two front points around the target; if every run is
+    more accurate than the target, the cheapest run's time (an upper bound: the method
+    cannot be run cheaper, e.g. RK4 at its stability limit or the modal method at one step
+    per sample); NaN if no run reaches the target.
+    """
+    front = pareto(rows)
+    if not front or front[0][0] > target:
+        return {"seconds": math.nan, "kind": "not reached"}
+    if front[-1][0] <= target:
+        return {"seconds": front[-1][1], "kind": "bound (cheapest run is more accurate)"}
+    for (e0, s0), (e1, s1) in itertools.pairwise(front):
+        if e0 <= target <= e1:
+            w = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            sec = math.exp(math.log(s0) + w * (math.log(s1) - math.log(s0)))
+            return {"seconds": sec, "kind": "interpolated", "between": [[e0, s0], [e1, s1]]}
+    return {"seconds": math.nan, "kind": "not reached"}
+
+
+def write_table(path: pathlib.Path, rows: list[dict]) -> None:
+    """One CSV row per run."""
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: r[k] for k in CSV_FIELDS})
+
+
+def plot(path: pathlib.Path, case: pc.Case, rows: list[dict]) -> None:
+    """Log-log work-precision diagram of one case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 5.0))
+    for method, (marker, colour) in STYLE.items():
+        pts = [(r["error"], r["seconds"]) for r in rows if r["method"] == method]
+        pts = [(e, s) for e, s in pts if np.isfinite(e) and e > 0]
+        if not pts:
+            continue
+        # ordered by the knob (dt or rtol), as the runs were made
+        err, sec = zip(*pts, strict=True)
+        ax.loglog(err, sec, marker=marker, color=colour, label=method)
+    ax.axvline(TARGET_ERROR, color="0.6", linestyle="--", linewidth=1)
+    ax.set_xlabel("relative tip error (max over samples of |error| / max |tip|)")
+    ax.set_ylabel("time per case [s] (median, compile excluded)")
+    tau_end = case.inputs["t_end"]
+    ax.set_title(f"{case.name}: {case.scene} scene, N = {case.n}, tau in [0, {tau_end:g}]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def summarise(all_rows: dict, infos: dict, quick: bool) -> dict:
+    """Times at TARGET_ERROR per case and method, and the ratios of issue 7."""
+    times = {}
+    for name, rows in all_rows.items():
+        methods = sorted({r["method"] for r in rows})
+        times[name] = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
+
+    def ratio(name, slow, fast):
+        if name not in times or slow not in times[name] or fast not in times[name]:
+            return math.nan
+        return times[name][slow]["seconds"] / times[name][fast]["seconds"]
+
+    ratios = {}
+    for name in all_rows:
+        ratios[f"{name}: DOP853 / rk4"] = ratio(name, "DOP853", "rk4")
+        if "modal" in times[name]:
+            ratios[f"{name}: rk4 / modal"] = ratio(name, "rk4", "modal")
+    # the same ratio with the rk4 time of the kernel alone (no per-case Python work in
+    # scenes.simulate): what a caller that keeps the model and grid between cases sees
+    for name, info in infos.items():
+        at = info.get("rk4_at_target") or {}
+        if at and "DOP853" in times[name]:
+            dop = times[name]["DOP853"]["seconds"]
+            ratios[f"{name}: DOP853 / rk4 kernel alone"] = dop / at["kernel_seconds"]
+    targets = {}
+    for name, goal in TARGET_RK4_VS_DOP853.items():
+        targets[f"{name}: DOP853 / rk4 >= {goal:g}"] = ratio(name, "DOP853", "rk4") >= goal
+    for name, goal in TARGET_MODAL_VS_RK4.items():
+        targets[f"{name}: rk4 / modal >= {goal:g}"] = ratio(name, "rk4", "modal") >= goal
+    return {
+        "quick": quick,
+        "target_error": TARGET_ERROR,
+        "times_at_target_seconds": times,
+        "ratios": ratios,
+        "targets_met": targets,
+        "cases": infos,
+    }
+
+
+def rk4_overhead(case: pc.Case, rows: list[dict], quick: bool) -> dict:
+    """The rk4 run used at the target: its time through scenes.simulate and in the kernel.
+
+    The difference is the per-case Python work of ``scenes.simulate`` (model, grid,
+    output packing), which the kernel does not see.
+    """
+    ok = [r for r in rows if r["method"] == "rk4" and r["error"] <= TARGET_ERROR]
+    if not ok:
+        return {}
+    best = min(ok, key=lambda r: r["seconds"])
+    kernel_s, _, _, _ = pc.timed(
+        pc.kernel_call(case, best["value"]),
+        min_batch=0.0 if quick else pc.MIN_BATCH_SECONDS,
+        retries=0 if quick else pc.LOAD_RETRIES,
+    )
+    return {
+        "dt": best["value"],
+        "error": best["error"],
+        "case_seconds": best["seconds"],
+        "kernel_seconds": kernel_s,
+        "python_overhead_seconds": best["seconds"] - kernel_s,
+    }
+
+
+def main(argv=None) -> int:
+    """Run the benchmark; returns the exit status."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="tiny ladders, short interval")
+    parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
+    parser.add_argument("--cases", nargs="*", help="only these cases")
+    parser.add_argument(
+        "--wait-idle",
+        type=float,
+        default=0.0,
+        help="before each case, wait up to this many seconds for an idle CPU",
+    )
+    args = parser.parse_args(argv)
+    all_cases = pc.cases(QUICK_T_END if args.quick else None)
+    names = args.cases or list(all_cases)
+    args.out.mkdir(parents=True, exist_ok=True)
+    all_rows, infos = {}, {}
+    for name in names:
+        case = all_cases[name]
+        print(f"{name}: {case.scene}, N = {case.n}", flush=True)
+        rows, info = run_case(case, args.quick, args.wait_idle)
+        if case.scene == "prescribed":
+            # the modal method at a step RK4 refuses (one step per sample)
+            info["modal_at_save_dt"] = next(
+                (r["error"] for r in rows if r["method"] == "modal" and r["value"] == pc.SAVE_DT),
+                math.nan,
+            )
+            info["rk4_stable_at_save_dt"] = pc.rk4_stable(case, pc.SAVE_DT)
+        info["rk4_at_target"] = rk4_overhead(case, rows, args.quick)
+        all_rows[name], infos[name] = rows, info
+        write_table(args.out / f"work_precision_{name}.csv", rows)
+        plot(args.out / f"work_precision_{name}.png", case, rows)
+    summary = summarise(all_rows, infos, args.quick)
+    (args.out / "work_precision_summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"\ntime at relative error {TARGET_ERROR:g}:")
+    for name, per in summary["times_at_target_seconds"].items():
+        for method, t in per.items():
+            print(f"  {name:10s} {method:8s} {1e3 * t['seconds']:10.3f} ms  ({t['kind']})")
+    print("ratios:")
+    for key, value in summary["ratios"].items():
+        print(f"  {key:40s} {value:9.1f}")
+    for key, ok in summary["targets_met"].items():
+        print(f"  target {key}: {'met' if ok else 'MISSED'}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
