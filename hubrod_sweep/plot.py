@@ -222,3 +222,30 @@ def plot_file(path: str | Path, output_dir: str | Path | None = None) -> list[Pa
             plt.close(fig)
             written.append(target)
     return written
+
+
+def main(argv: list[str]) -> int:
+    """``python -m hubrod_sweep plot FILE.nc [FILE.nc ...] [--output-dir DIR]``.
+
+    Returns the exit status: 0, or 2 when a file cannot be read (one line on stderr).
+    """
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(
+        prog="python -m hubrod_sweep plot",
+        description="Draw the figures of study output files (NetCDF written by hubrod_sweep): "
+        "tip trajectories, time histories, Campbell diagrams, frequency curves. "
+        "Writes <name>_<kind>.png beside each file or into --output-dir.",
+    )
+    parser.add_argument("files", nargs="+", metavar="FILE.nc", help="study output files")
+    parser.add_argument("--output-dir", metavar="DIR", help="where to write the PNG files")
+    args = parser.parse_args(argv)
+    for name in args.files:
+        try:
+            for path in plot_file(name, args.output_dir):
+                print(path)
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"error: {name}: cannot plot: {exc}".replace("\n", " "), file=sys.stderr)
+            return 2
+    return 0

@@ -1,0 +1,71 @@
+"""Figures are drawn from the Dataset alone and show its data."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import hubrod_sweep
+from hubrod_sweep import plot
+
+SMALL = {
+    "study": {"name": "p", "scene": "prescribed"},
+    "system": {"alpha": 0.1, "delta": 0.1, "N": 2},
+    "motion": {"gamma0": 0.2, "T": 5.0},
+    "time": {"t_end": 20.0, "dt": 0.01, "save_dt": 0.05},
+}
+
+
+def test_trajectory_phases_and_history_show_the_data(tmp_path):
+    out = tmp_path / "p.nc"
+    ds = hubrod_sweep.run(SMALL, output=out, workers=1)
+    figures = plot.draw(ds)
+    assert set(figures) == {"trajectory", "history", "phases"}
+    lines = figures["trajectory"].axes[0].get_lines()
+    # four phases, coloured apart, together the whole trajectory
+    segments = [ln for ln in lines if ln.get_label() in dict(plot.PHASES)]
+    assert len(segments) == 4
+    v = np.concatenate([ln.get_xdata() for ln in segments])
+    assert set(np.round(v, 15)) == set(np.round(ds.tip_v.values, 15))
+    hist = figures["history"].axes[0].get_lines()[0]
+    np.testing.assert_array_equal(hist.get_ydata(), ds.tip_v.values)
+    written = plot.plot_file(out, tmp_path / "figs")
+    assert sorted(p.name for p in written) == ["p_history.png", "p_phases.png", "p_trajectory.png"]
+    assert all(p.stat().st_size > 10_000 for p in written)
+
+
+def test_sweep_draws_one_curve_per_case():
+    study = {**SMALL, "sweep": {"alpha": [0.0, 0.5, 1.0]}}
+    ds = hubrod_sweep.run(study, workers=1)
+    ax = plot.draw(ds)["trajectory"].axes[0]
+    curves = [ln for ln in ax.get_lines() if ln.get_label().startswith("$\\alpha$")]
+    assert len(curves) == 3
+    np.testing.assert_array_equal(curves[2].get_ydata(), ds.tip_w.sel(alpha=1.0).values)
+
+
+def test_modes_campbell_and_frequency_curves():
+    campbell = {
+        "study": {"name": "m", "scene": "modes"},
+        "system": {"alpha": 0.1, "N": 4},
+        "modes": {"count": 4},
+        "sweep": {"gamma": {"start": 0.0, "stop": 2.0, "num": 5}},
+    }
+    ds = hubrod_sweep.run(campbell, workers=1)
+    ax = plot.draw(ds)["campbell"].axes[0]
+    assert len(ax.get_lines()) >= 4
+    curve = {**campbell, "sweep": {"beta": [0.2, 0.6, 1.0], "alpha": [0.5, 1.0]}}
+    ds = hubrod_sweep.run(curve, workers=1)
+    ax = plot.draw(ds)["frequency"].axes[0]
+    first = ax.get_lines()[0]
+    np.testing.assert_array_equal(first.get_xdata(), ds.beta.values)
+    np.testing.assert_array_equal(
+        first.get_ydata(), ds.frequency.sel(alpha=0.5).isel(mode=0).values
+    )
+
+
+def test_plot_command_line(tmp_path, capsys):
+    out = tmp_path / "p.nc"
+    hubrod_sweep.run(SMALL, output=out, workers=1)
+    assert plot.main([str(out), "--output-dir", str(tmp_path / "f")]) == 0
+    assert (tmp_path / "f" / "p_trajectory.png").is_file()
+    assert plot.main([str(tmp_path / "missing.nc")]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
