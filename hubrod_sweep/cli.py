@@ -12,7 +12,8 @@ from collections.abc import Callable, Sequence
 
 from hubrod_sweep import __version__, api
 from hubrod_sweep.config import ConfigError
-from hubrod_sweep.grid import describe
+from hubrod_sweep.grid import describe, estimate_seconds
+from hubrod_sweep.progress import format_seconds
 
 PROG = "python -m hubrod_sweep"
 EXIT_OK = 0  # the run finished (diverged cases only show in their status)
@@ -20,13 +21,21 @@ EXIT_FAILED = 1  # the run itself failed
 EXIT_INVALID = 2  # invalid input: study file, option or output path
 EXIT_INTERRUPTED = 130  # stopped by Ctrl-C; finished chunks are kept for --resume
 
+
 # First-argument subcommands -> handler(argv) -> exit status; others are study files.
-SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {}
+def _plot(argv: Sequence[str]) -> int:
+    from hubrod_sweep import plot  # matplotlib only when plotting
+
+    return plot.main(list(argv))
+
+
+SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {"plot": _plot}
 
 DESCRIPTION = """\
 Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
 the swept inputs, in the order the file lists them), in parallel on dask workers, written
-to one labelled NetCDF file."""
+to one labelled NetCDF file. To draw its figures afterwards:
+python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot --help)."""
 
 EPILOG = f"""\
 output file:
@@ -149,6 +158,7 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
     for line in describe(prepared.grid):
         print(line)
     print(f"variables: {', '.join(layout.variables)}")
+    print(f"estimated work: {format_seconds(estimate_seconds(prepared.grid))} on one core")
     print(f"output: {output}")
 
 
