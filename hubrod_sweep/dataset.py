@@ -64,6 +64,13 @@ VARIABLES: dict[str, tuple[str, str, str]] = {
         "rotating-frame natural frequency mu",
         "frequencies at steady speed gamma, ascending; NaN beyond those the model has",
     ),
+    "branch_frequency": (
+        "1",
+        "rotating-frame frequency of each branch",
+        "mu of rest mode k (branch_mode) whirling forward (whirl = 1: with the hub, "
+        "|omega_k - gamma|) or backward (whirl = -1: omega_k + gamma), labelled from the "
+        "eigenvectors so that a branch can be followed through crossings",
+    ),
     "omega": (
         "1",
         "natural frequency at rest",
@@ -81,6 +88,8 @@ COORDINATES: dict[str, tuple[str, str, str]] = {
     "tau": ("1", "dimensionless time", "t sqrt(EI / (rho A L^4)), the stored samples"),
     "mode": ("1", "frequency number", "1 = lowest frequency"),
     "mode_index": ("1", "clamped-free mode number i", "index of the mode shape phi_i"),
+    "branch_mode": ("1", "mode number k of a branch", "k-th natural frequency at rest"),
+    "whirl": ("1", "whirl direction", "1: forward (with the hub), -1: backward"),
 }
 
 # Dimensions that follow the swept ones, for each variable.
@@ -91,18 +100,21 @@ TAIL_DIMS: dict[str, tuple[str, ...]] = {
     **{f"{name}_max": () for name in scenes.MONITORED},
     "frequency": ("mode",),
     "omega": ("mode",),
+    "branch_frequency": ("branch_mode", "whirl"),
     "status": (),
 }
 
 _SUMMARIES = (*(f"{name}_max" for name in scenes.MONITORED), "status")
+# Values of the whirl coordinate: forward (with the hub), backward.
+WHIRLS = (1, -1)
 # Variables stored, by scene and store mode.
 STORED: dict[tuple[str, str], tuple[str, ...]] = {
     ("prescribed", "full"): (*scenes.MONITORED, "gamma", "gamma_dot", "c", "e", *_SUMMARIES),
     ("prescribed", "summary"): _SUMMARIES,
     ("torque", "full"): (*scenes.MONITORED, "gamma", "theta", "c", "e", *_SUMMARIES),
     ("torque", "summary"): _SUMMARIES,
-    ("modes", "full"): ("frequency", "omega", "status"),
-    ("modes", "summary"): ("frequency", "omega", "status"),
+    ("modes", "full"): ("frequency", "omega", "branch_frequency", "status"),
+    ("modes", "summary"): ("frequency", "omega", "branch_frequency", "status"),
 }
 
 # Value of a global input attribute whose input is a sweep axis.
@@ -177,7 +189,8 @@ def axis_array(values: tuple) -> np.ndarray:
 def case_tails(scene: str, inputs: Mapping[str, Any]) -> dict[str, int]:
     """Sizes of the tail dimensions of one case's arrays (tau, mode_index, mode)."""
     if scene == "modes":
-        return {"mode": int(inputs["count"])}
+        count = int(inputs["count"])
+        return {"mode": count, "branch_mode": count, "whirl": len(WHIRLS)}
     n_save = scenes.time_grid(
         float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"])
     ).tau.size
@@ -293,9 +306,11 @@ def make_layout(study: Study, grid: Grid) -> Layout:
         coords["tau"] = scenes.time_grid(
             float(t["t_end"]), float(t["save_dt"]), float(t["dt"])
         ).tau.astype(FLOAT_DTYPE)
-    for dim in ("mode", "mode_index"):
+    for dim in ("mode", "mode_index", "branch_mode"):
         if dim in tails:
             coords[dim] = np.arange(1, tails[dim] + 1, dtype=np.int64)
+    if "whirl" in tails:
+        coords["whirl"] = np.array(WHIRLS, dtype=np.int64)
     return Layout(
         grid=grid,
         variables=variables,

@@ -143,7 +143,7 @@ def campbell(ds: xr.Dataset, ax) -> None:
         ls = next(styles)
         if "branch_frequency" in case:
             for k in case["branch_mode"].values:
-                for whirl, colour in (("forward", "tab:blue"), ("backward", "tab:red")):
+                for whirl, colour in ((1, "tab:blue"), (-1, "tab:red")):
                     f = case["branch_frequency"].sel(branch_mode=k, whirl=whirl)
                     ax.plot(case["gamma"], f, color=colour, ls=ls, lw=1.0)
         else:
@@ -151,6 +151,8 @@ def campbell(ds: xr.Dataset, ax) -> None:
                 ax.plot(case["gamma"], case["frequency"].sel(mode=m), ls=ls, lw=1.0)
         if label:
             ax.plot([], [], "k", ls=ls, label=label)
+    top = float(np.nanmax(ds["frequency"].values))
+    ax.set_ylim(0.0, 1.1 * top)  # the frequencies the study asked for (count), not every branch
     ax.set_xlabel(LABELS["gamma"])
     ax.set_ylabel(r"$\mu$ (rotating-frame frequency)")
     ax.set_title("Campbell diagram (blue: forward whirl, red: backward)")

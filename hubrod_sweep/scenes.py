@@ -328,23 +328,33 @@ def simulate_modes(
 
     Returns
     -------
-    dict: frequency (count,), omega (count,) (NaN beyond what the model has), status.
+    dict: frequency (count,), omega (count,) (NaN beyond what the model has),
+    branch_frequency (count, 2): the frequency of mode k's forward [k - 1, 0] and backward
+    [k - 1, 1] whirl branch, and status.
     """
     count = int(inputs["count"])
     gamma = float(inputs["gamma"])
     if inputs.get("model") == "exact":
         # isotropic rod: mu = |omega_k - gamma|, omega_k + gamma exactly (MODEL.md)
         omega = exact.point_mass_frequencies(float(inputs["alpha"]), float(inputs["beta"]), count)
-        mu = np.sort(np.r_[np.abs(omega - gamma), omega + gamma])
+        k = np.arange(1, count + 1)
+        mu = np.r_[np.abs(omega - gamma), omega + gamma]
+        mode_k, whirl = np.r_[k, k], np.r_[np.full(count, 1), np.full(count, -1)]
     else:
         model = model or build_model(inputs)
-        mu = modes.rotating_frequencies(model, gamma)
+        mu, mode_k, whirl = modes.labelled_frequencies(model, gamma)
         omega = modes.rest_frequencies(model)
+    order = np.argsort(mu, kind="stable")
     frequency = np.full(count, np.nan)
     rest = np.full(count, np.nan)
-    frequency[: min(count, mu.size)] = mu[:count]
+    frequency[: min(count, mu.size)] = mu[order][:count]
     rest[: min(count, omega.size)] = omega[:count]
-    return {"frequency": frequency, "omega": rest, "status": 0}
+    # branch_frequency[k - 1, 0] forward (whirl +1), [k - 1, 1] backward (whirl -1)
+    branch = np.full((count, 2), np.nan)
+    for f, k, w in zip(mu, mode_k, whirl, strict=True):
+        if k <= count:
+            branch[k - 1, 0 if w == modes.FORWARD else 1] = f
+    return {"frequency": frequency, "omega": rest, "branch_frequency": branch, "status": 0}
 
 
 SCENES = {

@@ -99,3 +99,17 @@ def test_branch_labels_follow_each_mode_and_whirl(gamma):
     # each mode appears once per whirl, also through the crossings at gamma = 10, 20, 60
     for k in range(1, 5):
         assert sorted(whirl[mode == k]) == [modes.BACKWARD, modes.FORWARD]
+
+
+def test_modes_scene_branch_frequencies_follow_crossings():
+    inputs = {"alpha": 0.1, "beta": 1.0, "N": 4, "count": 4, "model": "galerkin"}
+    omega = modal.galerkin(0.1, 1.0, 4).frequencies()
+    for gamma in (0.0, 1.0, 10.0, 20.0):  # past gamma = 10 the sorted order mixes modes 1, 2
+        out = scenes.simulate("modes", {**inputs, "gamma": gamma})
+        b = out["branch_frequency"]
+        np.testing.assert_allclose(b[:, 0], np.abs(omega - gamma), atol=1e-9)
+        np.testing.assert_allclose(b[:, 1], omega + gamma, atol=1e-9)
+    exact_out = scenes.simulate("modes", {**inputs, "model": "exact", "gamma": 1.0})
+    np.testing.assert_allclose(
+        exact_out["branch_frequency"][:, 1] - 2.0, exact_out["branch_frequency"][:, 0], rtol=1e-12
+    )
