@@ -118,18 +118,28 @@ def phases(ds: xr.Dataset, axes) -> None:
         ax.ticklabel_format(style="sci", scilimits=(-2, 2))
 
 
+def history_names(ds: xr.Dataset) -> list[str]:
+    """The time histories one figure shows: the tip, then what the hub does."""
+    return ["tip_v", "tip_w"] + [n for n in ("gamma", "gamma_dot", "theta") if n in ds]
+
+
 def histories(ds: xr.Dataset, axes) -> None:
     """tip_v, tip_w and the hub's gamma (and theta) against tau."""
     dims = _swept(ds, ())
-    names = ["tip_v", "tip_w"] + [n for n in ("gamma", "theta") if n in ds]
+    names = history_names(ds)
     for ax, name in zip(axes, names, strict=False):
         for label, sel in _cases(ds, dims):
             case = ds.sel(sel) if sel else ds
             ax.plot(case["tau"], case[name], lw=1.0, label=label or None)
         for edge in _phase_edges(ds):
-            ax.axvline(edge, color="k", lw=0.4, ls=":")
+            if edge < float(ds["tau"].max()):
+                ax.axvline(edge, color="k", lw=0.4, ls=":")
         ax.set_ylabel(LABELS.get(name, name))
     axes[-1].set_xlabel(TIME_LABEL)
+    scale = ds.attrs.get("time_scale")
+    if isinstance(scale, int | float | np.number):  # SI inputs: seconds along the top too
+        top = axes[0].secondary_xaxis("top", functions=(lambda t: t / scale, lambda s: s * scale))
+        top.set_xlabel("t (s)")
     if dims:
         axes[0].legend(fontsize=7)
 
@@ -181,7 +191,7 @@ def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
         fig, ax = plt.subplots(figsize=(5.5, 4.5))
         trajectory(ds, ax)
         figures["trajectory"] = fig
-        n = 3 if "theta" not in ds else 4
+        n = len(history_names(ds))
         fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n), sharex=True)
         histories(ds, axes)
         figures["history"] = fig
