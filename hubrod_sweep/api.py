@@ -127,6 +127,22 @@ def _check_output(study: Study, path: Path) -> None:
         raise ConfigError(study.source, "output", str(path), "output directory is not writable")
 
 
+def _refusal(study: Study, path: Path, exc: casestore.ResumeRefused) -> ConfigError:
+    problem = (
+        f"cannot resume {path}: the study changed since the interrupted run whose finished "
+        f"chunks are kept in {exc.directory}/ ({exc.reason}); rerun without --resume to "
+        "start over, or restore the study"
+    )
+    return ConfigError(study.source, "", None, problem)
+
+
+def _check_resume(study: Study, layout: Layout, path: Path) -> None:
+    try:
+        casestore.check_resume(layout, sidecar(path))
+    except casestore.ResumeRefused as exc:
+        raise _refusal(study, path, exc) from None
+
+
 def execute(
     prepared: Prepared,
     output: str | os.PathLike | None = None,
@@ -152,7 +168,8 @@ def execute(
     progress : bool
         Show a progress bar on stderr for runs longer than a couple of seconds.
     resume : bool
-        Reuse the chunks an interrupted run writing the same ``output`` finished.
+        Reuse the chunks an interrupted run writing the same ``output`` finished. Without
+        its sidecar the whole grid runs.
     chunk_size : int, optional
         Cases per chunk (default: chosen per group from the estimated case cost).
     processes : bool, optional
@@ -163,6 +180,12 @@ def execute(
     -------
     (Dataset or None, RunSummary)
         The Dataset (opened lazily from ``output`` when one is written).
+
+    Raises
+    ------
+    ConfigError
+        For an unusable ``output``, or with ``resume`` when the sidecar was left by a run
+        of another study (changed text, inputs, grid or engine version).
     """
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -171,13 +194,18 @@ def execute(
     path = Path(output) if output is not None else None
     if path is not None:
         _check_output(study, path)
+        if resume:  # refuse a changed study before starting any worker
+            _check_resume(study, layout, path)
     if processes is None:
         processes = sweep.choose_processes(grid, workers)
     with sweep.connect(workers, scheduler, processes) as client:
         threads = sum(client.nthreads().values())
         chunks = plan_chunks(grid, threads, chunk_size)
         if path is not None:
-            store: Any = casestore.DiskStore(layout, sidecar(path), chunks, resume)
+            try:
+                store: Any = casestore.DiskStore(layout, sidecar(path), chunks, resume)
+            except casestore.ResumeRefused as exc:
+                raise _refusal(study, path, exc) from None
         else:
             store = casestore.MemoryStore(layout, chunks)
         reused = sum(store.chunks[c].size for c in store.done)
@@ -242,7 +270,8 @@ def run(
     progress : bool
         Progress bar on stderr for runs longer than a couple of seconds.
     resume : bool
-        With ``output``: continue an interrupted run of the same study.
+        With ``output``: continue an interrupted run of the same study (refused with a
+        ConfigError when the study changed since).
     chunk_size : int, optional
         Cases per dask task (default: about a quarter second of work).
     processes : bool, optional
@@ -260,7 +289,7 @@ def run(
     Raises
     ------
     ConfigError
-        For invalid input.
+        For invalid input, or a resume of a changed study.
     """
     prepared = prepare(study, **overrides)
     ds, _ = execute(

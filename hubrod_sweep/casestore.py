@@ -4,7 +4,9 @@ Each stored variable is a flat array of shape (n_cases, *tail) in case order. A 
 are padded to the full tail (NaN beyond a shorter case's ``tau`` or ``mode_index``) and
 written at their case numbers, whatever order chunks finish in. :class:`DiskStore` keeps
 the arrays in raw files written with ``os.pwrite``, so memory stays bounded however large
-the grid is, and records finished chunks so that an interrupted run can resume.
+the grid is, and records finished chunks so that an interrupted run can resume. A resume is
+refused (:class:`ResumeRefused`) when the recorded study differs from the one being run:
+its text hash, or the fingerprint of its grid, outputs and engine version.
 """
 
 from __future__ import annotations
@@ -56,6 +58,75 @@ def fingerprint(layout: Layout) -> str:
         "tails": sorted(layout.tails.items()),
     }
     return hashlib.sha256(json.dumps(ident).encode()).hexdigest()
+
+
+def study_hash(layout: Layout) -> str:
+    """SHA-256 of the study text the layout was made from (its ``study_text`` attribute)."""
+    text = str(layout.attrs.get("study_text") or "")
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class ResumeRefused(Exception):
+    """A sidecar store that ``--resume`` must not continue: it belongs to another study.
+
+    Parameters
+    ----------
+    directory : Path
+        The sidecar directory.
+    reason : str
+        What differs, e.g. ``"the study text differs"``.
+    """
+
+    def __init__(self, directory: Path, reason: str) -> None:
+        self.directory, self.reason = Path(directory), reason
+        super().__init__(f"{directory}: {reason}")
+
+
+def read_manifest(directory: str | os.PathLike) -> dict | None:
+    """The manifest of the store in ``directory``; None without a (readable) one.
+
+    A store without a manifest was never completely created, so it holds no finished chunk.
+    """
+    try:
+        manifest = json.loads((Path(directory) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    return manifest if isinstance(manifest, dict) else None
+
+
+def check_resume(layout: Layout, directory: str | os.PathLike) -> bool:
+    """Whether ``directory`` holds a store that a resumed run of ``layout`` may continue.
+
+    Parameters
+    ----------
+    layout : Layout
+        The layout of the study being run.
+    directory : str or Path
+        The sidecar directory.
+
+    Returns
+    -------
+    bool
+        True for a matching store, False when there is none (the whole grid runs).
+
+    Raises
+    ------
+    ResumeRefused
+        When the store was recorded for another study text, grid, outputs, engine version
+        or store format.
+    """
+    manifest = read_manifest(directory)
+    if manifest is None:
+        return False
+    directory = Path(directory)
+    if manifest.get("format") != STORE_FORMAT:
+        found = manifest.get("format")
+        raise ResumeRefused(directory, f"store format {found!r}, not {STORE_FORMAT}")
+    if manifest.get("study_sha256") != study_hash(layout):
+        raise ResumeRefused(directory, "the study text differs")
+    if manifest.get("fingerprint") != fingerprint(layout):
+        raise ResumeRefused(directory, "the inputs, grid, outputs or engine version differ")
+    return True
 
 
 def _runs(indices: np.ndarray) -> list[tuple[int, int, int]]:
@@ -112,7 +183,13 @@ class DiskStore:
     chunks : sequence of ndarray
         The chunk plan for a fresh store; a resumed store keeps its recorded plan.
     resume : bool
-        Reuse the chunks a previous run of the same study finished.
+        Reuse the chunks a previous run of the same study finished (without a store in
+        ``directory`` the whole grid runs).
+
+    Raises
+    ------
+    ResumeRefused
+        With ``resume``, when ``directory`` holds the store of another study.
 
     Attributes
     ----------
@@ -131,7 +208,7 @@ class DiskStore:
         self.directory = Path(directory)
         self._print = fingerprint(layout)
         self.done: set[int] = set()
-        if resume and self._matches():
+        if resume and check_resume(layout, self.directory):
             self.chunks = self._load_plan()
             self.done = self._load_done()
         else:
@@ -142,22 +219,17 @@ class DiskStore:
         }
         self._log = open(self.directory / DONE_LOG, "a", encoding="ascii")
 
-    def _matches(self) -> bool:
-        try:
-            manifest = json.loads((self.directory / MANIFEST).read_text())
-        except (OSError, ValueError):
-            return False
-        return manifest.get("fingerprint") == self._print
-
     def _load_plan(self) -> list[np.ndarray]:
         with np.load(self.directory / PLAN) as plan:
             return np.split(plan["cases"], plan["bounds"][1:-1])
 
     def _load_done(self) -> set[int]:
-        done = set()
-        for line in (self.directory / DONE_LOG).read_text().splitlines():
-            if line.strip().isdigit() and int(line) < len(self.chunks):
-                done.add(int(line))
+        log = self.directory / DONE_LOG
+        # only newline-terminated entries count: a kill may leave a partial last line
+        lines = log.read_text(encoding="ascii", errors="replace").split("\n")[:-1]
+        done = {int(x) for x in lines if x.isdigit() and int(x) < len(self.chunks)}
+        # rewrite the log clean, so that appended entries never extend a partial line
+        log.write_text("".join(f"{c}\n" for c in sorted(done)), encoding="ascii")
         return done
 
     def _create(self, chunks: Sequence[np.ndarray]) -> None:
@@ -174,7 +246,12 @@ class DiskStore:
             with open(self.directory / f"{name}.bin", "wb") as f:
                 f.truncate(n * row)
         (self.directory / DONE_LOG).write_text("")
-        manifest = {"format": STORE_FORMAT, "fingerprint": self._print, "chunks": len(chunks)}
+        manifest = {
+            "format": STORE_FORMAT,
+            "fingerprint": self._print,
+            "study_sha256": study_hash(self.layout),
+            "chunks": len(chunks),
+        }
         # the manifest last: a store without one is never resumed
         (self.directory / MANIFEST).write_text(json.dumps(manifest))
 

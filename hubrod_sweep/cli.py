@@ -130,8 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="continue an interrupted run writing the same output: chunks kept in "
-        "<output stem>.ckpt/ from a run of the same study are reused, the rest are run "
-        "(without a matching record the whole grid runs)",
+        "<output stem>.ckpt/ are reused, the rest are run (without a sidecar the whole grid "
+        "runs); refused (exit 2) if the study changed since the interrupted run",
     )
     parser.add_argument(
         "--dry-run",

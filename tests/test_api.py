@@ -11,6 +11,7 @@ import xarray as xr
 import hubrod_sweep
 from hubrod_sweep import api, casestore, scenes
 from hubrod_sweep.config import ConfigError, load_study
+from hubrod_sweep.grid import plan_chunks
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
 SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.2, 0.3], "beta": [0.5, 1.0]})
@@ -96,17 +97,45 @@ def test_resume_reuses_finished_chunks_and_gives_the_same_file(tmp_path, monkeyp
     ds.close()
 
 
-def test_resume_of_another_study_starts_over(tmp_path, monkeypatch):
+def test_resume_of_a_changed_study_is_refused(tmp_path, monkeypatch):
     path = tmp_path / "out.nc"
     monkeypatch.setattr(casestore, "DiskStore", _Interrupt)
     with pytest.raises(KeyboardInterrupt):
         hubrod_sweep.run(SWEEP, output=path, workers=1, chunk_size=1)
     monkeypatch.undo()
     other = study(SWEEP, system={"delta": 0.2})
-    ds, summary = api.execute(api.prepare(other), output=path, workers=1, resume=True)
-    assert summary.reused == 0
+    with pytest.raises(ConfigError, match=r"cannot resume .*out\.nc: the study changed") as info:
+        api.execute(api.prepare(other), output=path, workers=1, resume=True)
+    assert "out.ckpt" in str(info.value) and "without --resume" in str(info.value)
+    assert api.sidecar(path).is_dir() and not path.exists()  # the record is kept
+    # an override changes the grid, not the text: refused as well
+    with pytest.raises(ConfigError, match="the study changed"):
+        api.execute(api.prepare(SWEEP, gamma0=0.3), output=path, workers=1, resume=True)
+    # without --resume the changed study starts over
+    ds, summary = api.execute(api.prepare(other), output=path, workers=1)
+    assert summary.reused == 0 and not api.sidecar(path).exists()
     assert_same_arrays(hubrod_sweep.run(other, workers=1), ds)
     ds.close()
+
+
+def test_resume_without_a_sidecar_runs_everything(tmp_path):
+    path = tmp_path / "out.nc"
+    ds, summary = api.execute(api.prepare(SWEEP), output=path, workers=1, resume=True)
+    assert summary.reused == 0 and ds.sizes["alpha"] == 4 and not api.sidecar(path).exists()
+    ds.close()
+
+
+def test_a_partial_last_log_line_is_not_a_finished_chunk(tmp_path):
+    prepared = api.prepare(SWEEP)
+    chunks = plan_chunks(prepared.grid, chunk_size=1)
+    directory = tmp_path / "x.ckpt"
+    store = casestore.DiskStore(prepared.layout, directory, chunks)
+    store.close()
+    (directory / casestore.DONE_LOG).write_text("0\n3\n1")  # killed while writing "1x"
+    store = casestore.DiskStore(prepared.layout, directory, chunks, resume=True)
+    assert store.done == {0, 3}
+    store.close()
+    assert (directory / casestore.DONE_LOG).read_text() == "0\n3\n"
 
 
 def test_summary_line_counts_failures_by_status():
