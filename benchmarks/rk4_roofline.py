@@ -219,13 +219,19 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
 
 
 def target_dt(name: str, case: pc.Case, out_dir: pathlib.Path) -> tuple[float, str]:
-    """The rk4 step that reaches the target error (from the work-precision summary)."""
+    """The rk4 step that reaches the target error (from the work-precision summary).
+
+    Of the runs the summary's rk4 time at the target rests on, the one that reaches it;
+    without a (full) summary, the largest stable step.
+    """
     path = out_dir / "work_precision_summary.json"
     if path.exists():
         summary = json.loads(path.read_text())
-        at = summary.get("cases", {}).get(name, {}).get("rk4_at_target", {})
-        if at and not summary.get("quick", False):
-            return float(at["dt"]), f"rk4 at relative error {at['error']:.2e}"
+        at = summary["times_at_target_seconds"].get(name, {}).get("rk4", {})
+        ok = [r for r in at.get("runs", []) if r["error"] <= summary["target_error"]]
+        if ok and not summary["quick"]:
+            run = max(ok, key=lambda r: r["dt"])
+            return float(run["dt"]), f"rk4 run at relative error {run['error']:.2e}"
     m = 1
     while not pc.rk4_stable(case, case.inputs["save_dt"] / m):
         m += 1

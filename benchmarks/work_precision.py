@@ -2,15 +2,19 @@
 
 Run on demand from the repository root:
 
-    python benchmarks/work_precision.py [--wait-idle 600]   (about 10 minutes)
-    python benchmarks/work_precision.py --quick --out DIR    (a few seconds: tiny ladders)
+    python benchmarks/work_precision.py [--wait-idle 600]   (about 25 minutes)
+    python benchmarks/work_precision.py --confirm-only      (re-measure the ratios only)
+    python benchmarks/work_precision.py --quick --out DIR   (seconds: tiny ladders)
 
 Writes, per case (fig05_N4, fig05_N12, fig08_N4; see ``precision_common``):
 ``work_precision_<case>.csv`` (one row per run) and ``work_precision_<case>.png`` (log-log,
 error on x, time per case on y, one curve per method); and ``work_precision_summary.json``
 with the time each method needs at a relative error of 1e-6 (log-log interpolation on its
-Pareto front) and the ratios asked for in issue 7. The results directory is
-``results/benchmarks`` unless ``--out`` says otherwise.
+Pareto front, or the cheapest run when every run is more accurate) and the ratios asked
+for in issue 7. The runs those ratios rest on are timed again in interleaved rounds
+(``confirm``) so that a slow spell of the shared machine hits both sides of a ratio; both
+figures are in the summary. The results directory is ``results/benchmarks`` unless
+``--out`` says otherwise.
 
 Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, for the
 prescribed scene, modal (ladders of dt), all through ``scenes.simulate``; scipy's RK45,
@@ -27,6 +31,7 @@ import itertools
 import json
 import math
 import pathlib
+import statistics
 import sys
 
 import numpy as np
@@ -49,6 +54,9 @@ RTOLS = (1e-3, 1e-4, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 1e-9, 1e-10)
 # RK45 (fifth order) gets slow at tight tolerances; its ladder stops here.
 RK45_TIGHTEST = 1e-9
 SCIPY_METHODS = ("RK45", "DOP853", "LSODA")
+# Rounds of the interleaved re-measurement of the runs the ratios rest on.
+CONFIRM_ROUNDS = 5
+QUICK_CONFIRM_ROUNDS = 1
 # Quick mode: tiny ladders on a short interval.
 QUICK_T_END = 1.0
 QUICK_RK4_FACTORS = (1.0, 2.0)
@@ -157,13 +165,12 @@ def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]
     return rows, info
 
 
-def pareto(rows: list[dict]) -> list[tuple[float, float]]:
-    """(error, seconds) of the runs no other run beats on both, by increasing error."""
-    pts = sorted((r["error"], r["seconds"]) for r in rows if np.isfinite(r["error"]))
+def pareto(rows: list[dict]) -> list[dict]:
+    """The runs no other run beats on both error and time, by increasing error."""
     front = []
-    for err, sec in pts:
-        if not front or sec < front[-1][1]:
-            front.append((err, sec))
+    for r in sorted((r for r in rows if np.isfinite(r["error"])), key=lambda r: r["error"]):
+        if not front or r["seconds"] < front[-1]["seconds"]:
+            front.append(r)
     return front
 
 
@@ -173,19 +180,36 @@ def time_at(rows: list[dict], target: float = TARGET_ERROR) -> dict:
     Interpolated log-log between the two front points around the target; if every run is
     more accurate than the target, the cheapest run's time (an upper bound: the method
     cannot be run cheaper, e.g. RK4 at its stability limit or the modal method at one step
-    per sample); NaN if no run reaches the target.
+    per sample); NaN if no run reaches the target. ``used`` lists the runs the figure
+    comes from with their log-log weights (log t = sum of w log t_run).
     """
     front = pareto(rows)
-    if not front or front[0][0] > target:
-        return {"seconds": math.nan, "kind": "not reached"}
-    if front[-1][0] <= target:
-        return {"seconds": front[-1][1], "kind": "bound (cheapest run is more accurate)"}
-    for (e0, s0), (e1, s1) in itertools.pairwise(front):
-        if e0 <= target <= e1:
-            w = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
-            sec = math.exp(math.log(s0) + w * (math.log(s1) - math.log(s0)))
-            return {"seconds": sec, "kind": "interpolated", "between": [[e0, s0], [e1, s1]]}
-    return {"seconds": math.nan, "kind": "not reached"}
+    if not front or front[0]["error"] > target:
+        return {"seconds": math.nan, "kind": "not reached", "used": []}
+    if front[-1]["error"] <= target:
+        last = front[-1]
+        return {"seconds": last["seconds"], "kind": "bound", "used": [(last, 1.0)]}
+    for r0, r1 in itertools.pairwise(front):
+        if r0["error"] <= target <= r1["error"]:
+            le0, le1 = math.log(r0["error"]), math.log(r1["error"])
+            w = (math.log(target) - le0) / (le1 - le0)
+            used = [(r0, 1.0 - w), (r1, w)]
+            return {"seconds": combine(used), "kind": "interpolated", "used": used}
+    return {"seconds": math.nan, "kind": "not reached", "used": []}
+
+
+def combine(used, key: str = "seconds") -> float:
+    """exp(sum of w log t) over the (run, w) of ``time_at``."""
+    return math.exp(sum(w * math.log(r[key]) for r, w in used))
+
+
+def describe(t: dict) -> dict:
+    """``time_at``'s result without the run dictionaries (for the JSON summary)."""
+    runs = [
+        {"method": r["method"], r["knob"]: r["value"], "error": r["error"], "weight": w}
+        for r, w in t["used"]
+    ]
+    return {k: v for k, v in t.items() if k != "used"} | {"runs": runs}
 
 
 def write_table(path: pathlib.Path, rows: list[dict]) -> None:
@@ -225,67 +249,107 @@ def plot(path: pathlib.Path, case: pc.Case, rows: list[dict]) -> None:
     plt.close(fig)
 
 
-def summarise(all_rows: dict, infos: dict, quick: bool) -> dict:
-    """Times at TARGET_ERROR per case and method, and the ratios of issue 7."""
+def rerun(case: pc.Case, row: dict, scale: float):
+    """A closure repeating the run of a table row."""
+    if row["knob"] == "dt":
+        return lambda: pc.run_engine(case, row["method"], row["value"])
+    return lambda: pc.run_scipy(case, row["method"], row["value"], row["value"] * scale)
+
+
+def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
+    """Times at the target of the methods compared, re-measured in interleaved rounds.
+
+    The runs each ratio rests on (``time_at``'s ``used``) are timed again, all of them
+    once per round, CONFIRM_ROUNDS rounds: a slow spell of the machine (this VM's vCPU
+    can be slowed by load the guest cannot see) then hits both sides of a ratio. A run's
+    confirmed time is the median over the rounds; the rk4 runs are also timed in the
+    kernel alone (``rk4_solve`` on arguments built once).
+    """
+    methods = ["rk4", "DOP853"] + (["modal"] if case.scene == "prescribed" else [])
+    at = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
+    jobs = []  # (row, key, closure)
+    for m in methods:
+        for row, _ in at[m]["used"]:
+            jobs.append((row, "confirmed_seconds", rerun(case, row, scale)))
+            if m == "rk4":
+                jobs.append((row, "kernel_seconds", pc.kernel_call(case, row["value"])))
+    rounds = QUICK_CONFIRM_ROUNDS if quick else CONFIRM_ROUNDS
+    batch = 0.0 if quick else pc.MIN_BATCH_SECONDS
+    retries = 0 if quick else pc.LOAD_RETRIES
+    samples = {id(job): [] for job in jobs}
+    for _ in range(rounds):
+        for job in jobs:
+            seconds, *_ = pc.timed(job[2], min_batch=batch, retries=retries)
+            samples[id(job)].append(seconds)
+    for job in jobs:
+        job[0][job[1]] = statistics.median(samples[id(job)])
+    out = {}
+    for m in methods:
+        used = at[m]["used"]
+        out[m] = combine(used, "confirmed_seconds") if used else math.nan
+        if m == "rk4" and used:
+            out["rk4 kernel alone"] = combine(used, "kernel_seconds")
+    return out
+
+
+def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict:
+    """Times at TARGET_ERROR per case and method, and the ratios of issue 7.
+
+    ``ratios`` come from the interleaved re-measurement (``confirm``), ``ladder_ratios``
+    from the ladder runs themselves.
+    """
     times = {}
     for name, rows in all_rows.items():
         methods = sorted({r["method"] for r in rows})
-        times[name] = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
+        times[name] = {m: describe(time_at([r for r in rows if r["method"] == m])) for m in methods}
 
-    def ratio(name, slow, fast):
-        if name not in times or slow not in times[name] or fast not in times[name]:
-            return math.nan
+    def ladder(name, slow, fast):
         return times[name][slow]["seconds"] / times[name][fast]["seconds"]
 
-    ratios = {}
+    def conf(name, slow, fast):
+        return confirmed[name][slow] / confirmed[name][fast]
+
+    ratios, ladder_ratios = {}, {}
     for name in all_rows:
-        ratios[f"{name}: DOP853 / rk4"] = ratio(name, "DOP853", "rk4")
-        if "modal" in times[name]:
-            ratios[f"{name}: rk4 / modal"] = ratio(name, "rk4", "modal")
-    # the same ratio with the rk4 time of the kernel alone (no per-case Python work in
-    # scenes.simulate): what a caller that keeps the model and grid between cases sees
-    for name, info in infos.items():
-        at = info.get("rk4_at_target") or {}
-        if at and "DOP853" in times[name]:
-            dop = times[name]["DOP853"]["seconds"]
-            ratios[f"{name}: DOP853 / rk4 kernel alone"] = dop / at["kernel_seconds"]
+        pairs = [("DOP853", "rk4"), ("DOP853", "rk4 kernel alone")]
+        if "modal" in confirmed[name]:
+            pairs.append(("rk4", "modal"))
+        for slow, fast in pairs:
+            ratios[f"{name}: {slow} / {fast}"] = conf(name, slow, fast)
+            if fast in times[name]:
+                ladder_ratios[f"{name}: {slow} / {fast}"] = ladder(name, slow, fast)
     targets = {}
     for name, goal in TARGET_RK4_VS_DOP853.items():
-        targets[f"{name}: DOP853 / rk4 >= {goal:g}"] = ratio(name, "DOP853", "rk4") >= goal
+        if name in confirmed:
+            targets[f"{name}: DOP853 / rk4 >= {goal:g}"] = conf(name, "DOP853", "rk4") >= goal
     for name, goal in TARGET_MODAL_VS_RK4.items():
-        targets[f"{name}: rk4 / modal >= {goal:g}"] = ratio(name, "rk4", "modal") >= goal
+        if name in confirmed:
+            targets[f"{name}: rk4 / modal >= {goal:g}"] = conf(name, "rk4", "modal") >= goal
     return {
         "quick": quick,
         "target_error": TARGET_ERROR,
         "times_at_target_seconds": times,
+        "confirmed_times_at_target_seconds": confirmed,
         "ratios": ratios,
+        "ladder_ratios": ladder_ratios,
         "targets_met": targets,
         "cases": infos,
     }
 
 
-def rk4_overhead(case: pc.Case, rows: list[dict], quick: bool) -> dict:
-    """The rk4 run used at the target: its time through scenes.simulate and in the kernel.
-
-    The difference is the per-case Python work of ``scenes.simulate`` (model, grid,
-    output packing), which the kernel does not see.
-    """
-    ok = [r for r in rows if r["method"] == "rk4" and r["error"] <= TARGET_ERROR]
-    if not ok:
-        return {}
-    best = min(ok, key=lambda r: r["seconds"])
-    kernel_s, _, _, _ = pc.timed(
-        pc.kernel_call(case, best["value"]),
-        min_batch=0.0 if quick else pc.MIN_BATCH_SECONDS,
-        retries=0 if quick else pc.LOAD_RETRIES,
-    )
-    return {
-        "dt": best["value"],
-        "error": best["error"],
-        "case_seconds": best["seconds"],
-        "kernel_seconds": kernel_s,
-        "python_overhead_seconds": best["seconds"] - kernel_s,
-    }
+def read_tables(out: pathlib.Path, names: list[str]) -> tuple[dict, dict]:
+    """The rows of earlier ``work_precision_<case>.csv`` and the case notes of the summary."""
+    notes = json.loads((out / "work_precision_summary.json").read_text())["cases"]
+    all_rows = {}
+    for name in names:
+        with (out / f"work_precision_{name}.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        for r in rows:
+            for key in ("value", "error", "seconds", "other_load"):
+                r[key] = float(r[key])
+            r["steps_or_nfev"], r["repeats"] = int(r["steps_or_nfev"]), int(r["repeats"])
+        all_rows[name] = rows
+    return all_rows, {name: notes[name] for name in names}
 
 
 def main(argv=None) -> int:
@@ -294,6 +358,11 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny ladders, short interval")
     parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
     parser.add_argument("--cases", nargs="*", help="only these cases")
+    parser.add_argument(
+        "--confirm-only",
+        action="store_true",
+        help="no ladders: re-measure the ratios from the tables and summary in --out",
+    )
     parser.add_argument(
         "--wait-idle",
         type=float,
@@ -305,6 +374,9 @@ def main(argv=None) -> int:
     names = args.cases or list(all_cases)
     args.out.mkdir(parents=True, exist_ok=True)
     all_rows, infos = {}, {}
+    if args.confirm_only:
+        all_rows, infos = read_tables(args.out, names)
+        names = []
     for name in names:
         case = all_cases[name]
         print(f"{name}: {case.scene}, N = {case.n}", flush=True)
@@ -316,19 +388,28 @@ def main(argv=None) -> int:
                 math.nan,
             )
             info["rk4_stable_at_save_dt"] = pc.rk4_stable(case, pc.SAVE_DT)
-        info["rk4_at_target"] = rk4_overhead(case, rows, args.quick)
         all_rows[name], infos[name] = rows, info
         write_table(args.out / f"work_precision_{name}.csv", rows)
         plot(args.out / f"work_precision_{name}.png", case, rows)
-    summary = summarise(all_rows, infos, args.quick)
+    confirmed = {}
+    for name in all_rows:
+        print(f"{name}: interleaved re-measurement of the runs the ratios rest on", flush=True)
+        case = all_cases[name]
+        confirmed[name] = confirm(case, all_rows[name], infos[name]["atol_scale"], args.quick)
+    summary = summarise(all_rows, infos, confirmed, args.quick)
     (args.out / "work_precision_summary.json").write_text(json.dumps(summary, indent=2))
     print(f"\ntime at relative error {TARGET_ERROR:g}:")
     for name, per in summary["times_at_target_seconds"].items():
         for method, t in per.items():
             print(f"  {name:10s} {method:8s} {1e3 * t['seconds']:10.3f} ms  ({t['kind']})")
-    print("ratios:")
+    print("re-measured (interleaved rounds):")
+    for name, per in summary["confirmed_times_at_target_seconds"].items():
+        for method, sec in per.items():
+            print(f"  {name:10s} {method:17s} {1e3 * sec:10.3f} ms")
+    print("ratios (interleaved re-measurement; from the ladders in brackets):")
     for key, value in summary["ratios"].items():
-        print(f"  {key:40s} {value:9.1f}")
+        lad = summary["ladder_ratios"].get(key)
+        print(f"  {key:40s} {value:9.1f}" + (f"  ({lad:.1f})" if lad else ""))
     for key, ok in summary["targets_met"].items():
         print(f"  target {key}: {'met' if ok else 'MISSED'}")
     print(f"wrote {args.out}")

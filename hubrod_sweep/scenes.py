@@ -22,7 +22,7 @@ from hubrod_sweep.kernels.newmark import (
     NEWTON_TOL,
     newmark_solve,
 )
-from hubrod_sweep.kernels.profiles import speed_profile
+from hubrod_sweep.kernels.profiles import speed_samples
 from hubrod_sweep.kernels.rk4 import rk4_solve
 
 # |tip deflection| / L (or |root moment| L / EI) beyond which a run counts as diverged.
@@ -242,9 +242,9 @@ def simulate_prescribed(
         out = fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
     else:
         out = _prescribed_stepped(inputs, with_modal, full_state, model)
-    out["gamma_dot"] = np.array(
-        [speed_profile(t, float(inputs["gamma0"]), float(inputs["T"]))[1] for t in out["tau"]]
-    )
+    gamma, gamma_dot = np.empty(out["tau"].size), np.empty(out["tau"].size)
+    speed_samples(out["tau"], float(inputs["gamma0"]), float(inputs["T"]), gamma, gamma_dot)
+    out["gamma"], out["gamma_dot"] = gamma, gamma_dot
     return out
 
 
@@ -267,7 +267,6 @@ def _prescribed_stepped(inputs, with_modal, full_state, model):
         layout.PRESCRIBED, inputs, model, prm, np.zeros(4 * n), grid, probe
     )
     out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
-    out["gamma"] = np.array([speed_profile(t, gamma0, T)[0] for t in grid.tau])
     out["tau"] = grid.tau
     return _flag_linear_limit(out)
 

@@ -41,3 +41,10 @@ def torque_profile(t, E0, T):
     if t <= 0.0 or t >= T:
         return 0.0
     return E0 * math.sin(TWO_PI * t / T)
+
+
+@kernel
+def speed_samples(tau, gamma0, T, gamma, gamma_dot):
+    """gamma and gamma' of eq. (27) at the times ``tau`` (shape (n,)), written in place."""
+    for i in range(tau.shape[0]):
+        gamma[i], gamma_dot[i] = speed_profile(tau[i], gamma0, T)
