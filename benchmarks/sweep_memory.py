@@ -40,6 +40,8 @@ BETAS = 100
 MEMORY_TARGET = 1 << 30
 # Speed-up target of 2 workers over 1.
 SPEEDUP_TARGET = 1.7
+# Grid sizes of --quick (memory run, speed-up run): seconds, for checking the script works.
+QUICK_CASES, QUICK_SMALL = 400, 100
 # Seconds between two samples of the process tree's memory.
 TREE_SAMPLE_SECONDS = 0.2
 # With --wait-idle, a run starts only once this share of the CPUs is idle (other users).
@@ -249,6 +251,12 @@ def main() -> None:
     parser.add_argument("--small", type=int, default=1000, help="cases of the speed-up run")
     parser.add_argument("--skip-memory", action="store_true", help="only the speed-up run")
     parser.add_argument(
+        "--quick", action="store_true", help=f"small grids ({QUICK_CASES} and {QUICK_SMALL})"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=RESULT_FILE.parent, help="directory of the JSON file"
+    )
+    parser.add_argument(
         "--wait-idle",
         type=float,
         default=0.0,
@@ -264,7 +272,11 @@ def main() -> None:
 
     import hubrod_sweep
 
+    if args.quick:
+        args.cases, args.small = QUICK_CASES, QUICK_SMALL
+    result_file = args.out / RESULT_FILE.name
     report = {
+        "quick": args.quick,
         "hubrod_sweep_version": hubrod_sweep.__version__,
         "machine": {
             "cpu_count": os.cpu_count(),
@@ -306,13 +318,13 @@ def main() -> None:
             "speedup_2_threads_over_1": big[2]["cases_per_second"] / big[0]["cases_per_second"],
         }
         print(f"peak RSS of the {args.cases}-case runs: {peak / 2**20:.0f} MiB (target < 1 GiB)")
-    elif RESULT_FILE.exists():  # keep the figures of the last memory run
-        previous = json.loads(RESULT_FILE.read_text())
+    elif result_file.exists():  # keep the figures of the last memory run
+        previous = json.loads(result_file.read_text())
         if "memory" in previous:
             report["memory"] = previous["memory"]
-    RESULT_FILE.parent.mkdir(parents=True, exist_ok=True)
-    RESULT_FILE.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {RESULT_FILE}")
+    result_file.parent.mkdir(parents=True, exist_ok=True)
+    result_file.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {result_file}")
 
 
 if __name__ == "__main__":
