@@ -124,4 +124,4 @@ def simulate_prescribed_modal(
     out["gamma"] = gamma
     out["tau"] = grid.tau
     # the same linear-range flag as the other methods (idempotent if the caller applies it)
-    return scenes._flag_linear_limit(out)
+    return scenes.flag_linear_limit(out)

@@ -167,7 +167,8 @@ def preflight(scene: str, inputs: Mapping) -> None:
         step_size(scene, inputs, build_model(inputs))
 
 
-def _flag_linear_limit(out: dict) -> dict:
+def flag_linear_limit(out: dict) -> dict:
+    """Give an OK case whose tip left the linear range (> LINEAR_BOUND) status LINEAR_LIMIT."""
     if out["status"] == status.OK and max(out["tip_v_max"], out["tip_w_max"]) > LINEAR_BOUND:
         out["status"] = status.LINEAR_LIMIT
     return out
@@ -268,7 +269,7 @@ def _prescribed_stepped(inputs, with_modal, full_state, model):
     )
     out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
     out["tau"] = grid.tau
-    return _flag_linear_limit(out)
+    return flag_linear_limit(out)
 
 
 def torque_j_eff(model: modal.RodModel, eta_h: float, eta_1: float, delta: float) -> float:
@@ -314,7 +315,7 @@ def simulate_torque(
     )
     out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
     out["tau"] = grid.tau
-    return _flag_linear_limit(out)
+    return flag_linear_limit(out)
 
 
 def simulate_modes(
