@@ -14,7 +14,7 @@ import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.linalg import lu_factor, lu_solve
-from hubrod_sweep.kernels.output import observe, store, substeps
+from hubrod_sweep.kernels.output import observe_support, row_support, store_support, substeps
 from hubrod_sweep.kernels.rhs import accel, accel_jacobian
 from hubrod_sweep.kernels.status import NEWTON_FAILED, NONFINITE, OK
 
@@ -169,12 +169,13 @@ def newmark_solve(
     jac_h = np.zeros(1)
     dx = np.empty(nq)
     y = y0.copy()
+    lo, hi = row_support(probe)
     peaks[:] = 0.0
-    status = observe(probe, n_peak, y, bound, peaks)
+    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
     if status != OK:
         return status
     if save_rows[0] >= 0:
-        store(probe, y, save_rows[0], samples)
+        store_support(probe, lo, hi, y, save_rows[0], samples)
     for k in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[k]
         span = t_nodes[k + 1] - t0
@@ -215,9 +216,9 @@ def newmark_solve(
             acc, x = x, acc
             y[:nq] = q
             y[nq:] = qd
-            status = observe(probe, n_peak, y, bound, peaks)
+            status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
             if status != OK:
                 return status
         if save_rows[k + 1] >= 0:
-            store(probe, y, save_rows[k + 1], samples)
+            store_support(probe, lo, hi, y, save_rows[k + 1], samples)
     return OK

@@ -6,9 +6,9 @@ rows are stored at the sample times.
 
 An output row is nonzero only over one block of the state (the tip row over c, say), so
 ``row_support`` finds each row's nonzero column range once per run and
-``observe_support`` / ``store_support`` sum over it alone: the same numbers bit for bit (the
-skipped terms are exact zeros) for a quarter of the work of the dense ``observe`` / ``store``
-at N = 4.
+``observe_support`` / ``store_support`` sum over it alone: the same numbers as the dense
+``probe @ y`` bit for bit (the skipped terms are exact zeros) for a quarter of its work at
+N = 4. Every time-stepping integrator uses them.
 """
 
 from __future__ import annotations
@@ -22,27 +22,6 @@ from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # The largest finite float64: |x| <= it is false exactly when x is NaN or infinite.
 LARGEST_FLOAT = float(np.finfo(np.float64).max)
-
-
-@kernel
-def observe(probe, n_peak, y, bound, peaks):
-    """Update ``peaks`` (shape (n_peak,)) with |probe[:n_peak] @ y|; return a status."""
-    ny = y.shape[0]
-    for r in range(n_peak):
-        s = 0.0
-        for j in range(ny):
-            s += probe[r, j] * y[j]
-        v = abs(s)
-        if not math.isfinite(v):
-            return NONFINITE
-        if v > peaks[r]:
-            peaks[r] = v
-        if v > bound:
-            return DIVERGED
-    for j in range(ny):
-        if not math.isfinite(y[j]):
-            return NONFINITE
-    return OK
 
 
 @kernel
@@ -85,11 +64,10 @@ def all_finite(y):
 
 @kernel
 def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
-    """``observe`` with each monitored row summed over its support only; same result.
+    """Update ``peaks`` with |probe[:n_peak] @ y| (rows summed over their support); status.
 
-    ``observe`` returns NONFINITE, peaks untouched, as soon as any state entry is not
-    finite (the zero weights turn it into a NaN in the first row), so the state is checked
-    first here.
+    The whole state is checked for NaN/Inf first: a non-finite entry outside a row's
+    support would be missed by the restricted sums.
 
     Parameters
     ----------
@@ -125,21 +103,10 @@ def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
 
 @kernel
 def store_support(probe, lo, hi, y, row, samples):
-    """samples[row] = probe @ y, each row summed over its support (as ``store``, bit for bit)."""
+    """samples[row] = probe @ y, each row summed over its support (bit for bit the same)."""
     for r in range(probe.shape[0]):
         s = 0.0
         for j in range(lo[r], hi[r]):
-            s += probe[r, j] * y[j]
-        samples[row, r] = s
-
-
-@kernel
-def store(probe, y, row, samples):
-    """samples[row] = probe @ y."""
-    ny = y.shape[0]
-    for r in range(probe.shape[0]):
-        s = 0.0
-        for j in range(ny):
             s += probe[r, j] * y[j]
         samples[row, r] = s
 
