@@ -13,6 +13,14 @@ from scipy.linalg import cho_factor
 from hubrod_sweep.modal import RodModel
 
 
+def orthonormal_stiffness(model: RodModel) -> np.ndarray:
+    """K0 in M-orthonormal coordinates: L^-1 K0 L^-T with M = L L^T, symmetrised. (N, N)."""
+    L = np.tril(cho_factor(model.M, lower=True)[0])
+    Linv = np.linalg.inv(L)  # tiny and well-conditioned (M = I + rank one)
+    K = Linv @ model.K0 @ Linv.T
+    return 0.5 * (K + K.T)
+
+
 def state_matrix(model: RodModel, gamma: float) -> np.ndarray:
     """First-order form y' = S y of eq. (29), y = (x, x'), in M-orthonormal coordinates.
 
@@ -24,11 +32,7 @@ def state_matrix(model: RodModel, gamma: float) -> np.ndarray:
     S : ndarray, shape (4N, 4N)
     """
     n = model.n
-    chol = cho_factor(model.M, lower=True)
-    L = np.tril(chol[0])
-    Linv = np.linalg.inv(L)  # tiny and well-conditioned (M = I + rank one)
-    K = Linv @ model.K0 @ Linv.T
-    K = 0.5 * (K + K.T) - gamma**2 * np.eye(n)
+    K = orthonormal_stiffness(model) - gamma**2 * np.eye(n)
     zero = np.zeros((n, n))
     eye = np.eye(n)
     stiff = np.block([[K, zero], [zero, K]])
@@ -77,10 +81,7 @@ def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...
     if np.count_nonzero(keep) < 2 * n:
         keep = np.argsort(-lam.imag)[: 2 * n]
     lam, vec = lam[keep], vec[:, keep]
-    L = np.tril(cho_factor(model.M, lower=True)[0])
-    Linv = np.linalg.inv(L)
-    K = Linv @ model.K0 @ Linv.T
-    _, V = np.linalg.eigh(0.5 * (K + K.T))
+    _, V = np.linalg.eigh(orthonormal_stiffness(model))
     zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
     share = np.abs(zc) ** 2 + np.abs(ze) ** 2
     mode = np.argmax(share, axis=0) + 1
