@@ -72,7 +72,7 @@ INPUT_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
 }
 
 SWEEPABLE: tuple[str, ...] = tuple(INPUT_UNITS_AND_NAMES)
-OVERRIDABLE: tuple[str, ...] = (*SWEEPABLE, "output", "name", "store")
+OVERRIDABLE: tuple[str, ...] = (*SWEEPABLE, "output", "name", "store", "shortcuts")
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
 _PHYS_DIMLESS = ("alpha", "delta", "eta_h", "eta_1", "d_over_l")
@@ -113,6 +113,7 @@ _SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
     "model": ("str", *_one_of(MODELS, "model")),
     "store": ("str", *_one_of(STORES, "store")),
     "substep": ("bool", *_ANY),
+    "shortcuts": ("bool", *_ANY),
     "scene": ("str", *_one_of(SCENES, "scene")),
     "name": ("str", _NAME_RE.fullmatch, "must be non-empty and use only A-Z a-z 0-9 _ . -"),
     "output": ("str", bool, "must not be empty"),
@@ -123,7 +124,7 @@ _PHYS_SPECS["b"] = ("float", *_ge(0))
 _PHYS_ORDER = ("m", "L", "d", "E", "rho", "r0", "J_H", "b")
 
 _SECTIONS: dict[str, tuple[str, ...]] = {
-    "study": ("name", "scene", "output", "model", "store"),
+    "study": ("name", "scene", "output", "model", "store", "shortcuts"),
     "system": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", "N", "physical"),
     "motion": ("gamma0", "T", "physical"),
     "torque": ("E0", "T"),
@@ -166,13 +167,16 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class StudyInfo:
-    """The ``[study]`` table: name, scene, output path, structural model and storage mode."""
+    """The ``[study]`` table: name, scene, output path, model, storage mode and shortcuts."""
 
     name: str
     scene: str
     output: str | None = None
     model: str = "galerkin"
     store: str = "full"
+    # use the grid's exact structure (response linear in delta, modes from one eigen-solve,
+    # shared speed profile); false computes every case directly (for checking)
+    shortcuts: bool = True
 
 
 @dataclass(frozen=True)

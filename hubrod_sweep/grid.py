@@ -57,11 +57,11 @@ def base_inputs(study: Study) -> dict[str, Any]:
     Returns
     -------
     dict
-        Every input of the study's scene (``SCENE_INPUTS``) plus ``model`` (and
-        ``substep`` for the time-stepping scenes).
+        Every input of the study's scene (``SCENE_INPUTS``) plus ``model``, ``shortcuts``
+        (and ``substep`` for the time-stepping scenes).
     """
     timed = ("substep",) if study.info.scene != "modes" else ()
-    names = (*SCENE_INPUTS[study.info.scene], "model", *timed)
+    names = (*SCENE_INPUTS[study.info.scene], "model", "shortcuts", *timed)
     return {name: input_value(study, name) for name in dict.fromkeys(names)}
 
 
