@@ -1,14 +1,18 @@
 """The prescribed scene by the "modal" method: exact modal propagation in fixed axes.
 
-Numpy side of ``kernels.fixed_axes``: the eigen-decomposition of (K0, M), the output rows
-in modal coordinates, and the packing of the kernel's arrays into the outputs of
-``scenes.simulate_prescribed`` (same keys and shapes), so that the method can sit next to
-rk4 and newmark in the scene's method table.
+Numpy side of ``kernels.fixed_axes`` and ``kernels.modal_batch``: the eigen-decomposition
+of (K0, M), the forcing tables of the speed profiles, and the packing of the kernel's
+arrays into the outputs of ``scenes.simulate_prescribed`` (same keys and shapes), so that
+the method can sit next to rk4 and newmark in the scene's method table.
+
+:func:`run_batch` runs a whole chunk of cases in one kernel call: cases with the same rod
+(alpha, beta, N) share one eigen-decomposition, cases with the same profile (gamma0, T and
+time grid) share one forcing table and one set of gamma samples.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +21,19 @@ from scipy.linalg import eigh
 # scenes is imported as a module (names looked up at call time) so that scenes itself may
 # import this module at its top for its method table without a circular-import failure
 from hubrod_sweep import modal, scenes
-from hubrod_sweep.kernels.fixed_axes import modal_solve, profile_samples
+from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
+from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
+from hubrod_sweep.kernels.profiles import speed_samples
+from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
+
+# Output rows of a basis: tip and root moment (both monitored), in MONITORED order.
+N_ROWS = 2
+# Inputs that fix a speed profile's forcing table.
+PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
+# Inputs that fix a rod model.
+MODEL_KEYS = ("model", "alpha", "beta", "N")
+# Outputs built from the stored modal states.
+STATE_FIELDS = ("c", "e", "state")
 
 
 @dataclass(frozen=True)
@@ -44,7 +60,7 @@ class ModalBasis:
 
 
 def modal_basis(model: modal.RodModel) -> ModalBasis:
-    """Eigen-decomposition of the rod model for ``kernels.fixed_axes.modal_solve``."""
+    """Eigen-decomposition of one rod model (scipy's generalised symmetric solver)."""
     w2, phi = eigh(model.K0, model.M)
     return ModalBasis(
         omega=np.sqrt(np.clip(w2, 0.0, None)),
@@ -52,6 +68,198 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
         phi_a=phi.T @ model.a,
         out_rows=np.vstack([model.tip, model.root_moment]) @ phi,
     )
+
+
+def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBasis]:
+    """Bases of many Galerkin models with ``n`` modes at once (one stacked eigh call).
+
+    M = I + alpha u u^T with u = phi(beta) has the closed-form inverse square root
+    M^-1/2 = I + c u u^T, c = -alpha / (r (1 + r)), r = sqrt(1 + alpha |u|^2), so
+    (K0, M) becomes the ordinary symmetric problem of M^-1/2 K0 M^-1/2.
+
+    Parameters
+    ----------
+    alpha, beta : ndarray, shape (m,)
+    n : int
+
+    Returns
+    -------
+    list of ModalBasis, length m
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    u = np.atleast_2d(modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n))
+    r = np.sqrt(1.0 + alpha * np.einsum("mk,mk->m", u, u))
+    c = -alpha / (r * (1.0 + r))
+    inv_half = np.eye(n) + c[:, None, None] * u[:, :, None] * u[:, None, :]
+    k0 = modal.roots(n) ** 4
+    w2, y = np.linalg.eigh((inv_half * k0[None, None, :]) @ inv_half)
+    phi = inv_half @ y
+    a = modal.integrals(n)[None, :] + alpha[:, None] * u
+    phi_a = np.einsum("mkj,mk->mj", phi, a)
+    rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
+    out_rows = rows[None, :, :] @ phi
+    omega = np.sqrt(np.clip(w2, 0.0, None))
+    return [ModalBasis(omega[i], phi[i], phi_a[i], out_rows[i]) for i in range(alpha.size)]
+
+
+def _unique(keys: list) -> tuple[list, np.ndarray]:
+    """Distinct keys in first-seen order and the index of each key among them."""
+    index: dict = {}
+    which = np.array([index.setdefault(k, len(index)) for k in keys], dtype=np.int64)
+    return list(index), which
+
+
+def _bases(cases: Sequence[Mapping], models: Sequence | None) -> tuple[list, np.ndarray]:
+    """One basis per distinct rod of ``cases`` and each case's basis number."""
+    if models is not None:  # explicit models (tests): one basis per object
+        distinct, which = _unique([id(m) for m in models])
+        first = {key: models[i] for i, key in reversed(list(enumerate(which)))}
+        return [modal_basis(first[j]) for j in range(len(distinct))], which
+    keys = [tuple(case.get(k, "galerkin") for k in MODEL_KEYS) for case in cases]
+    distinct, which = _unique(keys)
+    out: list = [None] * len(distinct)
+    galerkin = [j for j, key in enumerate(distinct) if key[0] == "galerkin"]
+    for n in {distinct[j][3] for j in galerkin}:
+        js = [j for j in galerkin if distinct[j][3] == n]
+        alphas = np.array([distinct[j][1] for j in js], dtype=float)
+        betas = np.array([distinct[j][2] for j in js], dtype=float)
+        for j, basis in zip(js, galerkin_bases(alphas, betas, int(n)), strict=True):
+            out[j] = basis
+    for j, key in enumerate(distinct):
+        if out[j] is None:
+            out[j] = modal_basis(scenes.build_model(dict(zip(MODEL_KEYS, key, strict=True))))
+    return out, which
+
+
+@dataclass(frozen=True)
+class ForcingTables:
+    """Forcing tables of several profiles, padded to the longest (``forcing_table``)."""
+
+    n_steps: np.ndarray
+    n_h: np.ndarray
+    h_unique: np.ndarray
+    hid: np.ndarray
+    save: np.ndarray
+    data: np.ndarray
+    rot: np.ndarray
+    gam: np.ndarray
+    tau: np.ndarray  # (n_prof, n_save) sample times
+    gamma: np.ndarray  # (n_prof, n_save) gamma at the samples
+    gamma_dot: np.ndarray  # (n_prof, n_save)
+    theta: np.ndarray  # (n_prof, n_save) hub angle at the samples
+
+
+def forcing_tables(profiles: Sequence[tuple]) -> ForcingTables:
+    """Build the forcing tables of ``profiles``, each a tuple of PROFILE_KEYS values."""
+    grids = []
+    for _, T, t_end, save_dt, dt in profiles:
+        grid = scenes.time_grid(t_end, save_dt, dt, breakpoints=(T, 2.0 * T, 3.0 * T))
+        grids.append((grid, count_steps(grid.nodes, dt)))
+    k = len(profiles)
+    steps = max(n for _, n in grids)
+    max_h = max(g.nodes.size for g, _ in grids)
+    n_save = grids[0][0].tau.size
+    t = ForcingTables(
+        n_steps=np.array([n for _, n in grids], dtype=np.int64),
+        n_h=np.zeros(k, dtype=np.int64),
+        h_unique=np.zeros((k, max_h)),
+        hid=np.zeros((k, steps), dtype=np.int64),
+        save=np.full((k, steps + 1), -1, dtype=np.int64),
+        data=np.zeros((k, steps, 2, N_DATA)),
+        rot=np.zeros((k, steps + 1, 2)),
+        gam=np.zeros((k, steps + 1)),
+        tau=np.zeros((k, n_save)),
+        gamma=np.zeros((k, n_save)),
+        gamma_dot=np.zeros((k, n_save)),
+        theta=np.zeros((k, n_save)),
+    )
+    for p, ((gamma0, T, _, _, dt), (grid, _)) in enumerate(zip(profiles, grids, strict=True)):
+        t.n_h[p] = forcing_table(
+            grid.nodes, grid.save_rows, dt, gamma0, T,
+            t.h_unique[p], t.hid[p], t.save[p], t.data[p], t.rot[p], t.gam[p],
+        )  # fmt: skip
+        t.tau[p] = grid.tau
+        speed_samples(grid.tau, gamma0, T, t.gamma[p], t.gamma_dot[p])
+        profile_samples(grid.tau, gamma0, T, np.empty(n_save), t.theta[p])
+    return t
+
+
+def run_batch(
+    cases: Sequence[Mapping],
+    fields: Sequence[str],
+    models: Sequence[modal.RodModel] | None = None,
+) -> dict[str, np.ndarray]:
+    """Run prescribed-scene cases (all with the same N, t_end and save_dt) in one call.
+
+    Parameters
+    ----------
+    cases : sequence of Mapping
+        Inputs of each case (as ``scenes.simulate_prescribed``); ``method`` is not read.
+    fields : sequence of str
+        Outputs to return: any of tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, c, e,
+        state, tau, the ``*_max`` summaries and status.
+    models : sequence of RodModel, optional
+        Rod models replacing the ones the inputs describe (for tests).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
+    """
+    bases, basis_of = _bases(cases, models)
+    profiles, profile_of = _unique([tuple(float(case[k]) for k in PROFILE_KEYS) for case in cases])
+    tables = forcing_tables(profiles)
+    m = len(cases)
+    n = bases[0].omega.size
+    n_save = tables.tau.shape[1]
+    want_samples = any(f in fields for f in scenes.MONITORED)
+    want_states = any(f in fields for f in STATE_FIELDS)
+    samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
+    states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
+    peaks = np.zeros((m, 2 * N_ROWS))
+    status = np.zeros(m, dtype=np.int64)
+    modal_batch_solve(
+        np.array([b.omega for b in bases]),
+        np.array([b.phi_a for b in bases]),
+        np.array([b.out_rows for b in bases]),
+        basis_of,
+        profile_of,
+        np.array([float(case["delta"]) for case in cases]),
+        tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
+        tables.data, tables.rot, tables.gam,
+        N_ROWS, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
+    )  # fmt: skip
+    out: dict[str, np.ndarray] = {}
+    for i, name in enumerate(scenes.MONITORED):
+        out[f"{name}_max"] = peaks[:, i]
+        if want_samples:
+            out[name] = samples[:, :, i]
+    # the linear-range flag of the other methods (scenes.flag_linear_limit), vectorised
+    beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > scenes.LINEAR_BOUND
+    out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
+    out["gamma"] = tables.gamma[profile_of]
+    out["gamma_dot"] = tables.gamma_dot[profile_of]
+    out["tau"] = tables.tau[profile_of]
+    if want_states:
+        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
+    return {f: out[f] for f in fields}
+
+
+def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:
+    """c, e and the state (c, e, c', e') from the fixed-axes modal states."""
+    phi = np.array([b.phi for b in bases])[basis_of]  # (m, N, N)
+    rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
+    gamma = tables.gamma[profile_of][:, :, None]
+    eta = states[:, :, 0] + 1j * states[:, :, 1]
+    deta = states[:, :, 2] + 1j * states[:, :, 3]
+    # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}
+    pos = np.einsum("msk,mjk->msj", eta, phi) * rot
+    vel = np.einsum("msk,mjk->msj", deta - 1j * gamma * eta, phi) * rot
+    return {
+        "c": pos.real,
+        "e": pos.imag,
+        "state": np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1),
+    }
 
 
 def simulate_prescribed_modal(
@@ -65,63 +273,27 @@ def simulate_prescribed_modal(
     Same inputs and outputs as ``scenes.simulate_prescribed``; ``inputs['dt']`` is the
     largest step (any size is stable; steps also land on every sample time and on T, 2T,
     3T), so ``scenes.step_size``'s RK4 limit does not apply. ``inputs['method']`` is not
-    read.
+    read. The ``*_max`` peaks are those of the continuous solution (cubic Hermite between
+    steps, ``kernels.modal_batch``).
 
     Returns
     -------
-    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma
-    (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal`` also
-    c, e (n_save, N); with ``full_state`` the state y = (c, e, c', e') as ``state``
-    (n_save, 4N).
+    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma,
+    gamma_dot (n_save,), their ``*_max`` summaries (scalars), ``status``; with
+    ``with_modal`` also c, e (n_save, N); with ``full_state`` the state y = (c, e, c', e')
+    as ``state`` (n_save, 4N).
     """
-    model = model or scenes.build_model(inputs)
-    basis = modal_basis(model)
-    n = model.n
-    gamma0, T = float(inputs["gamma0"]), float(inputs["T"])
-    dt = float(inputs["dt"])
-    grid = scenes.time_grid(
-        float(inputs["t_end"]), float(inputs["save_dt"]), dt, breakpoints=(T, 2.0 * T, 3.0 * T)
+    monitored = scenes.MONITORED
+    fields = (
+        *monitored,
+        *(f"{name}_max" for name in monitored),
+        *("status", "gamma", "gamma_dot", "tau"),
+        *(("c", "e") if with_modal else ()),
+        *(("state",) if full_state else ()),
     )
-    n_rows = basis.out_rows.shape[0]
-    samples = np.full((grid.tau.size, 2 * n_rows), np.nan)
-    peaks = np.zeros(2 * n_rows)
-    keep_states = with_modal or full_state
-    states = np.full((grid.tau.size if keep_states else 0, 4, n), np.nan)
-    status = modal_solve(
-        basis.omega,
-        basis.phi_a,
-        basis.out_rows,
-        gamma0,
-        T,
-        float(inputs["delta"]),
-        grid.nodes,
-        grid.save_rows,
-        dt,
-        n_rows,
-        scenes.DIVERGENCE_BOUND,
-        samples,
-        peaks,
-        states,
-    )
-    # samples' columns are (Re, Im) of (tip, root moment): the order of MONITORED
-    out = {name: samples[:, i] for i, name in enumerate(scenes.MONITORED)}
-    out.update({f"{name}_max": peaks[i] for i, name in enumerate(scenes.MONITORED)})
-    gamma = np.empty(grid.tau.size)
-    theta = np.empty(grid.tau.size)
-    profile_samples(grid.tau, gamma0, T, gamma, theta)
-    if keep_states:
-        rot = np.exp(-1j * theta)[:, None]
-        eta = states[:, 0] + 1j * states[:, 1]
-        deta = states[:, 2] + 1j * states[:, 3]
-        # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}
-        pos = (eta @ basis.phi.T) * rot
-        vel = ((deta - 1j * gamma[:, None] * eta) @ basis.phi.T) * rot
-        if with_modal:
-            out["c"], out["e"] = pos.real, pos.imag
-        if full_state:
-            out["state"] = np.hstack([pos.real, pos.imag, vel.real, vel.imag])
-    out["status"] = int(status)
-    out["gamma"] = gamma
-    out["tau"] = grid.tau
-    # the same linear-range flag as the other methods (idempotent if the caller applies it)
-    return scenes.flag_linear_limit(out)
+    out = run_batch([inputs], fields, None if model is None else [model])
+    case = {name: value[0] for name, value in out.items()}
+    case["status"] = int(case["status"])
+    for name in scenes.MONITORED:
+        case[f"{name}_max"] = float(case[f"{name}_max"])
+    return case

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep import scenes
+from hubrod_sweep import scenes, worker
 from hubrod_sweep.config import SCENE_INPUTS, ConfigError, Study, input_value, with_inputs
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
@@ -35,6 +35,11 @@ RK4_STEP_SECONDS = 2.5e-7
 CASE_OVERHEAD_SECONDS = 5e-4
 # A Newmark step (Newton iteration, LU solves) costs about this many RK4 steps.
 NEWMARK_STEP_FACTOR = 1.5
+# Modal method in a batch (one kernel call per chunk): cost of one step [s], fixed part and
+# per mode, and the Python work per case (keys, basis share) [s]; measured at N = 4.
+MODAL_STEP_SECONDS = 3e-8
+MODAL_MODE_STEP_SECONDS = 8e-9
+MODAL_CASE_SECONDS = 1e-5
 # Cost of one modes case (a 4N x 4N eigenproblem) at N = 8 [s]; scales with N^3.
 MODES_CASE_SECONDS = 6e-4
 # Values printed per axis by describe() before eliding the middle.
@@ -284,17 +289,38 @@ def estimate_case_seconds(scene: str, inputs: Mapping[str, Any]) -> float:
     n = int(inputs["N"]) if inputs.get("model", "galerkin") == "galerkin" else 1
     if scene == "modes":
         return MODES_CASE_SECONDS * max(1.0, (n / 8.0) ** 3)
-    steps = float(inputs["t_end"]) / float(inputs["dt"])
+    # steps land on every sample, so a step is at most save_dt long
+    steps = float(inputs["t_end"]) / min(float(inputs["dt"]), float(inputs["save_dt"]))
+    if inputs.get("method") == "modal":
+        return MODAL_CASE_SECONDS + steps * (MODAL_STEP_SECONDS + MODAL_MODE_STEP_SECONDS * n)
     factor = NEWMARK_STEP_FACTOR if inputs.get("method") == "newmark" else 1.0
     return CASE_OVERHEAD_SECONDS + RK4_STEP_SECONDS * factor * steps * max(1.0, (n / 4.0) ** 2)
 
 
+def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> int:
+    """Cases that share one solve because they differ only in delta (1 if none do)."""
+    if "delta" not in grid.names or not worker.shares_delta(grid.scene, inputs):
+        return 1
+    return len(dict(grid.axes)["delta"])
+
+
 def estimate_seconds(grid: Grid) -> float:
     """Rough wall time of the whole grid on one core [s] (one estimate per group)."""
-    return sum(
-        members.size * estimate_case_seconds(grid.scene, grid.case_inputs(int(members[0])))
-        for members in grid.groups()
-    )
+    total = 0.0
+    for members in grid.groups():
+        inputs = grid.case_inputs(int(members[0]))
+        family = delta_family_size(grid, inputs)
+        total += members.size / family * estimate_case_seconds(grid.scene, inputs)
+    return total
+
+
+def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
+    """``members`` reordered so that cases differing only in delta are adjacent."""
+    k = grid.names.index("delta")
+    pos = np.array(np.unravel_index(members, grid.shape))
+    rest = np.delete(pos, k, axis=0)
+    family = np.ravel_multi_index(rest, np.delete(grid.shape, k)) if rest.size else pos[k] * 0
+    return members[np.lexsort((pos[k], family))]
 
 
 def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers: int) -> int:
@@ -340,9 +366,16 @@ def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> 
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
     chunks = []
     for members in grid.groups():
-        size = chunk_size or auto_chunk_size(
-            grid.scene, grid.case_inputs(int(members[0])), members.size, workers
-        )
+        inputs = grid.case_inputs(int(members[0]))
+        family = delta_family_size(grid, inputs)
+        if family > 1:
+            # whole delta families per chunk: each family is one solve (worker.run_chunk)
+            members = _family_order(grid, members)
+            per_family = auto_chunk_size(grid.scene, inputs, members.size // family, workers)
+            size = chunk_size or per_family * family
+            chunks.extend(np.sort(members[i : i + size]) for i in range(0, members.size, size))
+            continue
+        size = chunk_size or auto_chunk_size(grid.scene, inputs, members.size, workers)
         chunks.extend(members[i : i + size] for i in range(0, members.size, size))
     return chunks
 

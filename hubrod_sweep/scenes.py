@@ -240,9 +240,8 @@ def simulate_prescribed(
     ``state`` (n_save, 4N). ``model`` replaces the one ``inputs`` describe (for tests).
     """
     if inputs.get("method", "rk4") == "modal":  # exact propagation in fixed axes
-        out = fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
-    else:
-        out = _prescribed_stepped(inputs, with_modal, full_state, model)
+        return fixed_axes.simulate_prescribed_modal(inputs, with_modal, full_state, model)
+    out = _prescribed_stepped(inputs, with_modal, full_state, model)
     gamma, gamma_dot = np.empty(out["tau"].size), np.empty(out["tau"].size)
     speed_samples(out["tau"], float(inputs["gamma0"]), float(inputs["T"]), gamma, gamma_dot)
     out["gamma"], out["gamma_dot"] = gamma, gamma_dot

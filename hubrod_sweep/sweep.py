@@ -18,7 +18,7 @@ from typing import Any
 from distributed import Client, LocalCluster, as_completed
 
 from hubrod_sweep.dataset import Layout
-from hubrod_sweep.grid import Grid, estimate_seconds
+from hubrod_sweep.grid import Grid, delta_family_size, estimate_seconds
 from hubrod_sweep.worker import run_chunk
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
@@ -105,8 +105,14 @@ def execute(
 
     def submit(chunk_id: int) -> None:
         cases = [grid.case_inputs(int(i)) for i in store.chunks[chunk_id]]
+        share_delta = delta_family_size(grid, cases[0]) > 1
         future = client.submit(
-            run_chunk, grid.scene, cases, layout.variables, key=f"hubrod-{token}-{chunk_id}"
+            run_chunk,
+            grid.scene,
+            cases,
+            layout.variables,
+            share_delta,
+            key=f"hubrod-{token}-{chunk_id}",
         )
         pending[future.key] = (chunk_id, future)
         running.add(future)

@@ -36,18 +36,17 @@ and evaluates that phase's formulas at its two ends, so one-sided values are exa
 Outputs are rotating-frame quantities r . (c + i e) = e^{-i theta} (r^T Phi) eta for the
 rows r (tip, root moment, ...): the caller passes out_rows = R Phi and gets the real and
 imaginary part of each row (tip_v = Re, tip_w = Im for the tip row).
+
+This module holds the step rule; ``kernels.modal_batch`` builds the forcing tables and runs
+the cases with it.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.output import substeps
 from hubrod_sweep.kernels.profiles import speed_profile
-from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 TWO_PI = 2.0 * math.pi
 # Below this omega h the kernel moments come from their Taylor series, above it from the
@@ -286,192 +285,3 @@ def forcing_data(t, gamma0, T, phase):
         ct,
         st,
     )
-
-
-@kernel
-def _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks):
-    """Peaks of the first ``n_peak`` rows at the current state; returns a status."""
-    n = er.shape[0]
-    for r in range(n_peak):
-        zr = 0.0
-        zi = 0.0
-        for k in range(n):
-            zr += out_rows[r, k] * er[k]
-            zi += out_rows[r, k] * ei[k]
-        # the two parts of z e^{-i theta}
-        v_re = abs(zr * ct + zi * st)
-        v_im = abs(zi * ct - zr * st)
-        if not (math.isfinite(v_re) and math.isfinite(v_im)):
-            return NONFINITE
-        if v_re > peaks[2 * r]:
-            peaks[2 * r] = v_re
-        if v_im > peaks[2 * r + 1]:
-            peaks[2 * r + 1] = v_im
-        if v_re > bound or v_im > bound:
-            return DIVERGED
-    return OK
-
-
-@kernel
-def _store(out_rows, er, ei, dr, di, ct, st, row, samples, states):
-    """samples[row] = (Re, Im) of each row of out_rows @ eta e^{-i theta}; states[row]."""
-    n = er.shape[0]
-    for r in range(out_rows.shape[0]):
-        zr = 0.0
-        zi = 0.0
-        for k in range(n):
-            zr += out_rows[r, k] * er[k]
-            zi += out_rows[r, k] * ei[k]
-        samples[row, 2 * r] = zr * ct + zi * st
-        samples[row, 2 * r + 1] = zi * ct - zr * st
-    if states.shape[0] > 0:
-        for k in range(n):
-            states[row, 0, k] = er[k]
-            states[row, 1, k] = ei[k]
-            states[row, 2, k] = dr[k]
-            states[row, 3, k] = di[k]
-
-
-@kernel
-def modal_solve(
-    omega,
-    phi_a,
-    out_rows,
-    gamma0,
-    T,
-    delta,
-    t_nodes,
-    save_rows,
-    dt,
-    n_peak,
-    bound,
-    samples,
-    peaks,
-    states,
-):
-    """Prescribed scene from rest, mode by mode in fixed axes, steps of at most ``dt``.
-
-    Every step is propagated exactly for the Hermite-quintic forcing (module docstring),
-    so the method is stable for any step; accuracy is set by the forcing's smoothness only.
-
-    Parameters
-    ----------
-    omega : ndarray, shape (N,)
-        Natural frequencies sqrt(eig(K0, M)), >= 0.
-    phi_a : ndarray, shape (N,)
-        Phi^T a, with Phi the M-orthonormal eigenvectors (Phi^T M Phi = I).
-    out_rows : ndarray, shape (n_rows, N)
-        Rows R Phi of the rotating-frame outputs: row r gives the complex output
-        z_r = (R Phi)[r] @ eta e^{-i theta} = R[r] @ (c + i e).
-    gamma0, T : float
-        Speed profile of eq. (27).
-    delta : float
-        Eccentricity r0 / L.
-    t_nodes : ndarray, shape (n_nodes,)
-        Increasing times the integration lands on, from t_nodes[0] >= 0 with the rod at
-        rest there (t_nodes[0] = 0 for eq. (27)); must contain T, 2T, 3T where they lie in
-        the range (otherwise a step straddling a jump of gamma'' is only low-order accurate).
-    save_rows : ndarray of int, shape (n_nodes,)
-        Row of ``samples`` to fill at each node, or -1.
-    dt : float
-        Largest step.
-    n_peak : int
-        The first ``n_peak`` rows are monitored at every step (both parts).
-    bound : float
-        Divergence bound on |monitored output|.
-    samples : ndarray, shape (n_save, 2 n_rows)
-        Column 2r gets Re z_r, column 2r + 1 gets Im z_r at the save nodes (with rows
-        (tip, root_moment): tip_v, tip_w, root_mv, root_mw); rows after a failure are left
-        untouched.
-    peaks : ndarray, shape (2 n_peak,)
-        Largest |Re z_r| and |Im z_r| over all steps, same column order as ``samples``.
-    states : ndarray, shape (n_save, 4, N) or (0, 4, N)
-        If not empty, filled at the save nodes with Re eta, Im eta, Re eta', Im eta'.
-
-    Returns
-    -------
-    status : int
-        A code from ``status`` (OK, NONFINITE or DIVERGED).
-    """
-    n = omega.shape[0]
-    er = np.zeros(n)
-    ei = np.zeros(n)
-    dr = np.zeros(n)
-    di = np.zeros(n)
-    prop = np.empty((3, n))
-    w_eta = np.empty((N_DATA, n))
-    w_deta = np.empty((N_DATA, n))
-    A = np.empty(N_MOMENTS)
-    B = np.empty(N_MOMENTS)
-    dre = np.empty(N_DATA)
-    dim = np.empty(N_DATA)
-    peaks[:] = 0.0
-    t_start = t_nodes[0]
-    phase = phase_of(t_start, T)
-    h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(t_start, gamma0, T, phase)
-    status = _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks)
-    if status != OK:
-        return status
-    if save_rows[0] >= 0:
-        _store(out_rows, er, ei, dr, di, ct, st, save_rows[0], samples, states)
-    h_prev = -1.0
-    for kn in range(t_nodes.shape[0] - 1):
-        t0 = t_nodes[kn]
-        span = t_nodes[kn + 1] - t0
-        nsub = substeps(span, dt)
-        h = span / nsub
-        if abs(h - h_prev) > STEP_REUSE_RTOL * h:
-            step_coefficients(omega, phi_a, delta, h, prop, w_eta, w_deta, A, B)
-            h_prev = h
-        for j in range(nsub):
-            ta = t0 + j * h
-            tb = t_nodes[kn + 1] if j == nsub - 1 else ta + h
-            step_phase = phase_of(ta + 0.5 * h, T)
-            if step_phase != phase:
-                # a breakpoint: the left data from this step's phase (one-sided gamma'')
-                phase = step_phase
-                h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(ta, gamma0, T, phase)
-            h1r, h1i, f1r, f1i, g1r, g1i, ct, st = forcing_data(tb, gamma0, T, phase)
-            hh = h * h
-            dre[0] = h1r - h0r
-            dim[0] = h1i - h0i
-            dre[1] = h * f0r
-            dim[1] = h * f0i
-            dre[2] = hh * g0r
-            dim[2] = hh * g0i
-            dre[3] = h * f1r
-            dim[3] = h * f1i
-            dre[4] = hh * g1r
-            dim[4] = hh * g1i
-            check = 0.0
-            for k in range(n):
-                c = prop[0, k]
-                s = prop[1, k]
-                ms = prop[2, k]
-                fer = 0.0
-                fei = 0.0
-                fdr = 0.0
-                fdi = 0.0
-                for q in range(N_DATA):
-                    fer += w_eta[q, k] * dre[q]
-                    fei += w_eta[q, k] * dim[q]
-                    fdr += w_deta[q, k] * dre[q]
-                    fdi += w_deta[q, k] * dim[q]
-                ner = c * er[k] + s * dr[k] + fer
-                nei = c * ei[k] + s * di[k] + fei
-                ndr = ms * er[k] + c * dr[k] + fdr
-                ndi = ms * ei[k] + c * di[k] + fdi
-                er[k] = ner
-                ei[k] = nei
-                dr[k] = ndr
-                di[k] = ndi
-                check += ner + nei + ndr + ndi
-            if not math.isfinite(check):
-                return NONFINITE
-            status = _observe(out_rows, n_peak, er, ei, ct, st, bound, peaks)
-            if status != OK:
-                return status
-            h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
-        if save_rows[kn + 1] >= 0:
-            _store(out_rows, er, ei, dr, di, ct, st, save_rows[kn + 1], samples, states)
-    return OK

@@ -177,7 +177,7 @@ def test_output_keys_and_shapes_match_the_rk4_path():
         "prescribed", {**inputs, "method": "modal"}, with_modal=True, full_state=True
     )
     assert set(out) == set(rk4)
-    assert set(simulate_prescribed_modal(inputs)) == set(rk4) - {"c", "e", "state", "gamma_dot"}
+    assert set(simulate_prescribed_modal(inputs)) == set(rk4) - {"c", "e", "state"}
     for key, value in rk4.items():
         assert np.shape(out[key]) == np.shape(value), key
     np.testing.assert_array_equal(out["tau"], rk4["tau"])
