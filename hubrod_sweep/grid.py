@@ -147,6 +147,56 @@ class Grid:
         return sorted(members, key=lambda m: int(m[0]))
 
 
+@dataclass(frozen=True)
+class CaseTable:
+    """The inputs of a chunk of cases in compact, picklable form (what a task carries).
+
+    A list of one dict per case would be walked item by item by dask when the task is
+    submitted; this is one object holding the base inputs, each axis' updates and the
+    position of every case along every axis.
+
+    Attributes
+    ----------
+    base : dict
+        Inputs of the unswept study.
+    updates : tuple of tuple of dict
+        As ``Grid.updates``.
+    positions : ndarray of int64, shape (n_axes, n_cases)
+        Index of each case along each axis.
+    """
+
+    base: dict[str, Any]
+    updates: tuple[tuple[dict[str, Any], ...], ...]
+    positions: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.positions.shape[1])
+
+    def inputs(self) -> list[dict[str, Any]]:
+        """The full inputs of every case, as ``Grid.case_inputs`` gives them."""
+        out = []
+        for column in self.positions.T:
+            case = dict(self.base)
+            for updates, j in zip(self.updates, column, strict=True):
+                case.update(updates[j])
+            out.append(case)
+        return out
+
+
+def case_table(grid: Grid, indices: np.ndarray) -> CaseTable:
+    """The compact inputs of the cases ``indices`` (flat case numbers) of ``grid``."""
+    indices = np.asarray(indices, dtype=np.int64)
+    if grid.axes:
+        positions = np.array(np.unravel_index(indices, grid.shape), dtype=np.int64)
+    else:
+        positions = np.zeros((0, indices.size), dtype=np.int64)
+    return CaseTable(
+        base=dict(grid.base),
+        updates=tuple(tuple(dict(u) for u in axis) for axis in grid.updates),
+        positions=positions.reshape(len(grid.axes), indices.size),
+    )
+
+
 def make_grid(study: Study) -> Grid:
     """The case grid of ``study``.
 

@@ -18,7 +18,7 @@ from typing import Any
 from distributed import Client, LocalCluster, as_completed
 
 from hubrod_sweep.dataset import Layout
-from hubrod_sweep.grid import Grid, delta_family_size, estimate_seconds
+from hubrod_sweep.grid import Grid, case_table, delta_family_size, estimate_seconds
 from hubrod_sweep.worker import run_chunk
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
@@ -104,12 +104,12 @@ def execute(
     pending: dict[str, tuple[int, Any]] = {}  # future key -> (chunk number, future)
 
     def submit(chunk_id: int) -> None:
-        cases = [grid.case_inputs(int(i)) for i in store.chunks[chunk_id]]
-        share_delta = delta_family_size(grid, cases[0]) > 1
+        chunk = store.chunks[chunk_id]
+        share_delta = delta_family_size(grid, grid.case_inputs(int(chunk[0]))) > 1
         future = client.submit(
             run_chunk,
             grid.scene,
-            cases,
+            case_table(grid, chunk),
             layout.variables,
             share_delta,
             key=f"hubrod-{token}-{chunk_id}",

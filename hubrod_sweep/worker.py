@@ -60,7 +60,7 @@ def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
 
 def run_chunk(
     scene: str,
-    cases: Sequence[Mapping[str, Any]],
+    cases: Sequence[Mapping[str, Any]] | Any,
     fields: Sequence[str],
     share_delta: bool = False,
 ) -> dict[str, np.ndarray]:
@@ -70,7 +70,7 @@ def run_chunk(
     ----------
     scene : str
         ``prescribed``, ``torque`` or ``modes``.
-    cases : sequence of Mapping
+    cases : sequence of Mapping, or grid.CaseTable
         Inputs of each case (``Grid.case_inputs``); all have the same shapes.
     fields : sequence of str
         Outputs of ``scenes.simulate`` to return.
@@ -84,6 +84,8 @@ def run_chunk(
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); ``status`` int32.
     """
+    if hasattr(cases, "inputs"):  # a grid.CaseTable (not imported: grid imports us)
+        cases = cases.inputs()
     if share_delta and cases and shares_delta(scene, cases[0]):
         return _run_delta_families(scene, cases, fields)
     return _run_cases(scene, cases, fields)
