@@ -71,11 +71,13 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
 
 
 def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBasis]:
-    """Bases of many Galerkin models with ``n`` modes at once (one stacked eigh call).
+    """Bases of many Galerkin models with ``n`` modes at once (stacked LAPACK calls).
 
-    M = I + alpha u u^T with u = phi(beta) has the closed-form inverse square root
-    M^-1/2 = I + c u u^T, c = -alpha / (r (1 + r)), r = sqrt(1 + alpha |u|^2), so
-    (K0, M) becomes the ordinary symmetric problem of M^-1/2 K0 M^-1/2.
+    As scipy's generalised solver does for one model: M = L L^T (Cholesky), the ordinary
+    symmetric problem of C = L^-1 K0 L^-T, eigenvectors phi = L^-T y. This keeps the
+    smallest frequencies accurate to ~1e-11 at N = 40 and alpha = 100, where the symmetric
+    form M^-1/2 K0 M^-1/2 loses 3e-7 of omega_1. Each model's result is independent of the
+    others in the stack (no matrix products across it), so chunking changes no bit.
 
     Parameters
     ----------
@@ -87,17 +89,17 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBas
     list of ModalBasis, length m
     """
     alpha = np.asarray(alpha, dtype=float)
-    u = np.atleast_2d(modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n))
-    r = np.sqrt(1.0 + alpha * np.einsum("mk,mk->m", u, u))
-    c = -alpha / (r * (1.0 + r))
-    inv_half = np.eye(n) + c[:, None, None] * u[:, :, None] * u[:, None, :]
-    k0 = modal.roots(n) ** 4
-    w2, y = np.linalg.eigh((inv_half * k0[None, None, :]) @ inv_half)
-    phi = inv_half @ y
+    u = modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n)
+    mass = np.eye(n) + alpha[:, None, None] * u[:, :, None] * u[:, None, :]
+    k0 = np.broadcast_to(np.diag(modal.roots(n) ** 4), mass.shape)
+    low = np.linalg.cholesky(mass)
+    half = np.linalg.solve(low, k0)  # L^-1 K0
+    w2, y = np.linalg.eigh(np.linalg.solve(low, np.swapaxes(half, 1, 2)))
+    phi = np.linalg.solve(np.swapaxes(low, 1, 2), y)
     a = modal.integrals(n)[None, :] + alpha[:, None] * u
-    phi_a = np.einsum("mkj,mk->mj", phi, a)
+    phi_a = (phi * a[:, :, None]).sum(axis=1)
     rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
-    out_rows = rows[None, :, :] @ phi
+    out_rows = (rows[None, :, :, None] * phi[:, None, :, :]).sum(axis=2)
     omega = np.sqrt(np.clip(w2, 0.0, None))
     return [ModalBasis(omega[i], phi[i], phi_a[i], out_rows[i]) for i in range(alpha.size)]
 

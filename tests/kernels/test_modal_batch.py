@@ -1,0 +1,125 @@
+"""The batched modal kernel: shared tables and bases, Hermite-refined peaks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import eigh
+from scipy.optimize import minimize_scalar
+
+from hubrod_sweep import fixed_axes, modal, scenes
+from hubrod_sweep.kernels import fixed_axes as step_rule
+from hubrod_sweep.kernels.modal_batch import cubic_peak, forcing_table
+from tests.conftest import FIG05
+
+SUMMARIES = [f"{name}_max" for name in scenes.MONITORED]
+MODAL = {**FIG05, "method": "modal", "dt": 0.05}
+
+
+@pytest.mark.parametrize(
+    "x0, x1, m0, m1",
+    [(0.0, 0.0, 1.0, -1.0), (0.3, -0.2, 2.0, -3.0), (1.0, 1.0, -0.5, 0.5), (0.0, 1.0, 1.0, 1.0)],
+)
+def test_cubic_peak_is_the_interior_extremum_of_the_hermite_cubic(x0, x1, m0, m1):
+    def p(u):
+        h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+        h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+        return h00 * x0 + h10 * m0 + h01 * x1 + h11 * m1
+
+    u = np.linspace(0.0, 1.0, 200001)
+    dense = np.abs(p(u)).max()
+    ends = max(abs(x0), abs(x1))
+    got = max(ends, cubic_peak(x0, x1, m0, m1))
+    assert got == pytest.approx(dense, rel=1e-9, abs=1e-12)
+    if dense > ends + 1e-9:  # the interior maximum is found, not just an end value
+        best = minimize_scalar(lambda v: -abs(p(v)), bounds=(0, 1), method="bounded")
+        assert cubic_peak(x0, x1, m0, m1) == pytest.approx(-best.fun, rel=1e-7)
+
+
+def test_forcing_table_matches_the_step_rule_at_every_node():
+    grid = scenes.time_grid(60.0, 0.05, 0.05, breakpoints=(15.0, 30.0, 45.0))
+    n = 1210
+    h_u, hid = np.zeros(grid.nodes.size), np.zeros(n, np.int64)
+    save, data = np.zeros(n + 1, np.int64), np.zeros((n, 2, 5))
+    rot, gam = np.zeros((n + 1, 2)), np.zeros(n + 1)
+    n_h = forcing_table(grid.nodes, grid.save_rows, 0.05, 0.2, 15.0, h_u, hid, save, data, rot, gam)
+    steps = grid.nodes.size - 1  # the nodes are the steps: spacing = dt
+    assert n_h == 1 and h_u[0] == pytest.approx(0.05, rel=1e-12)
+    # every node's rotation, gamma and data from the scalar formulas
+    for s in (0, 1, 299, 300, 301, 900, steps - 1):
+        t = grid.nodes[s + 1]
+        phase = step_rule.phase_of(0.5 * (grid.nodes[s] + t), 15.0)
+        theta, g, _, _ = step_rule.profile_phase(t, 0.2, 15.0, phase)
+        assert rot[s + 1] == pytest.approx([np.cos(theta), np.sin(theta)], abs=1e-15)
+        assert gam[s + 1] == pytest.approx(g, abs=1e-15)
+        right = step_rule.forcing_data(t, 0.2, 15.0, phase)
+        assert data[s, 0, 3] == pytest.approx(0.05 * right[2], abs=1e-15)
+    assert list(save[: steps + 1]) == list(grid.save_rows)
+
+
+def test_stacked_bases_equal_scipy_generalised_eigh():
+    rng = np.random.default_rng(1)
+    for n in (1, 4, 12, 40):
+        alpha = np.r_[0.0, 100.0, rng.uniform(0, 5, 6)]
+        beta = np.r_[0.5, 1.0, rng.uniform(0, 1, 6)]
+        for b, a_, be in zip(fixed_axes.galerkin_bases(alpha, beta, n), alpha, beta, strict=True):
+            m = modal.galerkin(a_, be, n)
+            w2 = eigh(m.K0, m.M, eigvals_only=True)
+            assert np.allclose(b.omega, np.sqrt(w2), rtol=1e-10)  # measured 2.6e-11 at N 40
+            assert np.allclose(b.phi.T @ m.M @ b.phi, np.eye(n), atol=1e-11)
+            scale = np.sqrt(np.outer(w2, w2))  # off-diagonal round-off ~ eps omega_max^2
+            assert np.allclose((b.phi.T @ m.K0 @ b.phi) / scale, np.eye(n), atol=1e-9)
+            assert np.allclose(b.phi_a, b.phi.T @ m.a, rtol=1e-12, atol=1e-13 * abs(m.a).max())
+
+
+def test_a_batch_equals_its_cases_run_one_by_one():
+    """Mixed rods, profiles and step sizes in one call: each case as if run alone."""
+    cases = [
+        {**MODAL, "alpha": 0.1},
+        {**MODAL, "alpha": 2.0, "beta": 0.4, "gamma0": 1.5, "T": 7.0},
+        {**MODAL, "alpha": 0.1, "dt": 0.02},
+        {**MODAL, "alpha": 0.0, "delta": 0.3, "T": 20.0},
+        {**MODAL, "alpha": 0.1},  # a duplicate shares everything
+    ]
+    fields = [*scenes.MONITORED, *SUMMARIES, "gamma", "gamma_dot", "c", "e", "status"]
+    batch = fixed_axes.run_batch(cases, fields)
+    for k, case in enumerate(cases):
+        one = scenes.simulate("prescribed", case, with_modal=True)
+        for f in fields:
+            assert np.array_equal(batch[f][k], one[f]), (k, f)
+    assert np.array_equal(batch["tip_v"][0], batch["tip_v"][4])
+
+
+def test_one_forcing_table_per_profile_and_one_basis_per_rod(monkeypatch):
+    calls = {"tables": 0, "bases": 0}
+    tables, bases = fixed_axes.forcing_tables, fixed_axes.galerkin_bases
+
+    def count_tables(profiles):
+        calls["tables"] += len(profiles)
+        return tables(profiles)
+
+    def count_bases(alpha, beta, n):
+        calls["bases"] += len(alpha)
+        return bases(alpha, beta, n)
+
+    monkeypatch.setattr(fixed_axes, "forcing_tables", count_tables)
+    monkeypatch.setattr(fixed_axes, "galerkin_bases", count_bases)
+    cases = [{**MODAL, "alpha": a, "gamma0": g} for a in (0.0, 0.1, 0.5) for g in (0.2, 0.4)] * 2
+    fixed_axes.run_batch(cases, SUMMARIES)
+    assert calls == {"tables": 2, "bases": 3}
+
+
+def test_refined_peaks_are_continuous_maxima_at_long_steps():
+    """At dt = 0.1 the largest sampled |tip| misses the true peak by ~1e-3; the Hermite
+    refinement gets within 1e-5 (the target of summaries-only sweeps)."""
+    fine = {**MODAL, "dt": 0.002, "save_dt": 0.002}
+    ref = scenes.simulate("prescribed", fine)
+    dense = scenes.simulate("prescribed", {**fine, "dt": 0.0005, "save_dt": 0.0005})
+    for name in scenes.MONITORED:  # the reference itself: converged peaks
+        assert ref[f"{name}_max"] == pytest.approx(dense[f"{name}_max"], rel=1e-10)
+        assert ref[f"{name}_max"] >= np.abs(dense[name]).max() * (1 - 1e-12)
+    coarse = scenes.simulate("prescribed", {**MODAL, "dt": 0.1, "save_dt": 0.1})
+    for name in scenes.MONITORED:
+        sampled = np.abs(coarse[name]).max()
+        assert abs(sampled - ref[f"{name}_max"]) / ref[f"{name}_max"] > 1e-5
+        assert coarse[f"{name}_max"] == pytest.approx(ref[f"{name}_max"], rel=1e-5)
