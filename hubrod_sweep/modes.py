@@ -2,10 +2,15 @@
 
 M x'' + 2 gamma G x' + (K0 - gamma^2 M) x = 0, x = (c, e), G = [[0, -M], [M, 0]].
 Its state-space eigenvalues are +-i mu; for the isotropic rod the mu are exactly
-|omega_k - gamma| and omega_k + gamma (MODEL.md), which the tests use as the check.
+|omega_k - gamma| and omega_k + gamma (MODEL.md), which the tests use as the check and
+``shortcut_frequencies`` evaluates from one eigen-solve of (K0, M) for any gamma.
 """
 
 from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 
 import numpy as np
 from scipy.linalg import cho_factor
@@ -107,6 +112,77 @@ def rest_frequencies(model: RodModel) -> np.ndarray:
     return model.frequencies()
 
 
+def shortcut_frequencies(omega: np.ndarray, gamma: float) -> tuple[np.ndarray, ...]:
+    """What ``labelled_frequencies`` returns, from the rest frequencies alone (closed form).
+
+    For the isotropic rod mode k whirls forward at mu = |omega_k - gamma| and backward at
+    mu = |omega_k + gamma| (= omega_k + gamma for gamma >= 0), MODEL.md. The labels are
+    those of ``labelled_frequencies``: the whirl is the sign of the frequency seen from
+    fixed axes, +omega_k for FORWARD and -omega_k for BACKWARD, so |omega_k - gamma| stays
+    FORWARD past gamma = omega_k (where it is 0) and a branch keeps its label through
+    crossings. Equal frequencies (gamma = 0, crossings) keep the order mode 1 forward,
+    mode 1 backward, mode 2 forward, ...: at gamma = 0 the forward one comes first.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Rest frequencies omega_k, mode k = 1..N in this order.
+    gamma : float
+        Steady speed ratio.
+
+    Returns
+    -------
+    mu, mode, whirl : ndarray, shape (2N,), as ``labelled_frequencies``.
+    """
+    omega = np.asarray(omega, dtype=float)
+    n = omega.size
+    mu = np.empty(2 * n)
+    mu[0::2] = np.abs(omega - gamma)
+    mu[1::2] = np.abs(omega + gamma)
+    mode = np.repeat(np.arange(1, n + 1), 2)
+    whirl = np.tile(np.array([FORWARD, BACKWARD]), n)
+    order = np.argsort(mu, kind="stable")
+    return mu[order], mode[order], whirl[order]
+
+
+class RestFrequencyCache:
+    """Rest frequencies of the last ``size`` rod models: one eigen-solve serves a gamma axis.
+
+    Entries are looked up by a key that determines the model (the model object's identity,
+    or its name and inputs) and hold the model, so an ``id`` is not reused while cached.
+    Safe to share between threads; the arrays returned are read-only.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._entries: OrderedDict[Hashable, tuple[RodModel, np.ndarray]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable, build: Callable[[], RodModel]) -> np.ndarray:
+        """omega_k of the model ``key`` names; ``build()`` makes it on a miss. Shape (N,)."""
+        with self._lock:
+            entry = self._entries.get(key)
+            if entry is not None:
+                self._entries.move_to_end(key)
+                return entry[1]
+        model = build()
+        omega = np.array(rest_frequencies(model), dtype=float)
+        omega.setflags(write=False)
+        with self._lock:
+            self._entries[key] = (model, omega)
+            self._entries.move_to_end(key)
+            while len(self._entries) > self.size:
+                self._entries.popitem(last=False)
+        return omega
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
 def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray:
     """Steady centrifugal deflection c solving (K0 - gamma^2 M) c = gamma^2 delta a."""
     K = model.K0 - gamma**2 * model.M
@@ -116,9 +192,11 @@ def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray
 __all__ = [
     "BACKWARD",
     "FORWARD",
+    "RestFrequencyCache",
     "labelled_frequencies",
     "rest_frequencies",
     "rotating_frequencies",
+    "shortcut_frequencies",
     "state_matrix",
     "steady_deflection",
 ]

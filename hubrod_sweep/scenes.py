@@ -317,6 +317,25 @@ def simulate_torque(
     return flag_linear_limit(out)
 
 
+# Rest frequencies of the modes scene's recent rod models (shortcuts on): a worker running a
+# gamma axis for one model does one eigen-solve of (K0, M).
+MODES_REST_CACHE = modes.RestFrequencyCache(size=32)
+
+
+def _modes_rest_frequencies(inputs: Mapping, model: modal.RodModel | None) -> np.ndarray:
+    """omega_k of the case's rod from ``MODES_REST_CACHE``, by model object or by inputs."""
+    if model is not None:  # the worker passes one object per (model, alpha, beta, N)
+        return MODES_REST_CACHE.get(("object", id(model)), lambda: model)
+    key = (
+        "inputs",
+        inputs.get("model", "galerkin"),
+        float(inputs["alpha"]),
+        float(inputs["beta"]),
+        int(inputs["N"]),
+    )
+    return MODES_REST_CACHE.get(key, lambda: build_model(inputs))
+
+
 def simulate_modes(
     inputs: Mapping,
     with_modal: bool = False,
@@ -324,6 +343,11 @@ def simulate_modes(
     model: modal.RodModel | None = None,
 ) -> dict:
     """Rotating-frame frequencies at steady speed ``gamma`` and the rest frequencies.
+
+    With ``inputs['shortcuts']`` (default true) they come from the closed form
+    |omega_k - gamma|, omega_k + gamma of the isotropic rod (``modes.shortcut_frequencies``)
+    with omega_k solved once per model; with it false, from the 4N x 4N state-space
+    eigenproblem of each case (``modes.labelled_frequencies``).
 
     Returns
     -------
@@ -336,9 +360,10 @@ def simulate_modes(
     if inputs.get("model") == "exact":
         # isotropic rod: mu = |omega_k - gamma|, omega_k + gamma exactly (MODEL.md)
         omega = exact.point_mass_frequencies(float(inputs["alpha"]), float(inputs["beta"]), count)
-        k = np.arange(1, count + 1)
-        mu = np.r_[np.abs(omega - gamma), omega + gamma]
-        mode_k, whirl = np.r_[k, k], np.r_[np.full(count, 1), np.full(count, -1)]
+        mu, mode_k, whirl = modes.shortcut_frequencies(omega, gamma)
+    elif inputs.get("shortcuts", True):
+        omega = _modes_rest_frequencies(inputs, model)
+        mu, mode_k, whirl = modes.shortcut_frequencies(omega, gamma)
     else:
         model = model or build_model(inputs)
         mu, mode_k, whirl = modes.labelled_frequencies(model, gamma)
@@ -364,5 +389,12 @@ SCENES = {
 
 
 def simulate(scene: str, inputs: Mapping, **options) -> dict:
-    """Run one case of ``scene`` (a key of ``SCENES``); options as the scene's function."""
+    """Run one case of ``scene`` (a key of ``SCENES``); options as the scene's function.
+
+    With ``inputs['tolerance']`` set, N and dt are chosen for the case (``tolerance``).
+    """
+    if inputs.get("tolerance"):
+        from hubrod_sweep import tolerance  # imported here: tolerance imports scenes
+
+        return tolerance.simulate(scene, inputs, **options)
     return SCENES[scene](inputs, **options)
