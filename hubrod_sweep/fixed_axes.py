@@ -12,6 +12,7 @@ time grid) share one forcing table and one set of gamma samples.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -70,6 +71,17 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
     )
 
 
+@functools.lru_cache(maxsize=64)
+def _rod_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What every Galerkin rod with ``n`` modes shares: K0, int phi_i, (tip, root) rows."""
+    k0 = np.diag(modal.roots(n) ** 4)
+    rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
+    out = (k0, modal.integrals(n), rows)
+    for array in out:
+        array.setflags(write=False)
+    return out
+
+
 def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBasis]:
     """Bases of many Galerkin models with ``n`` modes at once (stacked LAPACK calls).
 
@@ -91,14 +103,14 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBas
     alpha = np.asarray(alpha, dtype=float)
     u = modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n)
     mass = np.eye(n) + alpha[:, None, None] * u[:, :, None] * u[:, None, :]
-    k0 = np.broadcast_to(np.diag(modal.roots(n) ** 4), mass.shape)
+    k0_n, integrals, rows = _rod_constants(n)
+    k0 = np.broadcast_to(k0_n, mass.shape)
     low = np.linalg.cholesky(mass)
     half = np.linalg.solve(low, k0)  # L^-1 K0
     w2, y = np.linalg.eigh(np.linalg.solve(low, np.swapaxes(half, 1, 2)))
     phi = np.linalg.solve(np.swapaxes(low, 1, 2), y)
-    a = modal.integrals(n)[None, :] + alpha[:, None] * u
+    a = integrals[None, :] + alpha[:, None] * u
     phi_a = (phi * a[:, :, None]).sum(axis=1)
-    rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
     out_rows = (rows[None, :, :, None] * phi[:, None, :, :]).sum(axis=2)
     omega = np.sqrt(np.clip(w2, 0.0, None))
     return [ModalBasis(omega[i], phi[i], phi_a[i], out_rows[i]) for i in range(alpha.size)]
