@@ -21,7 +21,7 @@ from scipy.linalg import eigh
 
 # scenes is imported as a module (names looked up at call time) so that scenes itself may
 # import this module at its top for its method table without a circular-import failure
-from hubrod_sweep import modal, scenes
+from hubrod_sweep import columns, modal, scenes
 from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
 from hubrod_sweep.kernels.profiles import speed_samples
@@ -60,6 +60,39 @@ class ModalBasis:
     out_rows: np.ndarray
 
 
+@dataclass(frozen=True)
+class Bases:
+    """Several ModalBasis stacked along a first axis (what the batch kernel takes).
+
+    Attributes
+    ----------
+    omega, phi_a : ndarray, shape (m, N)
+    phi : ndarray, shape (m, N, N)
+    out_rows : ndarray, shape (m, 2, N)
+    """
+
+    omega: np.ndarray
+    phi: np.ndarray
+    phi_a: np.ndarray
+    out_rows: np.ndarray
+
+    def __len__(self) -> int:
+        return self.omega.shape[0]
+
+    def __getitem__(self, i: int) -> ModalBasis:
+        return ModalBasis(self.omega[i], self.phi[i], self.phi_a[i], self.out_rows[i])
+
+    @classmethod
+    def stack(cls, parts: Sequence[ModalBasis | Bases]) -> Bases:
+        """Concatenate single bases and stacks, in order."""
+        arrays = [
+            [np.atleast_1d(getattr(p, f))[None] if isinstance(p, ModalBasis) else getattr(p, f)
+             for p in parts]
+            for f in ("omega", "phi", "phi_a", "out_rows")
+        ]  # fmt: skip
+        return cls(*(np.concatenate(a) for a in arrays))
+
+
 def modal_basis(model: modal.RodModel) -> ModalBasis:
     """Eigen-decomposition of one rod model (scipy's generalised symmetric solver)."""
     w2, phi = eigh(model.K0, model.M)
@@ -82,7 +115,7 @@ def _rod_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
-def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBasis]:
+def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
     """Bases of many Galerkin models with ``n`` modes at once (stacked LAPACK calls).
 
     As scipy's generalised solver does for one model: M = L L^T (Cholesky), the ordinary
@@ -98,7 +131,7 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBas
 
     Returns
     -------
-    list of ModalBasis, length m
+    Bases, of length m
     """
     alpha = np.asarray(alpha, dtype=float)
     u = modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n)
@@ -113,36 +146,38 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> list[ModalBas
     phi_a = (phi * a[:, :, None]).sum(axis=1)
     out_rows = (rows[None, :, :, None] * phi[:, None, :, :]).sum(axis=2)
     omega = np.sqrt(np.clip(w2, 0.0, None))
-    return [ModalBasis(omega[i], phi[i], phi_a[i], out_rows[i]) for i in range(alpha.size)]
+    return Bases(omega, phi, phi_a, out_rows)
 
 
-def _unique(keys: list) -> tuple[list, np.ndarray]:
-    """Distinct keys in first-seen order and the index of each key among them."""
-    index: dict = {}
-    which = np.array([index.setdefault(k, len(index)) for k in keys], dtype=np.int64)
-    return list(index), which
-
-
-def _bases(cases: Sequence[Mapping], models: Sequence | None) -> tuple[list, np.ndarray]:
+def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.ndarray]:
     """One basis per distinct rod of ``cases`` and each case's basis number."""
     if models is not None:  # explicit models (tests): one basis per object
-        distinct, which = _unique([id(m) for m in models])
-        first = {key: models[i] for i, key in reversed(list(enumerate(which)))}
-        return [modal_basis(first[j]) for j in range(len(distinct))], which
-    keys = [tuple(case.get(k, "galerkin") for k in MODEL_KEYS) for case in cases]
-    distinct, which = _unique(keys)
-    out: list = [None] * len(distinct)
-    galerkin = [j for j, key in enumerate(distinct) if key[0] == "galerkin"]
-    for n in {distinct[j][3] for j in galerkin}:
-        js = [j for j in galerkin if distinct[j][3] == n]
-        alphas = np.array([distinct[j][1] for j in js], dtype=float)
-        betas = np.array([distinct[j][2] for j in js], dtype=float)
-        for j, basis in zip(js, galerkin_bases(alphas, betas, int(n)), strict=True):
-            out[j] = basis
-    for j, key in enumerate(distinct):
-        if out[j] is None:
-            out[j] = modal_basis(scenes.build_model(dict(zip(MODEL_KEYS, key, strict=True))))
-    return out, which
+        ids = {"id": np.array([id(m) for m in models])}
+        first, which = columns.distinct(ids, ["id"])
+        return Bases.stack([modal_basis(models[i]) for i in first]), which
+    n_cases = columns.length(cases)
+    names = np.asarray(cases.get("model", np.full(n_cases, "galerkin")))
+    rods = {**cases, "model": names}
+    first, which = columns.distinct(rods, MODEL_KEYS)
+    parts: list = []
+    order = []  # basis numbers in the order of parts
+    galerkin = first[names[first] == "galerkin"]
+    n_of = np.asarray(cases["N"])[galerkin]
+    for n in np.unique(n_of):
+        rows = galerkin[n_of == n]
+        alpha = np.asarray(cases["alpha"], dtype=float)[rows]
+        beta = np.asarray(cases["beta"], dtype=float)[rows]
+        parts.append(galerkin_bases(alpha, beta, int(n)))
+        order.extend(np.searchsorted(first, rows))
+    for j, case in enumerate(first):
+        if names[case] != "galerkin":
+            inputs = {k: np.asarray(rods[k])[case].item() for k in MODEL_KEYS}
+            parts.append(modal_basis(scenes.build_model(inputs)))
+            order.append(j)
+    stacked = Bases.stack(parts)
+    position = np.empty(len(order), dtype=np.int64)
+    position[np.asarray(order, dtype=np.int64)] = np.arange(len(order))
+    return stacked, position[which]
 
 
 @dataclass(frozen=True)
@@ -207,8 +242,9 @@ def run_batch(
 
     Parameters
     ----------
-    cases : sequence of Mapping
-        Inputs of each case (as ``scenes.simulate_prescribed``); ``method`` is not read.
+    cases : sequence of Mapping, or Mapping of str to ndarray
+        Inputs of each case (as ``scenes.simulate_prescribed``), or the same as columns
+        (``columns``); ``method`` is not read.
     fields : sequence of str
         Outputs to return: any of tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, c, e,
         state, tau, the ``*_max`` summaries and status.
@@ -220,11 +256,14 @@ def run_batch(
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
     """
+    if not isinstance(cases, Mapping):
+        cases = columns.from_inputs(cases)
     bases, basis_of = _bases(cases, models)
-    profiles, profile_of = _unique([tuple(float(case[k]) for k in PROFILE_KEYS) for case in cases])
-    tables = forcing_tables(profiles)
-    m = len(cases)
-    n = bases[0].omega.size
+    first, profile_of = columns.distinct(cases, PROFILE_KEYS)
+    values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
+    tables = forcing_tables(list(zip(*values, strict=True)))
+    m = columns.length(cases)
+    n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
     want_samples = any(f in fields for f in scenes.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
@@ -233,12 +272,12 @@ def run_batch(
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
     modal_batch_solve(
-        np.array([b.omega for b in bases]),
-        np.array([b.phi_a for b in bases]),
-        np.array([b.out_rows for b in bases]),
+        bases.omega,
+        bases.phi_a,
+        bases.out_rows,
         basis_of,
         profile_of,
-        np.array([float(case["delta"]) for case in cases]),
+        np.asarray(cases["delta"], dtype=float),
         tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
         tables.data, tables.rot, tables.gam,
         N_ROWS, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
@@ -261,7 +300,7 @@ def run_batch(
 
 def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:
     """c, e and the state (c, e, c', e') from the fixed-axes modal states."""
-    phi = np.array([b.phi for b in bases])[basis_of]  # (m, N, N)
+    phi = bases.phi[basis_of]  # (m, N, N)
     rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
     gamma = tables.gamma[profile_of][:, :, None]
     eta = states[:, :, 0] + 1j * states[:, :, 1]

@@ -172,6 +172,19 @@ class CaseTable:
     def __len__(self) -> int:
         return int(self.positions.shape[1])
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every input as an array over the cases, shape (n_cases,) (see ``columns``)."""
+        out = {}
+        for name, value in self.base.items():
+            column = np.full(len(self), value)
+            for updates, where in zip(self.updates, self.positions, strict=True):
+                if any(name in u for u in updates):
+                    sets = np.array([name in u for u in updates])[where]
+                    values = np.array([u.get(name, value) for u in updates])[where]
+                    column = np.where(sets, values, column)
+            out[name] = column
+        return out
+
     def inputs(self) -> list[dict[str, Any]]:
         """The full inputs of every case, as ``Grid.case_inputs`` gives them."""
         out = []

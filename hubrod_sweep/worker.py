@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep import fixed_axes, modal, scenes
+from hubrod_sweep import columns, fixed_axes, modal, scenes
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 
 # Data type of the status codes a chunk returns (matches the output's status variable).
@@ -84,21 +84,23 @@ def run_chunk(
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); ``status`` int32.
     """
-    if hasattr(cases, "inputs"):  # a grid.CaseTable (not imported: grid imports us)
-        cases = cases.inputs()
-    if share_delta and cases and shares_delta(scene, cases[0]):
-        return _run_delta_families(scene, cases, fields)
-    return _run_cases(scene, cases, fields)
+    # a grid.CaseTable (not imported: grid imports this module) or a list of dicts
+    table = cases.columns() if hasattr(cases, "columns") else columns.from_inputs(cases)
+    if share_delta and columns.length(table):
+        if shares_delta(scene, columns.to_inputs(columns.take(table, [0]))[0]):
+            return _run_delta_families(scene, table, fields)
+    return _run_cases(scene, table, fields)
 
 
-def _run_cases(scene: str, cases: Sequence[Mapping], fields: Sequence[str]) -> dict:
+def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dict:
     """Every case solved on its own: by the method's batch runner, or one by one."""
-    first = cases[0]
+    first = columns.to_inputs(columns.take(table, [0]))[0]
     runner = BATCH_RUNNERS.get((scene, first.get("method", "rk4")))
     if runner is not None and first.get("shortcuts", True) and not first.get("tolerance"):
-        out = runner(cases, fields)
+        out = runner(table, fields)
         out["status"] = out["status"].astype(STATUS_DTYPE)
         return out
+    cases = columns.to_inputs(table)
     with_modal = "c" in fields or "e" in fields
     models: dict[tuple, Any] = {}  # rod matrices shared by cases with the same alpha, beta, N
     out: dict[str, np.ndarray] = {}
@@ -121,32 +123,25 @@ def _run_cases(scene: str, cases: Sequence[Mapping], fields: Sequence[str]) -> d
     return out
 
 
-def _run_delta_families(scene: str, cases: Sequence[Mapping], fields: Sequence[str]) -> dict:
+def _run_delta_families(scene: str, table: columns.Columns, fields: Sequence[str]) -> dict:
     """Cases that differ only in delta share one solve at delta = 1, scaled by delta.
 
     A case whose unit solve failed, or whose scaled peaks pass the divergence bound, is
     rerun directly, so statuses and numbers are those of the direct computation.
     """
-    index: dict[tuple, int] = {}
-    family_of = np.array(
-        [
-            index.setdefault(tuple((k, v) for k, v in case.items() if k != "delta"), len(index))
-            for case in cases
-        ],
-        dtype=np.int64,
-    )
-    _, first = np.unique(family_of, return_index=True)  # first case of each family
-    units = [{**cases[i], "delta": UNIT_DELTA} for i in first]
+    first, family_of = columns.distinct(table, [k for k in table if k != "delta"])
+    units = columns.take(table, first)
+    units["delta"] = np.full(first.size, UNIT_DELTA)
     peaks = [f"{name}_max" for name in scenes.MONITORED]
     unit = _run_cases(scene, units, list(dict.fromkeys([*fields, *peaks, "status"])))
-    delta = np.array([float(case["delta"]) for case in cases])
+    factor = np.asarray(table["delta"], dtype=float) / UNIT_DELTA
     out = {}
     for f in fields:
         value = unit[f][family_of]
         if f in DELTA_SCALED:
-            value = value * (delta / UNIT_DELTA).reshape((-1,) + (1,) * (value.ndim - 1))
+            value = value * factor.reshape((-1,) + (1,) * (value.ndim - 1))
         out[f] = value
-    scaled = np.stack([unit[p][family_of] * delta / UNIT_DELTA for p in peaks], axis=1)
+    scaled = np.stack([unit[p][family_of] * factor for p in peaks], axis=1)
     direct = ~np.isin(unit["status"][family_of], SCALABLE_STATUS) | (
         scaled.max(axis=1) > scenes.DIVERGENCE_BOUND
     )
@@ -154,9 +149,7 @@ def _run_delta_families(scene: str, cases: Sequence[Mapping], fields: Sequence[s
     out["status"] = np.where(beyond, LINEAR_LIMIT, OK).astype(STATUS_DTYPE)
     if direct.any():
         rows = np.flatnonzero(direct)
-        rerun = _run_cases(scene, [cases[i] for i in rows], fields)
+        rerun = _run_cases(scene, columns.take(table, rows), fields)
         for f in fields:
             out[f][rows] = rerun[f]
-    if "status" not in fields:
-        out.pop("status")
     return {f: out[f] for f in fields}

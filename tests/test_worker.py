@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import api, scenes, worker
+from hubrod_sweep import api, columns, scenes, worker
 from hubrod_sweep.grid import plan_chunks
 from hubrod_sweep.kernels.status import DIVERGED, LINEAR_LIMIT, OK
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
@@ -45,9 +45,9 @@ def test_one_solve_serves_a_whole_delta_axis(monkeypatch):
     solved = []
     run_cases = worker._run_cases
 
-    def counting(scene, cases, fields):
-        solved.append(len(cases))
-        return run_cases(scene, cases, fields)
+    def counting(scene, table, fields):
+        solved.append(columns.length(table))
+        return run_cases(scene, table, fields)
 
     monkeypatch.setattr(worker, "_run_cases", counting)
     base = study(PRESCRIBED, {"delta": DELTAS[:3], "alpha": [0.0, 0.1, 0.5]})  # delta first

@@ -1,0 +1,76 @@
+"""Case inputs as columns: one array per input over the cases of a chunk.
+
+Batch runners and shortcuts work on whole columns (distinct rods, distinct profiles, delta
+families) with numpy, instead of looping over one dict per case in Python: that loop held
+the GIL long enough to stop two worker threads from scaling on a 100,000-case sweep.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+Columns = Mapping[str, np.ndarray]
+
+
+def from_inputs(cases: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
+    """Columns of a list of case inputs (all with the same keys).
+
+    Returns
+    -------
+    dict of str to ndarray, each of shape (n_cases,)
+    """
+    names = list(cases[0]) if cases else []
+    return {name: np.array([case[name] for case in cases]) for name in names}
+
+
+def to_inputs(columns: Columns) -> list[dict[str, Any]]:
+    """One dict of plain Python scalars per case, as ``scenes.simulate`` takes them."""
+    names = list(columns)
+    values = [np.asarray(columns[name]).tolist() for name in names]
+    return [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]
+
+
+def take(columns: Columns, index: np.ndarray) -> dict[str, np.ndarray]:
+    """The columns of the cases ``index``."""
+    return {name: np.asarray(values)[index] for name, values in columns.items()}
+
+
+def length(columns: Columns) -> int:
+    """Number of cases."""
+    return len(next(iter(columns.values()))) if columns else 0
+
+
+def _codes(values: np.ndarray) -> np.ndarray:
+    """Integer codes of a column: equal values, equal codes."""
+    if values.dtype != object:
+        return np.unique(values, return_inverse=True)[1].reshape(-1)
+    index: dict = {}  # None and mixed types: no ordering, so by hashing
+    return np.array([index.setdefault(v, len(index)) for v in values.tolist()], dtype=np.int64)
+
+
+def distinct(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct combinations of the ``names`` columns.
+
+    Returns
+    -------
+    first : ndarray of int64, shape (n_distinct,)
+        The first case of each combination, in order of first appearance.
+    which : ndarray of int64, shape (n_cases,)
+        The combination of each case (an index into ``first``).
+    """
+    n = length(columns)
+    if not names:
+        return np.zeros(min(n, 1), dtype=np.int64), np.zeros(n, dtype=np.int64)
+    codes = np.stack([_codes(np.asarray(columns[k])) for k in names])
+    _, first, inverse = np.unique(
+        codes.reshape(len(names), n), axis=1, return_index=True, return_inverse=True
+    )
+    inverse = inverse.reshape(-1)
+    # renumber by first appearance, so that results do not depend on sort order
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return first[order].astype(np.int64), rank[inverse].astype(np.int64)
