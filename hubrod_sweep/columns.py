@@ -62,7 +62,7 @@ def distinct(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.nda
         The combination of each case (an index into ``first``).
     """
     n = length(columns)
-    if not names:
+    if not names or n <= 1:  # nothing to tell apart (and the single case stays cheap)
         return np.zeros(min(n, 1), dtype=np.int64), np.zeros(n, dtype=np.int64)
     codes = np.stack([_codes(np.asarray(columns[k])) for k in names])
     _, first, inverse = np.unique(

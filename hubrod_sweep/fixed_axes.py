@@ -22,6 +22,7 @@ from scipy.linalg import eigh
 # scenes is imported as a module (names looked up at call time) so that scenes itself may
 # import this module at its top for its method table without a circular-import failure
 from hubrod_sweep import columns, modal, scenes
+from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
 from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
 from hubrod_sweep.kernels.profiles import speed_samples
@@ -106,8 +107,8 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
 
 @functools.lru_cache(maxsize=64)
 def _rod_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """What every Galerkin rod with ``n`` modes shares: K0, int phi_i, (tip, root) rows."""
-    k0 = np.diag(modal.roots(n) ** 4)
+    """What every Galerkin rod with ``n`` modes shares: diag K0, int phi_i, output rows."""
+    k0 = modal.roots(n) ** 4
     rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
     out = (k0, modal.integrals(n), rows)
     for array in out:
@@ -116,7 +117,7 @@ def _rod_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
-    """Bases of many Galerkin models with ``n`` modes at once (stacked LAPACK calls).
+    """Bases of many Galerkin models with ``n`` modes at once (``kernels.bases``).
 
     As scipy's generalised solver does for one model: M = L L^T (Cholesky), the ordinary
     symmetric problem of C = L^-1 K0 L^-T, eigenvectors phi = L^-T y. This keeps the
@@ -133,20 +134,18 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
     -------
     Bases, of length m
     """
-    alpha = np.asarray(alpha, dtype=float)
-    u = modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n)
-    mass = np.eye(n) + alpha[:, None, None] * u[:, :, None] * u[:, None, :]
-    k0_n, integrals, rows = _rod_constants(n)
-    k0 = np.broadcast_to(k0_n, mass.shape)
-    low = np.linalg.cholesky(mass)
-    half = np.linalg.solve(low, k0)  # L^-1 K0
-    w2, y = np.linalg.eigh(np.linalg.solve(low, np.swapaxes(half, 1, 2)))
-    phi = np.linalg.solve(np.swapaxes(low, 1, 2), y)
-    a = integrals[None, :] + alpha[:, None] * u
-    phi_a = (phi * a[:, :, None]).sum(axis=1)
-    out_rows = (rows[None, :, :, None] * phi[:, None, :, :]).sum(axis=2)
-    omega = np.sqrt(np.clip(w2, 0.0, None))
-    return Bases(omega, phi, phi_a, out_rows)
+    alpha = np.ascontiguousarray(alpha, dtype=float)
+    u = np.ascontiguousarray(modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n))
+    k0, integrals, rows = _rod_constants(n)
+    m = alpha.size
+    out = Bases(
+        omega=np.empty((m, n)),
+        phi=np.empty((m, n, n)),
+        phi_a=np.empty((m, n)),
+        out_rows=np.empty((m, rows.shape[0], n)),
+    )
+    bases_kernel(alpha, u, k0, integrals, rows, out.omega, out.phi, out.phi_a, out.out_rows)
+    return out
 
 
 def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.ndarray]:
