@@ -41,7 +41,7 @@ SCENE_METHODS: dict[str, tuple[str, ...]] = {
     "modes": METHODS,
 }
 
-_TIME_INPUTS = ("t_end", "dt", "save_dt", "method")
+_TIME_INPUTS = ("t_end", "dt", "save_dt", "method", "tolerance")
 _TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
 #: Inputs each scene uses, by bare name; only these may be swept or overridden.
 SCENE_INPUTS: dict[str, tuple[str, ...]] = {
@@ -69,6 +69,7 @@ INPUT_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
     "save_dt": ("1", "spacing of stored samples (dimensionless time)"),
     "method": ("", "time integration method"),
     "model": ("", "structural model"),
+    "tolerance": ("1", "target relative tip error (N and dt chosen per case)"),
 }
 
 SWEEPABLE: tuple[str, ...] = tuple(INPUT_UNITS_AND_NAMES)
@@ -111,6 +112,7 @@ _SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
     "save_dt": ("float", *_gt(0)),
     "method": ("str", *_one_of(METHODS, "method")),
     "model": ("str", *_one_of(MODELS, "model")),
+    "tolerance": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
     "store": ("str", *_one_of(STORES, "store")),
     "substep": ("bool", *_ANY),
     "shortcuts": ("bool", *_ANY),
@@ -129,7 +131,7 @@ _SECTIONS: dict[str, tuple[str, ...]] = {
     "motion": ("gamma0", "T", "physical"),
     "torque": ("E0", "T"),
     "modes": ("gamma", "count"),
-    "time": ("t_end", "dt", "method", "save_dt", "substep", "physical"),
+    "time": ("t_end", "dt", "method", "save_dt", "substep", "tolerance", "physical"),
     "sweep": (),
 }
 # bare name -> (Study attribute, field); "T" depends on the scene
@@ -226,6 +228,8 @@ class Time:
     method: str = "rk4"
     save_dt: float = 0.05
     substep: bool = False  # take smaller steps when dt is beyond RK4's stability limit
+    # target relative tip error: N and dt are then chosen per case (hubrod_sweep.tolerance)
+    tolerance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -241,6 +245,9 @@ class Study:
     sweep: tuple[tuple[str, tuple], ...]
     text: str
     source: str
+    # (bare name, dotted key) of every input given explicitly: in the file, swept or
+    # overridden (time.tolerance refuses an explicit N or dt)
+    given: tuple[tuple[str, str], ...] = ()
 
     @property
     def n_cases(self) -> int:
@@ -312,9 +319,10 @@ def _check_model(model: str, scene: str, source: str, key: str) -> None:
         raise ConfigError(source, key, model, f"not a model of scene {scene!r} (valid: {valid})")
 
 
-def _time_problem(t_end: float, dt: float, save_dt: float) -> str | None:
+def _time_problem(t_end: float, dt: float, save_dt: float, chosen_dt: bool = False) -> str | None:
     ratio = save_dt / dt
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+    # with time.tolerance the step is chosen per case (a whole fraction of save_dt)
+    if not chosen_dt and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio):
         return f"save_dt = {save_dt!r} is not a whole multiple of dt = {dt!r}"
     if save_dt > t_end:
         return f"save_dt = {save_dt!r} must be <= t_end = {t_end!r}"
@@ -433,7 +441,8 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
     time_kw.update(_physical_times(tables["time"], "time", system, source))
     motion_kw.update(_physical_times(tables["motion"], "motion", system, source))
     time = Time(**time_kw)
-    problem = _time_problem(time.t_end, time.dt, time.save_dt)
+    given = _given(tables)
+    problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="tolerance" in given)
     if problem:
         key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
@@ -444,7 +453,59 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
         problem = f"not a method of scene {info.scene!r} (valid: {valid})"
         raise ConfigError(source, "time.method", time.method, problem)
     parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
-    return Study(info, system, *parts, time, (), text, source), tables["sweep"]
+    study = Study(info, system, *parts, time, (), text, source, tuple(given.items()))
+    if "tolerance" in given:
+        study = _tolerance_mode(study, given)
+    return study, tables["sweep"]
+
+
+def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
+    """Bare name -> dotted key of every input the file gives (its tables and its sweep)."""
+    given: dict[str, str] = {}
+    for section, table in tables.items():
+        for key in table:
+            if section == "sweep":
+                given[str(key)] = f"sweep.{key}"
+            elif key != "physical":
+                given[str(key)] = f"{section}.{key}"
+            elif section in _PHYS_TIMES and isinstance(table[key], Mapping):
+                for sub in table[key]:
+                    if sub in _PHYS_TIMES[section]:
+                        given[_PHYS_TIMES[section][sub][0]] = f"{section}.physical.{sub}"
+    return given
+
+
+# Inputs that time.tolerance chooses per case: giving one explicitly is an error.
+CHOSEN_BY_TOLERANCE = ("N", "dt")
+# Method of each time-stepped scene in tolerance mode unless the study names one.
+TOLERANCE_METHODS = {"prescribed": "modal", "torque": "rk4"}
+
+
+def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
+    """Check and apply what time.tolerance implies (``given``: as :func:`_given`).
+
+    N and dt must not be given (they are chosen per case); the modes scene has no time
+    steps; the prescribed scene defaults to the modal method; substep is set, so that the
+    nominal dt the grid carries never meets RK4's stability check (the chosen steps
+    respect it themselves).
+    """
+    src, scene, key = study.source, study.info.scene, given["tolerance"]
+    if scene not in TOLERANCE_METHODS:
+        problem = (
+            f"tolerance applies to the time-stepped scenes ({', '.join(TOLERANCE_METHODS)}),"
+            f" not to scene {scene!r}"
+        )
+        raise ConfigError(src, key, study.time.tolerance, problem)
+    for name in CHOSEN_BY_TOLERANCE:
+        if name in given:
+            where = given[name]
+            value = None if where.startswith("sweep.") else input_value(study, name)
+            problem = f"{key} chooses N and dt itself; remove {where}"
+            raise ConfigError(src, where, value, problem)
+    changes: dict[str, Any] = {"substep": True}
+    if "method" not in given:
+        changes["method"] = TOLERANCE_METHODS[scene]
+    return dataclasses.replace(study, time=dataclasses.replace(study.time, **changes))
 
 
 def _aliases(names: Iterable[str]) -> set[str]:
@@ -479,15 +540,18 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
         attr, field = _field(name, scene, src)
         groups.setdefault(attr, {})[field] = value**2 / 8 if name == "d_over_l" else value
     new = {attr: dataclasses.replace(getattr(study, attr), **kw) for attr, kw in groups.items()}
+    given = dict(study.given)
+    given.update({name: key_of(name) for name in values})
     if "time" in new:
         t = new["time"]
-        problem = _time_problem(t.t_end, t.dt, t.save_dt)
+        problem = _time_problem(t.t_end, t.dt, t.save_dt, chosen_dt="tolerance" in given)
         if problem:
             name = [n for n in values if n in _TIME_KEYS][-1]
             raise ConfigError(src, key_of(name), values[name], problem)
     gone = _aliases(values)
     sweep = tuple(axis for axis in study.sweep if axis[0] not in gone)
-    return dataclasses.replace(study, **new, sweep=sweep)
+    out = dataclasses.replace(study, **new, sweep=sweep, given=tuple(given.items()))
+    return _tolerance_mode(out, given) if "tolerance" in given else out
 
 
 def _axis_values(name: str, raw: Any, source: str, key: str) -> list[Any]:
@@ -549,7 +613,8 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
         for combo in itertools.product(*(v for _, v in timed)):
             t = {k: getattr(base.time, k) for k in _TIME_KEYS}
             t.update(zip((n for n, _ in timed), combo, strict=True))
-            problem = _time_problem(t["t_end"], t["dt"], t["save_dt"])
+            chosen = "tolerance" in dict(base.given)
+            problem = _time_problem(t["t_end"], t["dt"], t["save_dt"], chosen_dt=chosen)
             if problem:
                 raise ConfigError(src, f"sweep.{timed[-1][0]}", combo[-1], problem)
     return dataclasses.replace(base, sweep=tuple(axes))

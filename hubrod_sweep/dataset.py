@@ -81,6 +81,23 @@ VARIABLES: dict[str, tuple[str, str, str]] = {
         "outcome of the case",
         "0 = ran to t_end; other codes name what went wrong (flag_meanings)",
     ),
+    "N_chosen": (
+        "1",
+        "number of modes per direction chosen by time.tolerance",
+        "the N this case ran with, chosen to meet the study's tolerance at least cost",
+    ),
+    "dt_chosen": (
+        "1",
+        "time step chosen by time.tolerance (dimensionless time)",
+        "the largest step this case ran with (save_dt over a whole number)",
+    ),
+    "error_estimate": (
+        "1",
+        "estimated relative tip error",
+        "the engine's estimate of max |tip - tip_converged| / max |tip_converged| over the "
+        "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
+        "failed",
+    ),
 }
 
 # name -> (units, long_name, description) of every coordinate that is not a swept input.
@@ -102,6 +119,9 @@ TAIL_DIMS: dict[str, tuple[str, ...]] = {
     "omega": ("mode",),
     "branch_frequency": ("branch_mode", "whirl"),
     "status": (),
+    "N_chosen": (),
+    "dt_chosen": (),
+    "error_estimate": (),
 }
 
 _SUMMARIES = (*(f"{name}_max" for name in scenes.MONITORED), "status")
@@ -119,6 +139,19 @@ STORED: dict[tuple[str, str], tuple[str, ...]] = {
 
 # Value of a global input attribute whose input is a sweep axis.
 SWEPT_ATTR = "swept (see the coordinate of that name)"
+# With time.tolerance: the choice recorded per case, and the variables not stored (the
+# modal coordinates' shape depends on the N chosen per case).
+TOLERANCE_VARIABLES = ("N_chosen", "dt_chosen", "error_estimate")
+NOT_WITH_TOLERANCE = ("c", "e")
+# Integer variables other than status (same data type and padding as status).
+INTEGER_VARIABLES = ("N_chosen",)
+# Value of the global attributes N and dt with time.tolerance.
+CHOSEN_ATTR = "chosen per case (see the variable {name}_chosen)"
+
+
+def tolerance_mode(grid: Grid) -> bool:
+    """Whether the grid's cases choose N and dt themselves (time.tolerance set or swept)."""
+    return grid.base.get("tolerance") is not None or "tolerance" in grid.names
 
 
 def clean_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
@@ -235,11 +268,11 @@ class Layout:
 
     def dtype(self, name: str) -> np.dtype:
         """Data type of variable ``name``."""
-        return STATUS_DTYPE if name == "status" else FLOAT_DTYPE
+        return STATUS_DTYPE if name in ("status", *INTEGER_VARIABLES) else FLOAT_DTYPE
 
     def fill(self, name: str) -> Any:
-        """Value of unfilled (padding) entries of ``name``: NaN, or -1 for status."""
-        return -1 if name == "status" else np.nan
+        """Value of unfilled (padding) entries of ``name``: NaN, or -1 for integers."""
+        return -1 if name in ("status", *INTEGER_VARIABLES) else np.nan
 
 
 def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
@@ -257,6 +290,8 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
     }
     for name, value in grid.base.items():
         attrs[name] = SWEPT_ATTR if name in grid.names else value
+    if tolerance_mode(grid):
+        attrs.update({name: CHOSEN_ATTR.format(name=name) for name in ("N", "dt")})
     for name, value in study.system.physical or ():
         attrs[f"physical_{name}"] = value
     if study.system.time_scale is not None:
@@ -286,6 +321,9 @@ def make_layout(study: Study, grid: Grid) -> Layout:
     """
     scene, store = study.info.scene, study.info.store
     variables = STORED[(scene, store)]
+    if tolerance_mode(grid):
+        kept = [v for v in variables if v not in (*NOT_WITH_TOLERANCE, "status")]
+        variables = (*kept, *TOLERANCE_VARIABLES, "status")
     tail_dims = {d for v in variables for d in TAIL_DIMS[v]}
     if "tau" in tail_dims and "save_dt" in grid.names:
         problem = (

@@ -63,6 +63,20 @@ def test_spatial_error_quick_writes_tables(tmp_path):
     assert (tmp_path / "spatial_error.png").stat().st_size > 0
 
 
+def test_tolerance_cost_quick_writes_tables(tmp_path):
+    run_quick("tolerance_cost.py", tmp_path)
+    rows = read_csv(tmp_path / "tolerance_cost.csv")
+    assert {r["case"] for r in rows} == {"prescribed_mid", "prescribed_heavy", "torque_mid_mass"}
+    assert len(rows) == 6  # 3 cases x 2 tolerances
+    for r in rows:
+        assert float(r["error_achieved"]) <= float(r["tolerance"])  # met, also in quick mode
+        assert float(r["tolerance_seconds"]) > 0 and float(r["best_seconds"]) > 0
+        assert int(r["N_chosen"]) >= 1 and r["best_N"]
+    summary = json.loads((tmp_path / "tolerance_cost.json").read_text())
+    assert summary["quick"] is True and summary["all_tolerances_met"] is True
+    assert (tmp_path / "tolerance_cost.md").read_text().startswith("| case |")
+
+
 @pytest.mark.parametrize("script", ["rk4_roofline.py", "kernel_speed.py"])
 def test_other_benchmarks_quick_write_json(tmp_path, script):
     run_quick(script, tmp_path)

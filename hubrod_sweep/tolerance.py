@@ -1,0 +1,762 @@
+"""Tolerance mode: the engine chooses N and dt itself to meet a target relative tip error.
+
+With ``[time] tolerance = tol`` a case of the prescribed or torque scene runs at the number
+of modes N and the step dt chosen here, and records the choice (``N_chosen``,
+``dt_chosen``) and its estimate of the error reached (``error_estimate``). The error is
+that of the benchmarks: the largest |tip - tip_ref| over the stored samples, with
+tip = tip_v + i tip_w, over the largest |tip_ref|, tip_ref converged in N and dt.
+
+Both errors are estimated a posteriori from runs of the case itself, kept few and cheap:
+
+**Time.** The method's error is D dt^p with its known order p (``METHOD_ORDER``). D comes
+from one step halving at a small N (``N_TIME``): the time error is that of the low modes,
+which carry the response, so it barely depends on N (the difference of the two runs is
+1 - 2^-p of the coarser one's error). RK4's steps stay within its stability limit
+(``scenes.step_size``), which at large N usually sets dt. Every step is the sample spacing
+over a whole number, so the recorded choice can be rerun as an ordinary study.
+
+**Space.** How the Galerkin error depends on N is known from the model itself, before any
+run (``error_shapes``): the error of the N-mode tip series is, to a good approximation,
+
+    E_N(t) = w(N) G(t) + s(N) H(t),
+
+where w(N) is the relative error of the first natural frequency of the N-mode model (it
+sets the phase drift of the dynamic response; from the secular equation of the rank-one
+mass matrix M = I + alpha phi(beta) phi(beta)^T) and s(N) the signed tail of the static
+tip compliance sum_{i > N} phi_i(1) a_i / lambda_i^4 (the quasi-static response of the
+modes left out). Both are cheap closed forms, and both carry the irregular,
+beta-dependent way the error falls with N (plateaus, lucky N), which a power law in N does
+not. The unknown time series G, H follow from the differences of a few runs (``N_FIRST``)
+by least squares, sample by sample (``fit_errors``); the error of any N is then
+max_t |w(N) G + s(N) H| (``space_errors``, with |s| replaced by its envelope
+max_{j >= N} |s(j)| so that a zero crossing of the tail is not taken for a lucky N),
+widened when the fit leaves part of the runs' differences unexplained (its misfit). The
+smallest N meeting the target is run next and enters the fit; it is accepted when its
+estimate holds, else the next N is tried. A run at most ``FREE_REACH`` times the N of a
+run below it is also held to their difference (``free_estimate``): at low N the few
+rungs below can mislead the fit.
+
+**Reuse.** The modal method's cost is mostly per run (any step is stable), so its first
+rungs run on a coarser grid of samples (``PROBE_SAMPLES``, a subset of the stored ones),
+two rods per run (in the prescribed scene rods side by side do not interact:
+``pair_model``), and its final run on the study's grid enters the fit on those samples.
+RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
+accepted rung is itself the answer; their rod matrices are built once and truncated (the
+modes of N are the first N of any larger set, bit for bit).
+
+A run is accepted when its estimated space + time error is at most ``ACCEPT`` times the
+tolerance. A case that fails (status 1-3) is returned as it is, with a NaN estimate; one
+needing more than ``N_MAX_OF[method]`` modes is returned at that N with its (too large)
+estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from hubrod_sweep import modal, scenes
+from hubrod_sweep.config import TOLERANCE_METHODS
+from hubrod_sweep.kernels import status as status_codes
+
+#: Order of the time error of each method.
+METHOD_ORDER = {"rk4": 4, "newmark": 2, "modal": 6}
+#: Method of each scene in tolerance mode unless the study names one.
+DEFAULT_METHOD = TOLERANCE_METHODS
+#: Outputs tolerance mode adds to a case (its choice and its error estimate).
+OUTPUTS = ("N_chosen", "dt_chosen", "error_estimate")
+#: Largest tolerance accepted (config checks the same range).
+MAX_TOLERANCE = 0.1
+
+# First rungs of the N ladder (they fix G and H), and the one of them the time estimate
+# (step halving) is made at.
+N_FIRST = (2, 3, 5)
+N_TIME = 2
+# Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
+# RK4's and Newmark's grow like N^4 at the stability limit); a case needing more is
+# returned at that N with its larger estimate.
+N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64}
+N_MAX = max(N_MAX_OF.values())
+# Modes of the "converged" model behind the error shapes w(N), s(N).
+N_SHAPES = 400
+# Accept a run when its estimated error is at most ACCEPT * tolerance ...
+ACCEPT = 0.85
+# ... and aim the next N at an estimated error of AIM * tolerance.
+AIM = 0.75
+# A fit whose estimate of the largest N run moves by a fraction f when any one run below
+# it is left out (its misfit) widens the spatial estimates by 1 + MISFIT_FACTOR * f.
+MISFIT_FACTOR = 1.0
+# Share of the accepted error left to the time error.
+TIME_SHARE = 0.2
+# Factor on the step-halving time estimate (it extrapolates from a coarser step).
+TIME_SAFETY = 2.0
+# Time error the first rungs may have, relative (their differences are far larger).
+RUNG_TIME_FLOOR = 1e-6
+# A next N more than EXTRAPOLATE times the largest N run so far gets a rung half-way
+# first (on the ladder's grid), so that no estimate rests on a long extrapolation.
+EXTRAPOLATE = 8.0
+# A run within FREE_REACH times the N of a run below it (by at least MIN_RATIO) is also
+# held to the difference between the two, d / ((N / N_below)^Q_FREE - 1): a guard, at low
+# N, against a model fitted to the few rungs below it.
+MIN_RATIO = 1.5
+FREE_REACH = 2.5
+Q_FREE = 4.0
+# The modal method's first rungs store about this many samples (every k-th stored one).
+PROBE_SAMPLES = 150
+# Steps per sample spacing are capped here (a guard against absurd time estimates).
+MAX_SUBSTEPS = 1 << 16
+# Runs per case at most (a guard: the ladder normally stops after 4-6).
+MAX_RUNS = 16
+# Relative cut-off of the least-squares fit of G, H (nearly parallel shapes).
+FIT_RCOND = 1e-6
+# Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
+FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run made while choosing: its N, dt, sample spacing and outputs.
+
+    ``tip`` is tip_v + i tip_w on the ladder's samples (every ``stride``-th stored sample
+    of a run on the study's grid); ``final`` marks a run on the study's grid.
+    """
+
+    n: int
+    dt: float
+    save_dt: float
+    out: dict
+    tip: np.ndarray
+    final: bool
+    returnable: bool = True  # False for one of two rods run together (``pair_model``)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What tolerance mode chose for a case, and every run it made to get there."""
+
+    run: Run
+    error_estimate: float
+    space_estimate: float
+    time_estimate: float
+    runs: tuple[Run, ...]
+    misfit: float = 0.0
+
+
+@dataclass(frozen=True)
+class ErrorShapes:
+    """How the spatial error depends on N (index N = 0 .. n_max; see the module doc).
+
+    Attributes
+    ----------
+    w : ndarray
+        Relative error of the first natural frequency of the N-mode model.
+    s : ndarray
+        Signed static tip-compliance tail of the N-mode model, relative to the whole.
+    s_env : ndarray
+        max_{j >= N} |s(j)|, a non-increasing envelope of |s|.
+    k4, a, u : ndarray, shape (N_SHAPES,)
+        lambda_i^4, a_i and phi_i(beta) of the modes behind them (``probe_model``).
+    """
+
+    w: np.ndarray
+    s: np.ndarray
+    s_env: np.ndarray
+    k4: np.ndarray
+    a: np.ndarray
+    u: np.ndarray
+
+
+def relative_difference(tip: np.ndarray, ref: np.ndarray) -> float:
+    """max |tip - ref| / max |ref| (0 when both vanish, inf when only ref does)."""
+    diff = float(np.max(np.abs(tip - ref)))
+    if diff == 0.0:
+        return 0.0
+    scale = float(np.max(np.abs(ref)))
+    return diff / scale if scale > 0.0 else math.inf
+
+
+def error_shapes(alpha: float, beta: float, n_max: int = N_MAX, hub: float = 0.0) -> ErrorShapes:
+    """The shapes w(N), s(N) of the spatial error of the Galerkin model (module doc).
+
+    Closed forms over ``N_SHAPES`` clamped-free modes (MODEL.md): phi_i(1) = 2 (-1)^i,
+    a_i = -2 sigma_i / lambda_i + alpha phi_i(beta); the first eigenvalue mu of (K0, M)
+    solves 1 = mu alpha sum_i phi_i(beta)^2 / (lambda_i^4 - mu), and that of the N-mode
+    model differs from it, to first order in the small tail of the sum, by
+    tail_N / f'(mu).
+
+    ``hub`` = delta^2 / J0 (torque scene, J0 = eta_h + eta_1 + delta^2 (1 + alpha)): with
+    a free hub the tangential modes have the mass M - hub a a^T (the hub's rotation
+    eliminated), whose first frequency converges in N differently (even with alpha = 0,
+    where M = I and the radial modes are exact); w is then the sum of the two relative
+    frequency errors (``_free_hub_error``).
+    """
+    with np.errstate(over="ignore"):  # cosh(lambda) overflows beyond mode ~226: 1/inf = 0
+        lam = modal.roots(N_SHAPES)
+    em = np.exp(-lam)
+    den = 1.0 - em * em + 2.0 * em * np.sin(lam)
+    sigma = (1.0 + em * em + 2.0 * em * np.cos(lam)) / den
+    growth = (np.sin(lam) - np.cos(lam) - em) / den
+    x = lam * beta
+    phi_b = (
+        np.cos(x) - sigma * np.sin(x) - growth * np.exp(x - lam) - 0.5 * (1.0 + sigma) * np.exp(-x)
+    )
+    k4 = lam**4
+    tip = 2.0 * (-1.0) ** np.arange(1, N_SHAPES + 1)
+    a = -2.0 * sigma / lam + alpha * phi_b
+    terms = tip * a / k4
+    total = float(terms.sum())
+    # tail_N = sum over i > N, for N = 0 .. N_SHAPES (reversed cumulative sums)
+    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
+    s = tail / total if total != 0.0 else np.zeros_like(tail)
+    w = np.zeros(n_max + 1)
+    u2 = alpha * phi_b**2
+    if alpha > 0.0:
+        mu = k4[0] / (1.0 + u2[0])  # the one-mode root, above the converged one
+        for _ in range(50):
+            r = u2 / (k4 - mu)
+            f = mu * r.sum() - 1.0
+            slope = r.sum() + mu * (r / (k4 - mu)).sum()
+            step = f / slope
+            mu -= step
+            if abs(step) <= 1e-15 * mu:
+                break
+        r = u2 / (k4 - mu)
+        slope = r.sum() + mu * (r / (k4 - mu)).sum()
+        f_tail = mu * np.append(np.cumsum(r[::-1])[::-1], 0.0)  # f_inf - f_N at mu
+        w = np.sqrt(1.0 + f_tail[: n_max + 1] / (slope * mu)) - 1.0
+    if hub > 0.0:
+        w = w + _free_hub_error(alpha, beta, hub, k4, a, phi_b, n_max)
+    s = s[: n_max + 1]
+    env = np.maximum.accumulate(np.abs(s[::-1]))[::-1]
+    return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=phi_b)
+
+
+# Modes of the eigen-solve that gives the free-hub tangential mode (its projections on
+# phi(beta) and a converge fast; the tail beyond comes from the closed forms).
+N_HUB_EIGEN = 32
+
+
+def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
+    """Relative error of the first tangential frequency with a free hub, for N = 0..n_max.
+
+    The mode x of K0 x = mu (I + L) x, L = alpha u u^T - hub a a^T, has components
+    x_i = mu (L x)_i / (k_i - mu); Rayleigh-Ritz on the first N modes misses, to first
+    order, mu^2 sum_{i > N} (L x)_i^2 / (k_i - mu) of the Rayleigh quotient's numerator.
+    """
+    from scipy.linalg import eigh
+
+    n = N_HUB_EIGEN
+    mass = np.eye(n) + alpha * np.outer(u[:n], u[:n]) - hub * np.outer(a[:n], a[:n])
+    w2, vec = eigh(np.diag(k4[:n]), mass, subset_by_index=[0, 0])
+    mu, x = float(w2[0]), vec[:, 0]
+    lx = alpha * u * (u[:n] @ x) - hub * a * (a[:n] @ x)  # (L x)_i for every mode
+    norm = x @ mass @ x
+    terms = mu * mu * lx * lx / (k4 - mu)
+    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
+    return (tail[: n_max + 1] / (norm * mu)) / 2.0
+
+
+def probe_model(shapes: ErrorShapes, alpha: float, n: int) -> modal.RodModel:
+    """The N-mode Galerkin model from the closed forms of ``error_shapes`` (for probes).
+
+    Equal to ``modal.galerkin`` to round-off, not bit for bit (phi_i(1) = 2 (-1)^i is
+    taken exactly); no root moment (the probes compare tips only).
+    """
+    u = shapes.u[:n]
+    return modal.RodModel(
+        M=np.eye(n) + alpha * np.outer(u, u),
+        K0=np.diag(shapes.k4[:n]),
+        a=shapes.a[:n].copy(),
+        m_t=1.0 + alpha,
+        tip=2.0 * (-1.0) ** np.arange(1, n + 1),
+        root_moment=np.zeros(n),
+    )
+
+
+def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
+    """The time series G, H of E_N = w(N) G + s(N) H from runs at several N.
+
+    The last entry of ``ns``/``tips`` is the anchor (the largest N); each other run gives
+    y_i - y_anchor = (w_i - w_a) G + (s_i - s_a) H at every sample, solved by least
+    squares with each run's equation scaled to unit size (normal equations, the shapes
+    scaled to unit columns, a small ridge: a shape that vanishes, as w does for alpha = 0,
+    or repeats the other gets the minimum-norm share).
+
+    Returns
+    -------
+    GH : ndarray, shape (2, n_samples)
+        G and H (complex).
+    others : list of ndarray
+        With ``leave_out`` and at least three equations: GH of the fit without each one of
+        them in turn (what ``_Chooser.space_errors`` measures the misfit with); else [].
+    """
+    a = ns[-1]
+    rows, rhs = [], []
+    for n, y in zip(ns[:-1], tips[:-1], strict=True):
+        diff = y - tips[-1]
+        size = float(np.max(np.abs(diff)))
+        if size == 0.0:
+            continue
+        rows.append(((shapes.w[n] - shapes.w[a]) / size, (shapes.s[n] - shapes.s[a]) / size))
+        rhs.append(diff / size)
+    if not rows:
+        return np.zeros((2, tips[-1].size), dtype=complex), []
+    design, rhs = np.array(rows), np.array(rhs)
+    norms = np.sqrt((design**2).sum(axis=0))
+    norms[norms == 0.0] = 1.0
+    design = design / norms
+    gram = design.T @ design + FIT_RCOND * np.eye(2)
+    proj = design.T @ rhs  # (2, n_samples)
+
+    def solve(g: np.ndarray, b: np.ndarray) -> np.ndarray:
+        det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+        x = np.array([g[1, 1] * b[0] - g[0, 1] * b[1], g[0, 0] * b[1] - g[1, 0] * b[0]])
+        return x / det / norms[:, None]
+
+    gh = solve(gram, proj)
+    others = []
+    if leave_out and len(rows) >= 3:
+        for row, r in zip(design, rhs, strict=True):
+            others.append(solve(gram - np.outer(row, row), proj - np.outer(row, r)))
+    return gh, others
+
+
+def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> np.ndarray:
+    """The model's error max_t |w(N) G + s(N) H| / scale of the N in ``ns`` (default all).
+
+    |s(N)| is replaced by its envelope s_env(N) (with the sign of s(N)), so that an N
+    where the static tail happens to cross zero is not counted as lucky.
+    """
+    ns = np.arange(shapes.w.size) if ns is None else np.asarray(ns, dtype=np.int64)
+    if scale <= 0.0:
+        return np.zeros(ns.size)
+    w = shapes.w[ns]
+    s = np.where(shapes.s[ns] < 0.0, -shapes.s_env[ns], shapes.s_env[ns])
+    g, h = gh
+    # |w G + s H|^2 = w^2 |G|^2 + s^2 |H|^2 + 2 w s Re(G conj(H)), for every N at once
+    gg, hh, gh_re = (g * g.conj()).real, (h * h.conj()).real, (g * h.conj()).real
+    sq = np.outer(w * w, gg) + np.outer(s * s, hh) + np.outer(2.0 * w * s, gh_re)
+    return np.sqrt(np.maximum(sq.max(axis=1), 0.0)) / scale
+
+
+def space_bounds(shapes: ErrorShapes, gh: np.ndarray, scale: float) -> np.ndarray:
+    """w(N) max|G| + s_env(N) max|H|, over scale: a cheap non-increasing bound of every N."""
+    if scale <= 0.0:
+        return np.zeros(shapes.w.size)
+    top = np.abs(gh).max(axis=1)
+    return (shapes.w * top[0] + shapes.s_env * top[1]) / scale
+
+
+def pair_model(a: modal.RodModel, b: modal.RodModel) -> modal.RodModel:
+    """Two uncoupled rods as one model: M, K0 block-diagonal, a stacked.
+
+    In the prescribed scene the base excitation is given, so rods side by side do not
+    interact: one run of this model is two runs at once, rod A's tip coming out as the
+    run's tip (``tip`` row) and rod B's tip as its root moment (``root_moment`` row).
+    """
+    na, nb = a.n, b.n
+    n = na + nb
+
+    def blocks(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, n))
+        out[:na, :na], out[na:, na:] = x, y
+        return out
+
+    return modal.RodModel(
+        M=blocks(a.M, b.M),
+        K0=blocks(a.K0, b.K0),
+        a=np.concatenate((a.a, b.a)),
+        m_t=a.m_t,
+        tip=np.concatenate((a.tip, np.zeros(nb))),
+        root_moment=np.concatenate((np.zeros(na), b.tip)),
+    )
+
+
+def _n_samples(t_end: float, save_dt: float) -> int:
+    """Number of stored samples k save_dt in [0, t_end] (as ``scenes.time_grid``)."""
+    return int(np.floor(t_end / save_dt + 1e-9)) + 1
+
+
+class _Models:
+    """Rod models of one case by N, truncated from one built model (bit-identical)."""
+
+    def __init__(self, inputs: Mapping, size: int = N_MAX) -> None:
+        self.inputs = inputs
+        self.size = size  # N of the one model built (the others are truncated from it)
+        self.kind = inputs.get("model", "galerkin")
+        self.big: modal.RodModel | None = None
+        self.cache: dict[int, modal.RodModel] = {}
+
+    def get(self, n: int) -> modal.RodModel:
+        if n not in self.cache:
+            if self.kind != "galerkin":
+                self.cache[n] = scenes.build_model({**self.inputs, "N": n})
+            else:
+                if self.big is None or self.big.n < n:
+                    # one build at N_MAX costs about what one at N = 4 does
+                    self.big = scenes.build_model({**self.inputs, "N": max(n, self.size)})
+                b = self.big
+                self.cache[n] = modal.RodModel(
+                    M=b.M[:n, :n].copy(),
+                    K0=b.K0[:n, :n].copy(),
+                    a=b.a[:n].copy(),
+                    m_t=b.m_t,
+                    tip=b.tip[:n].copy(),
+                    root_moment=b.root_moment[:n].copy(),
+                )
+        return self.cache[n]
+
+
+class _Chooser:
+    """The state of one case's choice: its runs, the time-error model, the fit."""
+
+    def __init__(self, scene: str, inputs: Mapping) -> None:
+        self.scene = scene
+        self.inputs = dict(inputs)
+        self.tol = float(inputs["tolerance"])
+        self.method = method_of(scene, inputs)
+        self.p = METHOD_ORDER[self.method]
+        # the modal method builds only the first rungs' models (its final runs build their
+        # own bases); the stepped methods truncate every run's model from one
+        self.models = _Models(
+            self.inputs, max(N_FIRST) if self.method == "modal" else N_MAX_OF[self.method]
+        )
+        self.fixed_n = 1 if self.models.kind == "liu" else None
+        self.save_dt = float(inputs["save_dt"])
+        t_end = float(inputs["t_end"])
+        n_save = _n_samples(t_end, self.save_dt)
+        # the modal method's cost is in its samples: its first rungs store every k-th one
+        self.stride = max(1, n_save // PROBE_SAMPLES) if self.method == "modal" else 1
+        # the ladder's samples as rows of the study's samples
+        self.rows = np.arange(_n_samples(t_end, self.stride * self.save_dt)) * self.stride
+        self.runs: list[Run] = []
+        self.d_time = 0.0  # time error = d_time * dt^p (relative) ...
+        self.k_time: np.ndarray | float = 0.0  # ... = dt^p * k_time (series on the ladder)
+        self.stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
+        self.misfit = 0.0  # of the last fit of G, H
+        self.n_max = N_MAX_OF[self.method]
+        hub = 0.0
+        if scene == "torque":
+            delta = float(inputs["delta"])
+            j0 = float(inputs["eta_h"]) + float(inputs["eta_1"])
+            hub = delta**2 / (j0 + delta**2 * (1.0 + float(inputs["alpha"])))
+        self.shapes = (
+            None
+            if self.fixed_n
+            else error_shapes(float(inputs["alpha"]), float(inputs["beta"]), self.n_max, hub)
+        )
+
+    # ------------------------------------------------------------------ runs
+
+    def case(self, n: int, dt: float, spacing: float) -> dict:
+        """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
+        return {
+            **self.inputs,
+            "N": n,
+            "dt": dt,
+            "save_dt": spacing,
+            "method": self.method,
+            "substep": False,
+            "tolerance": None,
+        }
+
+    def run(self, n: int, dt: float, final: bool) -> Run:
+        """Run the case at N = n, step dt, on the study's (final) or the ladder's grid."""
+        final = final or self.stride == 1
+        spacing = self.save_dt if final else self.stride * self.save_dt
+        for r in self.runs:  # a run already made is reused
+            if r.n == n and r.dt == dt and r.save_dt == spacing and r.returnable:
+                return r
+        case = self.case(n, dt, spacing)
+        if self.scene == "prescribed":
+            # the modal method builds its own bases (no model: bit for bit what a study
+            # with this N and dt computes); the stepped methods share the truncated models
+            model = None if self.method == "modal" else self.models.get(n)
+            out = scenes.simulate_prescribed(case, model=model)
+        else:
+            out = scenes.simulate_torque(case, model=self.models.get(n))
+        tip = np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
+        if final and self.stride > 1:
+            tip = tip[self.rows]
+        run = Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final)
+        self.runs.append(run)
+        return run
+
+    def run_pair(self, na: int, nb: int, dt: float) -> tuple[Run, Run]:
+        """Two rods of the prescribed scene in one run of the ladder's grid (``pair_model``).
+
+        Only their tips are kept (not returnable): rod A's is the run's tip, rod B's the
+        run's root moment.
+        """
+        spacing = self.stride * self.save_dt
+        alpha = float(self.inputs["alpha"])
+        model = pair_model(probe_model(self.shapes, alpha, na), probe_model(self.shapes, alpha, nb))
+        out = scenes.simulate_prescribed(self.case(model.n, dt, spacing), model=model)
+        tips = (
+            np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"]),
+            np.asarray(out["root_mv"]) + 1j * np.asarray(out["root_mw"]),
+        )
+        pair = tuple(
+            Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=False, returnable=False)
+            for n, tip in zip((na, nb), tips, strict=True)
+        )
+        self.runs.extend(pair)
+        return pair
+
+    def stable_substeps(self, n: int, spacing: float) -> int:
+        """Smallest m for which dt = spacing / m is within the method's stability limit."""
+        if self.method != "rk4":
+            return 1
+        if (n, spacing) not in self.stable:
+            self.stable[n, spacing] = self._stable_substeps(n, spacing)
+        return self.stable[n, spacing]
+
+    def _stable_substeps(self, n: int, spacing: float) -> int:
+        model = self.models.get(n)
+        case = {**self.inputs, "N": n, "method": "rk4", "substep": False}
+        rate = scenes.fastest_rate(self.scene, case, model)
+        m = max(1, math.ceil(spacing * rate / scenes.RK4_STABILITY))
+        while m < MAX_SUBSTEPS:
+            try:
+                scenes.step_size(self.scene, {**case, "dt": spacing / m}, model)
+                return m
+            except scenes.StabilityError:
+                m += 1
+        return m
+
+    def time_error(self, dt: float) -> float:
+        """Estimated time error of a run with step dt."""
+        return TIME_SAFETY * self.d_time * dt**self.p
+
+    def step(self, n: int, final: bool, first: bool = False) -> float:
+        """The step of a run at N = n: stable, and its time error within the time share.
+
+        The first rungs (``first``), whose differences are far larger than the tolerance,
+        only need a time error below RUNG_TIME_FLOOR.
+        """
+        spacing = self.save_dt if final or self.stride == 1 else self.stride * self.save_dt
+        m = self.stable_substeps(n, spacing)
+        budget = TIME_SHARE * ACCEPT * self.tol
+        if first:
+            budget = max(budget, RUNG_TIME_FLOOR)
+        if self.d_time > 0.0:
+            dt_ok = (budget / (TIME_SAFETY * self.d_time)) ** (1.0 / self.p)
+            m = max(m, math.ceil(spacing / dt_ok * (1.0 - 1e-12)))
+        return spacing / min(m, MAX_SUBSTEPS)
+
+    # ------------------------------------------------------------------ estimates
+
+    def first_runs(self) -> Run | None:
+        """The time estimate (step halving at N_TIME) and the first rungs N_FIRST.
+
+        Sets d_time; returns a failed run, if any. The modal method runs its rods two per
+        run (``pair_model``): N_TIME with the smaller other first rung at the ladder's
+        spacing P, N_TIME with the larger at P / 2.
+        """
+        n = self.fixed_n or N_TIME
+        spacing = self.stride * self.save_dt
+        paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
+        if paired:
+            low_n, high_n = (k for k in N_FIRST if k != N_TIME)
+            coarse, low = self.run_pair(n, low_n, spacing)
+            fine, high = self.run_pair(n, high_n, spacing / 2)
+            firsts = [low, coarse, high, fine]
+        else:
+            m = self.stable_substeps(n, spacing)
+            coarse = self.run(n, spacing / m, final=False)
+            fine = self.run(n, spacing / (2 * m), final=False)
+            firsts = [coarse, fine]
+        for r in firsts:
+            if r.out["status"] in FAILED:
+                return r
+        diff = relative_difference(coarse.tip, fine.tip)
+        err = diff / (1.0 - 2.0**-self.p) if math.isfinite(diff) else 0.0
+        self.d_time = err / coarse.dt**self.p
+        # the time error's series K (error = dt^p K), which the fit of the spatial error
+        # takes off every run's tip: near the final N the runs' differences are no larger
+        # than their time errors
+        if math.isfinite(diff):
+            self.k_time = (coarse.tip - fine.tip) / (coarse.dt**self.p - fine.dt**self.p)
+        if self.fixed_n is None:
+            # the rungs at a step within the time share (those made above if they are)
+            for n in N_FIRST:
+                dt = self.step(n, final=False, first=True)
+                if not any(r.n == n and r.dt <= dt for r in self.runs):
+                    rung = self.run(n, dt, final=False)
+                    if rung.out["status"] in FAILED:
+                        return rung
+        return None
+
+    def ladder(self) -> list[Run]:
+        """One run per N, by increasing N: the final one if any, else the finest step."""
+        best: dict[int, Run] = {}
+        for r in self.runs:
+            old = best.get(r.n)
+            if old is None or (r.final, -r.dt) > (old.final, -old.dt):
+                best[r.n] = r
+        return [best[n] for n in sorted(best)]
+
+    def space_errors(self):
+        """The spatial error model fitted to the runs so far: a function of an array of N.
+
+        Also returns the cheap bound of every N (``space_bounds``), both widened by the
+        fit's misfit.
+        """
+        rungs = self.ladder()
+        ns = [r.n for r in rungs]
+        tips = [r.tip - r.dt**self.p * self.k_time for r in rungs]
+        gh, others = fit_errors(self.shapes, ns, tips, leave_out=True)
+        scale = float(np.max(np.abs(rungs[-1].tip)))
+        # the fit's misfit: how far the anchor's estimate moves when any one run below it
+        # is left out (only with enough runs left to fix G and H)
+        self.misfit = 0.0
+        if others:
+            anchor = [ns[-1]]
+            est = float(space_errors(self.shapes, gh, scale, anchor)[0])
+            for part in others:
+                other = float(space_errors(self.shapes, part, scale, anchor)[0])
+                if est > 0.0:
+                    self.misfit = max(self.misfit, abs(other - est) / est)
+        widen = 1.0 + MISFIT_FACTOR * self.misfit
+
+        def errors(ns) -> np.ndarray:
+            return space_errors(self.shapes, gh, scale, ns) * widen
+
+        return errors, space_bounds(self.shapes, gh, scale) * widen
+
+    def free_estimate(self, run: Run) -> float:
+        """The guard of FREE_REACH: the difference to the nearest run below, scaled."""
+        below = [r for r in self.ladder() if r.n * MIN_RATIO <= run.n]
+        if not below or run.n > FREE_REACH * below[-1].n:
+            return 0.0
+        rho = run.n / below[-1].n
+        return relative_difference(below[-1].tip, run.tip) / (rho**Q_FREE - 1.0)
+
+    # ------------------------------------------------------------------ the choice
+
+    def choose(self) -> Choice:
+        failed = self.first_runs()
+        if failed is not None:
+            return self.finish(failed, math.nan, math.nan)
+        if self.fixed_n is not None:  # Liu's model: one mode, only dt to choose
+            final = self.run(1, self.step(1, final=True), final=True)
+            return self.finish(final, 0.0, self.time_error(final.dt))
+        while True:
+            errors, bounds = self.space_errors()
+            top = self.ladder()[-1].n
+            finals = [r for r in self.runs if r.final and r.returnable]
+            e_final = errors([r.n for r in finals]) if finals else []
+            e_final = [
+                max(float(e), self.free_estimate(r)) for r, e in zip(finals, e_final, strict=True)
+            ]
+            done = [
+                (r, float(e))
+                for r, e in zip(finals, e_final, strict=True)
+                if e + self.time_error(r.dt) <= ACCEPT * self.tol
+            ]
+            if done or len(self.runs) >= MAX_RUNS or top >= self.n_max:
+                if done:  # the cheapest run already made that meets the target
+                    best, e_best = min(done, key=lambda d: (d[0].n, -d[0].dt))
+                else:  # out of modes or runs: the most accurate, on the study's grid
+                    best = self.run(top, self.step(top, final=True), final=True)
+                    e_best = max(float(errors([top])[0]), self.free_estimate(best))
+                return self.finish(best, e_best, self.time_error(best.dt))
+            # the model's errors up to the first N that the (non-increasing) bound clears
+            clear = np.flatnonzero((bounds <= AIM * self.tol) & (np.arange(bounds.size) >= 2))
+            last = int(clear[0]) if clear.size else self.n_max
+            ns = np.arange(2, last + 1)
+            target = self.n_max
+            for n, e in zip(ns, errors(ns), strict=True):
+                if e <= AIM * self.tol and e + self.time_error(self.step(n, final=True)) <= (
+                    AIM * self.tol
+                ):
+                    target = int(n)
+                    break
+            # an N already run on the study's grid missed: go beyond it
+            tried = [r.n for r in finals if r.n >= target]
+            if tried:
+                target = min(self.n_max, max(tried) + 1)
+            if target > EXTRAPOLATE * top:
+                target = max(top + 1, math.ceil(target / 2))
+                final = False
+            else:
+                final = True
+            run = self.run(target, self.step(target, final=final), final=final)
+            if run.out["status"] in FAILED:
+                return self.finish(run, math.nan, math.nan)
+
+    def finish(self, run: Run, e_s: float, e_t: float) -> Choice:
+        return Choice(
+            run=run,
+            error_estimate=e_s + e_t,
+            space_estimate=e_s,
+            time_estimate=e_t,
+            runs=tuple(self.runs),
+            misfit=self.misfit,
+        )
+
+
+def method_of(scene: str, inputs: Mapping) -> str:
+    """The method tolerance mode runs ``inputs`` with (the scene's default if not named)."""
+    return str(inputs.get("method") or DEFAULT_METHOD[scene])
+
+
+def choose(scene: str, inputs: Mapping) -> Choice:
+    """Choose N and dt for one case with ``inputs['tolerance']`` and run it.
+
+    Parameters
+    ----------
+    scene : str
+        ``prescribed`` or ``torque``.
+    inputs : Mapping
+        The case's inputs (``grid.case_inputs``) with ``tolerance`` set; its ``N`` and
+        ``dt`` are not read.
+
+    Returns
+    -------
+    Choice
+    """
+    if scene not in DEFAULT_METHOD:
+        raise ValueError(f"tolerance mode applies to the time-stepped scenes, not {scene!r}")
+    tol = inputs.get("tolerance")
+    if tol is None or not 0.0 < float(tol) <= MAX_TOLERANCE:
+        raise ValueError(f"tolerance must be in (0, {MAX_TOLERANCE}], got {tol!r}")
+    return _Chooser(scene, inputs).choose()
+
+
+def simulate(
+    scene: str,
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """One case in tolerance mode: the outputs of the chosen run plus the choice.
+
+    Same outputs as ``scenes.simulate_prescribed`` / ``simulate_torque`` plus ``N_chosen``
+    (int), ``dt_chosen`` and ``error_estimate`` (the estimated relative tip error), and
+    for diagnostics ``space_estimate``, ``time_estimate``, ``method_chosen`` and
+    ``tolerance_runs`` (how many runs the choice took). ``model`` (a rod model for the
+    study's fixed N) is ignored: N is chosen here. The modal coordinates c, e and the
+    state have a shape that depends on N and are refused.
+    """
+    del model  # the worker's model is for the study's fixed N, which is not used
+    if with_modal or full_state:
+        raise ValueError(
+            "tolerance mode chooses N per case, so the modal coordinates c, e (and the "
+            "state) have no common shape; they are not available with time.tolerance"
+        )
+    choice = choose(scene, inputs)
+    out = dict(choice.run.out)
+    out["N_chosen"] = int(choice.run.n)
+    out["dt_chosen"] = float(choice.run.dt)
+    out["error_estimate"] = float(choice.error_estimate)
+    out["space_estimate"] = float(choice.space_estimate)
+    out["time_estimate"] = float(choice.time_estimate)
+    out["method_chosen"] = method_of(scene, inputs)
+    out["tolerance_runs"] = len(choice.runs)
+    out["fit_misfit"] = float(choice.misfit)
+    return out

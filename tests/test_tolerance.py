@@ -1,0 +1,296 @@
+"""[time] tolerance: the engine chooses N and dt per case and meets the target it is given.
+
+The cases here were not used to tune ``hubrod_sweep.tolerance`` (that was done on the
+paper's Fig. 5 and Fig. 8 cases and on random validation sets). Errors are measured as the
+module defines them: the largest |tip - tip_ref| over the stored samples over the largest
+|tip_ref|, with tip = tip_v + i tip_w, against references converged in N and dt that the
+module never sees: the modal method at N = 128 and a quarter of the sample spacing
+(prescribed; its time stepping is checked here against scipy's DOP853 on the fixed-axes
+form), RK4 at N = 40 at its stability limit (torque; checked against N = 32).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from hubrod_sweep import cli, modal, scenes, tolerance
+from tests.test_prescribed import fixed_axes_reference
+
+# Untuned cases: a prescribed spin-up with the mass at 0.7 L, a torque-driven light hub.
+PRESCRIBED = {
+    "alpha": 0.3,
+    "beta": 0.7,
+    "delta": 0.1,
+    "gamma0": 0.8,
+    "T": 4.0,
+    "t_end": 15.0,
+    "save_dt": 0.05,
+    "model": "galerkin",
+}
+TORQUE = {
+    "alpha": 0.25,
+    "beta": 0.65,
+    "delta": 0.12,
+    "eta_h": 3.0,
+    "eta_1": 1e-5,
+    "E0": 1.5,
+    "T": 5.0,
+    "t_end": 6.0,
+    "save_dt": 0.05,
+    "model": "galerkin",
+}
+TOLERANCES = (1e-3, 1e-5)
+
+
+def tip(out) -> np.ndarray:
+    return np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
+
+
+def rk4_at_limit(inputs: dict, n: int) -> dict:
+    """The torque case at N = n by RK4 at its largest stable step."""
+    case = {**inputs, "N": n, "method": "rk4"}
+    rate = scenes.fastest_rate("torque", case, scenes.build_model(case))
+    m = int(np.ceil(case["save_dt"] * rate / scenes.RK4_STABILITY)) + 1
+    return scenes.simulate("torque", {**case, "dt": case["save_dt"] / m})
+
+
+@pytest.fixture(scope="module")
+def prescribed_reference() -> np.ndarray:
+    ref = tip(
+        scenes.simulate("prescribed", {**PRESCRIBED, "N": 128, "dt": 0.0125, "method": "modal"})
+    )
+    # converged in N ...
+    coarser = tip(
+        scenes.simulate("prescribed", {**PRESCRIBED, "N": 96, "dt": 0.025, "method": "modal"})
+    )
+    assert tolerance.relative_difference(coarser, ref) < 0.02 * min(TOLERANCES)
+    # ... and the modal method's steps against an independent integrator (DOP853), at N = 4
+    short = {**PRESCRIBED, "N": 4, "t_end": 6.0}
+    tau = np.arange(121) * 0.05
+    dop_v, dop_w = fixed_axes_reference(short, tau)
+    modal4 = tip(scenes.simulate("prescribed", {**short, "dt": 0.0125, "method": "modal"}))
+    assert tolerance.relative_difference(modal4, dop_v + 1j * dop_w) < 1e-8
+    return ref
+
+
+@pytest.fixture(scope="module")
+def torque_reference() -> np.ndarray:
+    ref = tip(rk4_at_limit(TORQUE, 40))
+    assert tolerance.relative_difference(tip(rk4_at_limit(TORQUE, 32)), ref) < 0.2 * min(TOLERANCES)
+    return ref
+
+
+@pytest.mark.parametrize("tol", TOLERANCES)
+def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
+    out = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": tol})
+    achieved = tolerance.relative_difference(tip(out), prescribed_reference)
+    assert out["status"] == 0 and out["method_chosen"] == "modal"
+    assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
+    assert out["error_estimate"] <= tol
+    # the estimate is an estimate, not a loose bound
+    assert achieved / 3 <= out["error_estimate"] <= 3 * achieved
+    assert out["dt_chosen"] <= PRESCRIBED["save_dt"]
+
+
+@pytest.mark.parametrize("tol", TOLERANCES)
+def test_torque_case_meets_its_tolerance(tol, torque_reference):
+    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol})
+    achieved = tolerance.relative_difference(tip(out), torque_reference)
+    assert out["status"] == 0 and out["method_chosen"] == "rk4"
+    assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
+    assert out["error_estimate"] <= tol
+    assert achieved / 3 <= out["error_estimate"] <= 3 * achieved
+
+
+def test_tighter_tolerance_takes_more_modes():
+    loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
+    tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
+    assert loose["N_chosen"] < tight["N_chosen"] <= tolerance.N_MAX
+    assert tight["error_estimate"] < loose["error_estimate"]
+
+
+@pytest.mark.parametrize(
+    ("scene", "inputs"),
+    [("prescribed", PRESCRIBED), ("torque", TORQUE)],
+    ids=["prescribed", "torque"],
+)
+def test_recorded_choice_is_what_ran(scene, inputs):
+    out = scenes.simulate(scene, {**inputs, "tolerance": 1e-4})
+    again = scenes.simulate(
+        scene,
+        {**inputs, "N": out["N_chosen"], "dt": out["dt_chosen"], "method": out["method_chosen"]},
+    )
+    for name in ("tip_v", "tip_w", "root_mv", "root_mw", "gamma", "tip_v_max", "status"):
+        assert np.array_equal(out[name], again[name]), name
+    # the chosen step is the sample spacing over a whole number (a valid ordinary study)
+    ratio = inputs["save_dt"] / out["dt_chosen"]
+    assert abs(ratio - round(ratio)) < 1e-9
+
+
+def test_explicit_method_is_used():
+    out = scenes.simulate(
+        "prescribed", {**PRESCRIBED, "t_end": 4.0, "tolerance": 1e-3, "method": "rk4"}
+    )
+    assert out["method_chosen"] == "rk4" and out["error_estimate"] <= 1e-3
+    case = {**PRESCRIBED, "N": out["N_chosen"]}
+    rate = scenes.fastest_rate("prescribed", case, scenes.build_model(case))
+    assert out["dt_chosen"] * rate <= scenes.RK4_STABILITY  # within RK4's stability limit
+
+
+def test_liu_model_only_chooses_dt():
+    out = scenes.simulate("prescribed", {**PRESCRIBED, "model": "liu", "tolerance": 1e-4})
+    assert out["N_chosen"] == 1 and out["error_estimate"] <= 1e-4
+
+
+def test_modal_coordinates_are_refused():
+    with pytest.raises(ValueError, match="modal coordinates"):
+        scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, with_modal=True)
+
+
+def test_error_shapes_are_the_models_own():
+    shapes = tolerance.error_shapes(0.5, 0.7, 24)
+    exact = modal.galerkin(0.5, 0.7, 200).frequencies()[0]
+    for n in (2, 5, 12, 24):
+        w = modal.galerkin(0.5, 0.7, n).frequencies()[0] / exact - 1.0
+        assert shapes.w[n] == pytest.approx(w, rel=2e-2)
+    assert np.all(np.diff(shapes.w[1:]) <= 0) and np.all(np.diff(shapes.s_env) <= 0)
+    assert not tolerance.error_shapes(0.0, 0.7, 24).w.any()  # no mass: modes are exact
+
+
+def test_two_rods_run_as_one_model():
+    a, b = modal.galerkin(0.3, 0.7, 2), modal.galerkin(0.3, 0.7, 5)
+    case = {**PRESCRIBED, "N": 7, "dt": 0.05, "method": "modal"}
+    both = scenes.simulate_prescribed(case, model=tolerance.pair_model(a, b))
+    for model, row in ((a, "tip_"), (b, "root_m")):
+        one = scenes.simulate_prescribed({**case, "N": model.n}, model=model)
+        got = np.asarray(both[f"{row}v"]) + 1j * np.asarray(both[f"{row}w"])
+        assert tolerance.relative_difference(got, tip(one)) < 1e-12
+
+
+# --------------------------------------------------------------------------- studies
+
+STUDY = """\
+[study]
+name = "tol"
+scene = "{scene}"
+[system]
+alpha = 0.3
+beta = 0.7
+delta = 0.1
+{system}
+[motion]
+gamma0 = 0.8
+T = 2.0
+[time]
+t_end = 4.0
+save_dt = 0.05
+{time}
+{sweep}
+"""
+
+
+def write(tmp_path, scene="prescribed", system="", time="tolerance = 1e-4", sweep=""):
+    path = tmp_path / "tol.toml"
+    path.write_text(STUDY.format(scene=scene, system=system, time=time, sweep=sweep))
+    return path
+
+
+def test_study_with_a_tolerance_sweep_records_the_choice(tmp_path, capsys):
+    study = write(tmp_path, time="", sweep="[sweep]\ntolerance = [1e-3, 1e-5]\nbeta = [1.0, 0.7]")
+    output = tmp_path / "tol.nc"
+    code = cli.main([str(study), "--output", str(output), "--workers", "1", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    with xr.open_dataset(output) as ds:
+        assert ds.N_chosen.dims == ("tolerance", "beta") and ds.N_chosen.dtype.kind == "i"
+        assert ds.dt_chosen.dims == ds.error_estimate.dims == ("tolerance", "beta")
+        for name in ("N_chosen", "dt_chosen", "error_estimate"):
+            assert ds[name].attrs["long_name"] and "units" in ds[name].attrs
+        assert "c" not in ds and "e" not in ds and "mode_index" not in ds.dims
+        assert ds.tip_v.dims == ("tolerance", "beta", "tau")
+        assert (ds.error_estimate.values <= ds.tolerance.values[:, None]).all()
+        chosen = ds.N_chosen.values  # (tolerance, beta)
+        assert (chosen[1] > chosen[0]).all() and (chosen >= 2).all()
+        assert ds.attrs["method"] == "modal" and "chosen per case" in ds.attrs["N"]
+        assert "chosen per case" in ds.attrs["dt"] and (ds.status == 0).all()
+        # each case is the run its recorded choice describes (a dict: sel's own keyword
+        # argument "tolerance" would shadow the dimension)
+        case = {"tolerance": 1e-5, "beta": 0.7}
+        one = scenes.simulate(
+            "prescribed",
+            {
+                "alpha": 0.3, "beta": 0.7, "delta": 0.1, "gamma0": 0.8, "T": 2.0,
+                "t_end": 4.0, "save_dt": 0.05, "method": "modal", "model": "galerkin",
+                "N": int(ds.N_chosen.sel(case)),
+                "dt": float(ds.dt_chosen.sel(case)),
+            },
+        )  # fmt: skip
+        assert np.array_equal(ds.tip_w.sel(case).values, one["tip_w"])
+
+
+def test_torque_study_with_a_tolerance(tmp_path, capsys):
+    body = STUDY.replace("[motion]\ngamma0 = 0.8\nT = 2.0", "[torque]\nE0 = 1.0\nT = 2.0")
+    path = tmp_path / "torque.toml"
+    path.write_text(
+        body.format(scene="torque", system="eta_h = 5.0", time="tolerance = 1e-3", sweep="")
+    )
+    output = tmp_path / "torque.nc"
+    code = cli.main([str(path), "--output", str(output), "--workers", "1", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    with xr.open_dataset(output) as ds:
+        assert ds.N_chosen.dims == () and int(ds.N_chosen) >= 2
+        assert float(ds.error_estimate) <= 1e-3 and ds.attrs["method"] == "rk4"
+
+
+@pytest.mark.parametrize(
+    ("body", "fragments"),
+    [
+        ({"system": "N = 8"}, ["system.N = 8", "time.tolerance chooses N and dt", "remove"]),
+        ({"time": "tolerance = 1e-4\ndt = 0.01"}, ["time.dt = 0.01", "remove time.dt"]),
+        ({"sweep": "[sweep]\nN = [4, 8]"}, ["sweep.N", "remove sweep.N"]),
+        ({"sweep": "[sweep]\ndt = [0.01, 0.005]"}, ["sweep.dt", "remove sweep.dt"]),
+        (
+            {"time": "", "system": "N = 8", "sweep": "[sweep]\ntolerance = [1e-3, 1e-4]"},
+            ["system.N = 8", "sweep.tolerance chooses N and dt"],
+        ),
+        ({"scene": "modes"}, ["time.tolerance = 0.0001", "not to scene 'modes'"]),
+        ({"time": "tolerance = 0.5"}, ["time.tolerance = 0.5", "(0, 0.1]"]),
+        ({"time": "tolerance = 0.0"}, ["time.tolerance = 0.0", "(0, 0.1]"]),
+        ({"time": "tolerance = -1e-3"}, ["time.tolerance = -0.001", "(0, 0.1]"]),
+        ({"time": "tolerance = 'tight'"}, ["time.tolerance = 'tight'", "number"]),
+        ({"time": "tolerence = 1e-4"}, ["time.tolerence", "did you mean 'tolerance'"]),
+    ],
+    ids=[
+        "N given", "dt given", "N swept", "dt swept", "N with a swept tolerance", "modes scene",
+        "above 0.1", "zero", "negative", "not a number", "misspelt",
+    ],
+)  # fmt: skip
+def test_bad_tolerance_input_is_refused_in_one_line(tmp_path, capsys, body, fragments):
+    study = write(tmp_path, **body)
+    output = tmp_path / "out.nc"
+    code = cli.main([str(study), "--output", str(output), "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == cli.EXIT_INVALID and err.startswith("error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and out == "" and str(study) in err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+    assert not output.exists()
+
+
+def test_overrides_follow_the_same_rules(tmp_path):
+    from hubrod_sweep import api
+    from hubrod_sweep.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"overrides\.N"):
+        api.prepare(write(tmp_path), N=8)
+    with pytest.raises(ConfigError, match=r"system\.N"):
+        api.prepare(write(tmp_path, system="N = 8", time=""), tolerance=1e-4)
+    prepared = api.prepare(write(tmp_path, time=""), tolerance=1e-4)
+    assert prepared.study.time.tolerance == 1e-4 and prepared.study.time.method == "modal"
+    # a save_dt that is no multiple of the (unused) nominal dt is fine with a tolerance
+    assert api.prepare(write(tmp_path), save_dt=0.035).study.time.save_dt == 0.035
+    with pytest.raises(ConfigError, match="whole multiple"):
+        api.prepare(write(tmp_path, time=""), save_dt=0.035)
