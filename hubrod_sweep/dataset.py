@@ -28,6 +28,11 @@ CONVENTIONS = "CF-1.10"
 # Data type of every other output variable.
 FLOAT_DTYPE = np.dtype(np.float64)
 
+# How the *_max summaries are taken (the modal method also looks between its long steps).
+PEAK_DESCRIPTION = (
+    "checked at every time step; method modal: the maximum of the cubic Hermite "
+    "interpolant between steps (continuous peak)"
+)
 # name -> (units, long_name, description) of every output variable.
 VARIABLES: dict[str, tuple[str, str, str]] = {
     "tip_v": (
@@ -55,10 +60,10 @@ VARIABLES: dict[str, tuple[str, str, str]] = {
     "theta": ("rad", "hub angle", "hub rotation angle from the start of the run"),
     "c": ("1", "radial modal coordinates", "c_i: v(xi) / L = sum_i c_i phi_i(xi)"),
     "e": ("1", "tangential modal coordinates", "e_i: w(xi) / L = sum_i e_i phi_i(xi)"),
-    "tip_v_max": ("1", "largest |tip_v| over the run", "checked at every time step"),
-    "tip_w_max": ("1", "largest |tip_w| over the run", "checked at every time step"),
-    "root_mv_max": ("1", "largest |root_mv| over the run", "checked at every time step"),
-    "root_mw_max": ("1", "largest |root_mw| over the run", "checked at every time step"),
+    "tip_v_max": ("1", "largest |tip_v| over the run", PEAK_DESCRIPTION),
+    "tip_w_max": ("1", "largest |tip_w| over the run", PEAK_DESCRIPTION),
+    "root_mv_max": ("1", "largest |root_mv| over the run", PEAK_DESCRIPTION),
+    "root_mw_max": ("1", "largest |root_mw| over the run", PEAK_DESCRIPTION),
     "frequency": (
         "1",
         "rotating-frame natural frequency mu",

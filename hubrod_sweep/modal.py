@@ -179,19 +179,25 @@ def galerkin(alpha: float, beta: float, n: int) -> RodModel:
     n : int
         Number of modes per direction.
     """
-    lam = roots(n)
+    k0, ints, tip, root_moment = _bare_rod(n)
     phi_b = shapes(beta, n)
-    M = np.eye(n) + alpha * np.outer(phi_b, phi_b)
-    K0 = np.diag(lam**4)
-    a = integrals(n) + alpha * phi_b
     return RodModel(
-        M=M,
-        K0=K0,
-        a=a,
+        M=np.eye(n) + alpha * np.outer(phi_b, phi_b),
+        K0=np.diag(k0),
+        a=ints + alpha * phi_b,
         m_t=1.0 + alpha,
-        tip=shapes(1.0, n),
-        root_moment=shapes(0.0, n, derivative=2),
+        tip=tip.copy(),
+        root_moment=root_moment.copy(),
     )
+
+
+@cache
+def _bare_rod(n: int) -> tuple[np.ndarray, ...]:
+    """What does not depend on the mass: lambda^4, int phi_i, phi_i(1), phi_i''(0)."""
+    out = (roots(n) ** 4, integrals(n), shapes(1.0, n), shapes(0.0, n, derivative=2))
+    for array in out:
+        array.setflags(write=False)
+    return out
 
 
 # Tip stiffness of a massless cantilever, 3 EI / L^3, in units of EI / L^3.
