@@ -49,12 +49,15 @@ def _model_key(inputs: Mapping[str, Any]) -> tuple:
 
 
 def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
-    """Whether cases like ``inputs`` that differ only in delta may share one solve."""
+    """Whether cases like ``inputs`` that differ only in delta may share one solve.
+
+    Tolerance mode too: its error is relative, hence the same for every delta, so one
+    choice of N and dt (and its run) serves the whole family.
+    """
     return (
         scene == "prescribed"
         and bool(inputs.get("shortcuts", True))
         and inputs.get("method", "rk4") in DELTA_LINEAR_METHODS
-        and not inputs.get("tolerance")
     )
 
 

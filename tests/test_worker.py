@@ -98,3 +98,25 @@ def test_batch_runner_matches_single_cases_through_a_chunk():
         one = scenes.simulate("prescribed", inputs, with_modal=True)
         for f in fields:
             assert np.array_equal(out[f][k], one[f]), f
+
+
+def test_tolerance_mode_chooses_once_per_delta_family(monkeypatch):
+    from hubrod_sweep import tolerance
+
+    chosen = []
+    choose = tolerance.choose
+
+    def counting(scene, inputs):
+        chosen.append(inputs["delta"])
+        return choose(scene, inputs)
+
+    monkeypatch.setattr(tolerance, "choose", counting)
+    base = study(PRESCRIBED, {"alpha": [0.1, 0.5], "delta": [0.05, 0.1, 0.2]})
+    del base["system"]["N"], base["time"]["dt"], base["time"]["method"]
+    base["time"]["tolerance"] = 1e-4
+    shared = api.run(base, workers=1)
+    assert len(chosen) == 2  # one choice per alpha, at the unit delta
+    direct = api.run(base, workers=1, shortcuts=False)
+    assert np.array_equal(shared.N_chosen.values, direct.N_chosen.values)
+    assert np.array_equal(shared.dt_chosen.values, direct.dt_chosen.values)
+    assert _relative_gap(shared, direct) < 1e-9
