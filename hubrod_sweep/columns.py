@@ -3,16 +3,61 @@
 Batch runners and shortcuts work on whole columns (distinct rods, distinct profiles, delta
 families) with numpy, instead of looping over one dict per case in Python: that loop held
 the GIL long enough to stop two worker threads from scaling on a 100,000-case sweep.
+:class:`CaseTable` is what a dask task carries (``grid.case_table`` builds it).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 Columns = Mapping[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class CaseTable:
+    """The inputs of a chunk of cases in compact, picklable form (what a task carries).
+
+    A list of one dict per case would be walked item by item by dask when the task is
+    submitted; this is one object holding the base inputs, each axis' updates and the
+    position of every case along every axis.
+
+    Attributes
+    ----------
+    base : dict
+        Inputs of the unswept study.
+    updates : tuple of tuple of dict
+        As ``Grid.updates``.
+    positions : ndarray of int64, shape (n_axes, n_cases)
+        Index of each case along each axis.
+    """
+
+    base: dict[str, Any]
+    updates: tuple[tuple[dict[str, Any], ...], ...]
+    positions: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.positions.shape[1])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every input as an array over the cases, shape (n_cases,) ."""
+        out = {}
+        for name, value in self.base.items():
+            column = np.full(len(self), value)
+            for updates, where in zip(self.updates, self.positions, strict=True):
+                if any(name in u for u in updates):
+                    sets = np.array([name in u for u in updates])[where]
+                    values = np.array([u.get(name, value) for u in updates])[where]
+                    column = np.where(sets, values, column)
+            out[name] = column
+        return out
+
+    def inputs(self) -> list[dict[str, Any]]:
+        """The full inputs of every case, as ``Grid.case_inputs`` gives them."""
+        return to_inputs(self.columns())
 
 
 def from_inputs(cases: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
@@ -31,6 +76,11 @@ def to_inputs(columns: Columns) -> list[dict[str, Any]]:
     names = list(columns)
     values = [np.asarray(columns[name]).tolist() for name in names]
     return [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]
+
+
+def row(columns: Columns, i: int) -> dict[str, Any]:
+    """The inputs of case ``i`` as plain Python scalars."""
+    return {name: np.asarray(values)[i : i + 1].tolist()[0] for name, values in columns.items()}
 
 
 def take(columns: Columns, index: np.ndarray) -> dict[str, np.ndarray]:

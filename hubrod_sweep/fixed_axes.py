@@ -12,7 +12,6 @@ time grid) share one forcing table and one set of gamma samples.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -105,17 +104,6 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
     )
 
 
-@functools.lru_cache(maxsize=64)
-def _rod_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """What every Galerkin rod with ``n`` modes shares: diag K0, int phi_i, output rows."""
-    k0 = modal.roots(n) ** 4
-    rows = np.vstack([modal.shapes(1.0, n), modal.shapes(0.0, n, derivative=2)])
-    out = (k0, modal.integrals(n), rows)
-    for array in out:
-        array.setflags(write=False)
-    return out
-
-
 def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
     """Bases of many Galerkin models with ``n`` modes at once (``kernels.bases``).
 
@@ -136,7 +124,8 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
     """
     alpha = np.ascontiguousarray(alpha, dtype=float)
     u = np.ascontiguousarray(modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n))
-    k0, integrals, rows = _rod_constants(n)
+    k0, integrals, tip, root_moment = modal.bare_rod(n)
+    rows = np.vstack([tip, root_moment])
     m = alpha.size
     out = Bases(
         omega=np.empty((m, n)),

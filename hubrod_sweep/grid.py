@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hubrod_sweep import scenes, worker
+from hubrod_sweep.columns import CaseTable
 from hubrod_sweep.config import SCENE_INPUTS, ConfigError, Study, input_value, with_inputs
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
@@ -145,55 +146,6 @@ class Grid:
         starts = np.flatnonzero(np.r_[True, np.diff(codes[order]) != 0])
         members = np.split(order, starts[1:])
         return sorted(members, key=lambda m: int(m[0]))
-
-
-@dataclass(frozen=True)
-class CaseTable:
-    """The inputs of a chunk of cases in compact, picklable form (what a task carries).
-
-    A list of one dict per case would be walked item by item by dask when the task is
-    submitted; this is one object holding the base inputs, each axis' updates and the
-    position of every case along every axis.
-
-    Attributes
-    ----------
-    base : dict
-        Inputs of the unswept study.
-    updates : tuple of tuple of dict
-        As ``Grid.updates``.
-    positions : ndarray of int64, shape (n_axes, n_cases)
-        Index of each case along each axis.
-    """
-
-    base: dict[str, Any]
-    updates: tuple[tuple[dict[str, Any], ...], ...]
-    positions: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.positions.shape[1])
-
-    def columns(self) -> dict[str, np.ndarray]:
-        """Every input as an array over the cases, shape (n_cases,) (see ``columns``)."""
-        out = {}
-        for name, value in self.base.items():
-            column = np.full(len(self), value)
-            for updates, where in zip(self.updates, self.positions, strict=True):
-                if any(name in u for u in updates):
-                    sets = np.array([name in u for u in updates])[where]
-                    values = np.array([u.get(name, value) for u in updates])[where]
-                    column = np.where(sets, values, column)
-            out[name] = column
-        return out
-
-    def inputs(self) -> list[dict[str, Any]]:
-        """The full inputs of every case, as ``Grid.case_inputs`` gives them."""
-        out = []
-        for column in self.positions.T:
-            case = dict(self.base)
-            for updates, j in zip(self.updates, column, strict=True):
-                case.update(updates[j])
-            out.append(case)
-        return out
 
 
 def case_table(grid: Grid, indices: np.ndarray) -> CaseTable:

@@ -179,7 +179,7 @@ def galerkin(alpha: float, beta: float, n: int) -> RodModel:
     n : int
         Number of modes per direction.
     """
-    k0, ints, tip, root_moment = _bare_rod(n)
+    k0, ints, tip, root_moment = bare_rod(n)
     phi_b = shapes(beta, n)
     return RodModel(
         M=np.eye(n) + alpha * np.outer(phi_b, phi_b),
@@ -192,7 +192,7 @@ def galerkin(alpha: float, beta: float, n: int) -> RodModel:
 
 
 @cache
-def _bare_rod(n: int) -> tuple[np.ndarray, ...]:
+def bare_rod(n: int) -> tuple[np.ndarray, ...]:
     """What does not depend on the mass: lambda^4, int phi_i, phi_i(1), phi_i''(0)."""
     out = (roots(n) ** 4, integrals(n), shapes(1.0, n), shapes(0.0, n, derivative=2))
     for array in out:

@@ -63,7 +63,7 @@ def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
 
 def run_chunk(
     scene: str,
-    cases: Sequence[Mapping[str, Any]] | Any,
+    cases: Sequence[Mapping[str, Any]] | columns.CaseTable,
     fields: Sequence[str],
     share_delta: bool = False,
 ) -> dict[str, np.ndarray]:
@@ -73,7 +73,7 @@ def run_chunk(
     ----------
     scene : str
         ``prescribed``, ``torque`` or ``modes``.
-    cases : sequence of Mapping, or grid.CaseTable
+    cases : sequence of Mapping, or columns.CaseTable
         Inputs of each case (``Grid.case_inputs``); all have the same shapes.
     fields : sequence of str
         Outputs of ``scenes.simulate`` to return.
@@ -87,17 +87,18 @@ def run_chunk(
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); ``status`` int32.
     """
-    # a grid.CaseTable (not imported: grid imports this module) or a list of dicts
-    table = cases.columns() if hasattr(cases, "columns") else columns.from_inputs(cases)
-    if share_delta and columns.length(table):
-        if shares_delta(scene, columns.to_inputs(columns.take(table, [0]))[0]):
-            return _run_delta_families(scene, table, fields)
+    if isinstance(cases, columns.CaseTable):
+        table = cases.columns()
+    else:
+        table = columns.from_inputs(cases)
+    if share_delta and columns.length(table) and shares_delta(scene, columns.row(table, 0)):
+        return _run_delta_families(scene, table, fields)
     return _run_cases(scene, table, fields)
 
 
 def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dict:
     """Every case solved on its own: by the method's batch runner, or one by one."""
-    first = columns.to_inputs(columns.take(table, [0]))[0]
+    first = columns.row(table, 0)
     runner = BATCH_RUNNERS.get((scene, first.get("method", "rk4")))
     if runner is not None and first.get("shortcuts", True) and not first.get("tolerance"):
         out = runner(table, fields)
