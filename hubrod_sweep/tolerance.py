@@ -60,6 +60,15 @@ import numpy as np
 
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.config import TOLERANCE_METHODS
+from hubrod_sweep.error_model import (
+    error_shapes,
+    fit_errors,
+    pair_model,
+    probe_model,
+    relative_difference,
+    space_bounds,
+    space_errors,
+)
 from hubrod_sweep.kernels import status as status_codes
 
 #: Order of the time error of each method.
@@ -80,8 +89,6 @@ N_TIME = 2
 # returned at that N with its larger estimate.
 N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64}
 N_MAX = max(N_MAX_OF.values())
-# Modes of the "converged" model behind the error shapes w(N), s(N).
-N_SHAPES = 400
 # Accept a run when its estimated error is at most ACCEPT * tolerance ...
 ACCEPT = 0.85
 # ... and aim the next N at an estimated error of AIM * tolerance.
@@ -110,8 +117,6 @@ PROBE_SAMPLES = 150
 MAX_SUBSTEPS = 1 << 16
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
-# Relative cut-off of the least-squares fit of G, H (nearly parallel shapes).
-FIT_RCOND = 1e-6
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
 FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
 
@@ -143,236 +148,6 @@ class Choice:
     time_estimate: float
     runs: tuple[Run, ...]
     misfit: float = 0.0
-
-
-@dataclass(frozen=True)
-class ErrorShapes:
-    """How the spatial error depends on N (index N = 0 .. n_max; see the module doc).
-
-    Attributes
-    ----------
-    w : ndarray
-        Relative error of the first natural frequency of the N-mode model.
-    s : ndarray
-        Signed static tip-compliance tail of the N-mode model, relative to the whole.
-    s_env : ndarray
-        max_{j >= N} |s(j)|, a non-increasing envelope of |s|.
-    k4, a, u : ndarray, shape (N_SHAPES,)
-        lambda_i^4, a_i and phi_i(beta) of the modes behind them (``probe_model``).
-    """
-
-    w: np.ndarray
-    s: np.ndarray
-    s_env: np.ndarray
-    k4: np.ndarray
-    a: np.ndarray
-    u: np.ndarray
-
-
-def relative_difference(tip: np.ndarray, ref: np.ndarray) -> float:
-    """max |tip - ref| / max |ref| (0 when both vanish, inf when only ref does)."""
-    diff = float(np.max(np.abs(tip - ref)))
-    if diff == 0.0:
-        return 0.0
-    scale = float(np.max(np.abs(ref)))
-    return diff / scale if scale > 0.0 else math.inf
-
-
-def error_shapes(alpha: float, beta: float, n_max: int = N_MAX, hub: float = 0.0) -> ErrorShapes:
-    """The shapes w(N), s(N) of the spatial error of the Galerkin model (module doc).
-
-    Closed forms over ``N_SHAPES`` clamped-free modes (MODEL.md): phi_i(1) = 2 (-1)^i,
-    a_i = -2 sigma_i / lambda_i + alpha phi_i(beta); the first eigenvalue mu of (K0, M)
-    solves 1 = mu alpha sum_i phi_i(beta)^2 / (lambda_i^4 - mu), and that of the N-mode
-    model differs from it, to first order in the small tail of the sum, by
-    tail_N / f'(mu).
-
-    ``hub`` = delta^2 / J0 (torque scene, J0 = eta_h + eta_1 + delta^2 (1 + alpha)): with
-    a free hub the tangential modes have the mass M - hub a a^T (the hub's rotation
-    eliminated), whose first frequency converges in N differently (even with alpha = 0,
-    where M = I and the radial modes are exact); w is then the sum of the two relative
-    frequency errors (``_free_hub_error``).
-    """
-    with np.errstate(over="ignore"):  # cosh(lambda) overflows beyond mode ~226: 1/inf = 0
-        lam = modal.roots(N_SHAPES)
-    em = np.exp(-lam)
-    den = 1.0 - em * em + 2.0 * em * np.sin(lam)
-    sigma = (1.0 + em * em + 2.0 * em * np.cos(lam)) / den
-    growth = (np.sin(lam) - np.cos(lam) - em) / den
-    x = lam * beta
-    phi_b = (
-        np.cos(x) - sigma * np.sin(x) - growth * np.exp(x - lam) - 0.5 * (1.0 + sigma) * np.exp(-x)
-    )
-    k4 = lam**4
-    tip = 2.0 * (-1.0) ** np.arange(1, N_SHAPES + 1)
-    a = -2.0 * sigma / lam + alpha * phi_b
-    terms = tip * a / k4
-    total = float(terms.sum())
-    # tail_N = sum over i > N, for N = 0 .. N_SHAPES (reversed cumulative sums)
-    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
-    s = tail / total if total != 0.0 else np.zeros_like(tail)
-    w = np.zeros(n_max + 1)
-    u2 = alpha * phi_b**2
-    if alpha > 0.0:
-        mu = k4[0] / (1.0 + u2[0])  # the one-mode root, above the converged one
-        for _ in range(50):
-            r = u2 / (k4 - mu)
-            f = mu * r.sum() - 1.0
-            slope = r.sum() + mu * (r / (k4 - mu)).sum()
-            step = f / slope
-            mu -= step
-            if abs(step) <= 1e-15 * mu:
-                break
-        r = u2 / (k4 - mu)
-        slope = r.sum() + mu * (r / (k4 - mu)).sum()
-        f_tail = mu * np.append(np.cumsum(r[::-1])[::-1], 0.0)  # f_inf - f_N at mu
-        w = np.sqrt(1.0 + f_tail[: n_max + 1] / (slope * mu)) - 1.0
-    if hub > 0.0:
-        w = w + _free_hub_error(alpha, beta, hub, k4, a, phi_b, n_max)
-    s = s[: n_max + 1]
-    env = np.maximum.accumulate(np.abs(s[::-1]))[::-1]
-    return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=phi_b)
-
-
-# Modes of the eigen-solve that gives the free-hub tangential mode (its projections on
-# phi(beta) and a converge fast; the tail beyond comes from the closed forms).
-N_HUB_EIGEN = 32
-
-
-def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
-    """Relative error of the first tangential frequency with a free hub, for N = 0..n_max.
-
-    The mode x of K0 x = mu (I + L) x, L = alpha u u^T - hub a a^T, has components
-    x_i = mu (L x)_i / (k_i - mu); Rayleigh-Ritz on the first N modes misses, to first
-    order, mu^2 sum_{i > N} (L x)_i^2 / (k_i - mu) of the Rayleigh quotient's numerator.
-    """
-    from scipy.linalg import eigh
-
-    n = N_HUB_EIGEN
-    mass = np.eye(n) + alpha * np.outer(u[:n], u[:n]) - hub * np.outer(a[:n], a[:n])
-    w2, vec = eigh(np.diag(k4[:n]), mass, subset_by_index=[0, 0])
-    mu, x = float(w2[0]), vec[:, 0]
-    lx = alpha * u * (u[:n] @ x) - hub * a * (a[:n] @ x)  # (L x)_i for every mode
-    norm = x @ mass @ x
-    terms = mu * mu * lx * lx / (k4 - mu)
-    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
-    return (tail[: n_max + 1] / (norm * mu)) / 2.0
-
-
-def probe_model(shapes: ErrorShapes, alpha: float, n: int) -> modal.RodModel:
-    """The N-mode Galerkin model from the closed forms of ``error_shapes`` (for probes).
-
-    Equal to ``modal.galerkin`` to round-off, not bit for bit (phi_i(1) = 2 (-1)^i is
-    taken exactly); no root moment (the probes compare tips only).
-    """
-    u = shapes.u[:n]
-    return modal.RodModel(
-        M=np.eye(n) + alpha * np.outer(u, u),
-        K0=np.diag(shapes.k4[:n]),
-        a=shapes.a[:n].copy(),
-        m_t=1.0 + alpha,
-        tip=2.0 * (-1.0) ** np.arange(1, n + 1),
-        root_moment=np.zeros(n),
-    )
-
-
-def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
-    """The time series G, H of E_N = w(N) G + s(N) H from runs at several N.
-
-    The last entry of ``ns``/``tips`` is the anchor (the largest N); each other run gives
-    y_i - y_anchor = (w_i - w_a) G + (s_i - s_a) H at every sample, solved by least
-    squares with each run's equation scaled to unit size (normal equations, the shapes
-    scaled to unit columns, a small ridge: a shape that vanishes, as w does for alpha = 0,
-    or repeats the other gets the minimum-norm share).
-
-    Returns
-    -------
-    GH : ndarray, shape (2, n_samples)
-        G and H (complex).
-    others : list of ndarray
-        With ``leave_out`` and at least three equations: GH of the fit without each one of
-        them in turn (what ``_Chooser.space_errors`` measures the misfit with); else [].
-    """
-    a = ns[-1]
-    rows, rhs = [], []
-    for n, y in zip(ns[:-1], tips[:-1], strict=True):
-        diff = y - tips[-1]
-        size = float(np.max(np.abs(diff)))
-        if size == 0.0:
-            continue
-        rows.append(((shapes.w[n] - shapes.w[a]) / size, (shapes.s[n] - shapes.s[a]) / size))
-        rhs.append(diff / size)
-    if not rows:
-        return np.zeros((2, tips[-1].size), dtype=complex), []
-    design, rhs = np.array(rows), np.array(rhs)
-    norms = np.sqrt((design**2).sum(axis=0))
-    norms[norms == 0.0] = 1.0
-    design = design / norms
-    gram = design.T @ design + FIT_RCOND * np.eye(2)
-    proj = design.T @ rhs  # (2, n_samples)
-
-    def solve(g: np.ndarray, b: np.ndarray) -> np.ndarray:
-        det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
-        x = np.array([g[1, 1] * b[0] - g[0, 1] * b[1], g[0, 0] * b[1] - g[1, 0] * b[0]])
-        return x / det / norms[:, None]
-
-    gh = solve(gram, proj)
-    others = []
-    if leave_out and len(rows) >= 3:
-        for row, r in zip(design, rhs, strict=True):
-            others.append(solve(gram - np.outer(row, row), proj - np.outer(row, r)))
-    return gh, others
-
-
-def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> np.ndarray:
-    """The model's error max_t |w(N) G + s(N) H| / scale of the N in ``ns`` (default all).
-
-    |s(N)| is replaced by its envelope s_env(N) (with the sign of s(N)), so that an N
-    where the static tail happens to cross zero is not counted as lucky.
-    """
-    ns = np.arange(shapes.w.size) if ns is None else np.asarray(ns, dtype=np.int64)
-    if scale <= 0.0:
-        return np.zeros(ns.size)
-    w = shapes.w[ns]
-    s = np.where(shapes.s[ns] < 0.0, -shapes.s_env[ns], shapes.s_env[ns])
-    g, h = gh
-    # |w G + s H|^2 = w^2 |G|^2 + s^2 |H|^2 + 2 w s Re(G conj(H)), for every N at once
-    gg, hh, gh_re = (g * g.conj()).real, (h * h.conj()).real, (g * h.conj()).real
-    sq = np.outer(w * w, gg) + np.outer(s * s, hh) + np.outer(2.0 * w * s, gh_re)
-    return np.sqrt(np.maximum(sq.max(axis=1), 0.0)) / scale
-
-
-def space_bounds(shapes: ErrorShapes, gh: np.ndarray, scale: float) -> np.ndarray:
-    """w(N) max|G| + s_env(N) max|H|, over scale: a cheap non-increasing bound of every N."""
-    if scale <= 0.0:
-        return np.zeros(shapes.w.size)
-    top = np.abs(gh).max(axis=1)
-    return (shapes.w * top[0] + shapes.s_env * top[1]) / scale
-
-
-def pair_model(a: modal.RodModel, b: modal.RodModel) -> modal.RodModel:
-    """Two uncoupled rods as one model: M, K0 block-diagonal, a stacked.
-
-    In the prescribed scene the base excitation is given, so rods side by side do not
-    interact: one run of this model is two runs at once, rod A's tip coming out as the
-    run's tip (``tip`` row) and rod B's tip as its root moment (``root_moment`` row).
-    """
-    na, nb = a.n, b.n
-    n = na + nb
-
-    def blocks(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        out = np.zeros((n, n))
-        out[:na, :na], out[na:, na:] = x, y
-        return out
-
-    return modal.RodModel(
-        M=blocks(a.M, b.M),
-        K0=blocks(a.K0, b.K0),
-        a=np.concatenate((a.a, b.a)),
-        m_t=a.m_t,
-        tip=np.concatenate((a.tip, np.zeros(nb))),
-        root_moment=np.concatenate((np.zeros(na), b.tip)),
-    )
 
 
 def _n_samples(t_end: float, save_dt: float) -> int:
