@@ -16,6 +16,9 @@ import numpy as np
 
 Columns = Mapping[str, np.ndarray]
 
+# Up to this many cases, distinct combinations are found by hashing rows, not by sorting.
+SMALL_TABLE = 64
+
 
 @dataclass(frozen=True)
 class CaseTable:
@@ -101,6 +104,18 @@ def _codes(values: np.ndarray) -> np.ndarray:
     return np.array([index.setdefault(v, len(index)) for v in values.tolist()], dtype=np.int64)
 
 
+def _distinct_small(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``distinct`` by hashing the rows (cheaper than sorting for a few cases)."""
+    index: dict = {}
+    first = []
+    rows = zip(*(np.asarray(columns[k]).tolist() for k in names), strict=True)
+    which = [index.setdefault(key, len(index)) for key in rows]
+    for i, w in enumerate(which):
+        if w == len(first):
+            first.append(i)
+    return np.array(first, dtype=np.int64), np.array(which, dtype=np.int64)
+
+
 def distinct(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
     """Distinct combinations of the ``names`` columns.
 
@@ -114,6 +129,8 @@ def distinct(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.nda
     n = length(columns)
     if not names or n <= 1:  # nothing to tell apart (and the single case stays cheap)
         return np.zeros(min(n, 1), dtype=np.int64), np.zeros(n, dtype=np.int64)
+    if n <= SMALL_TABLE:
+        return _distinct_small(columns, names)
     codes = np.stack([_codes(np.asarray(columns[k])) for k in names])
     _, first, inverse = np.unique(
         codes.reshape(len(names), n), axis=1, return_index=True, return_inverse=True

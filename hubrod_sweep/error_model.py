@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import modal
+from hubrod_sweep.kernels.error_shapes import error_shape_series
 
 # Modes of the "converged" model behind the error shapes w(N), s(N).
 N_SHAPES = 400
@@ -39,7 +40,7 @@ class ErrorShapes:
     s_env : ndarray
         max_{j >= N} |s(j)|, a non-increasing envelope of |s|.
     k4, a, u : ndarray, shape (N_SHAPES,)
-        lambda_i^4, a_i and phi_i(beta) of the modes behind them (``probe_model``).
+        lambda_i^4, a_i and phi_i(beta) of the modes behind them.
     """
 
     w: np.ndarray
@@ -74,45 +75,13 @@ def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> Err
     where M = I and the radial modes are exact); w is then the sum of the two relative
     frequency errors (``_free_hub_error``).
     """
-    with np.errstate(over="ignore"):  # cosh(lambda) overflows beyond mode ~226: 1/inf = 0
-        lam = modal.roots(N_SHAPES)
-    em = np.exp(-lam)
-    den = 1.0 - em * em + 2.0 * em * np.sin(lam)
-    sigma = (1.0 + em * em + 2.0 * em * np.cos(lam)) / den
-    growth = (np.sin(lam) - np.cos(lam) - em) / den
-    x = lam * beta
-    phi_b = (
-        np.cos(x) - sigma * np.sin(x) - growth * np.exp(x - lam) - 0.5 * (1.0 + sigma) * np.exp(-x)
-    )
-    k4 = lam**4
-    tip = 2.0 * (-1.0) ** np.arange(1, N_SHAPES + 1)
-    a = -2.0 * sigma / lam + alpha * phi_b
-    terms = tip * a / k4
-    total = float(terms.sum())
-    # tail_N = sum over i > N, for N = 0 .. N_SHAPES (reversed cumulative sums)
-    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
-    s = tail / total if total != 0.0 else np.zeros_like(tail)
-    w = np.zeros(n_max + 1)
-    u2 = alpha * phi_b**2
-    if alpha > 0.0:
-        mu = k4[0] / (1.0 + u2[0])  # the one-mode root, above the converged one
-        for _ in range(50):
-            r = u2 / (k4 - mu)
-            f = mu * r.sum() - 1.0
-            slope = r.sum() + mu * (r / (k4 - mu)).sum()
-            step = f / slope
-            mu -= step
-            if abs(step) <= 1e-15 * mu:
-                break
-        r = u2 / (k4 - mu)
-        slope = r.sum() + mu * (r / (k4 - mu)).sum()
-        f_tail = mu * np.append(np.cumsum(r[::-1])[::-1], 0.0)  # f_inf - f_N at mu
-        w = np.sqrt(1.0 + f_tail[: n_max + 1] / (slope * mu)) - 1.0
+    lam, sigma, growth = modal.mode_constants(N_SHAPES)
+    k4, a, u = np.empty(N_SHAPES), np.empty(N_SHAPES), np.empty(N_SHAPES)
+    w, s, env = np.empty(n_max + 1), np.empty(n_max + 1), np.empty(n_max + 1)
+    error_shape_series(float(alpha), float(beta), lam, sigma, growth, n_max, k4, a, u, w, s, env)
     if hub > 0.0:
-        w = w + _free_hub_error(alpha, beta, hub, k4, a, phi_b, n_max)
-    s = s[: n_max + 1]
-    env = np.maximum.accumulate(np.abs(s[::-1]))[::-1]
-    return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=phi_b)
+        w = w + _free_hub_error(alpha, beta, hub, k4, a, u, n_max)
+    return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=u)
 
 
 def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
@@ -133,23 +102,6 @@ def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
     terms = mu * mu * lx * lx / (k4 - mu)
     tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
     return (tail[: n_max + 1] / (norm * mu)) / 2.0
-
-
-def probe_model(shapes: ErrorShapes, alpha: float, n: int) -> modal.RodModel:
-    """The N-mode Galerkin model from the closed forms of ``error_shapes`` (for probes).
-
-    Equal to ``modal.galerkin`` to round-off, not bit for bit (phi_i(1) = 2 (-1)^i is
-    taken exactly); no root moment (the probes compare tips only).
-    """
-    u = shapes.u[:n]
-    return modal.RodModel(
-        M=np.eye(n) + alpha * np.outer(u, u),
-        K0=np.diag(shapes.k4[:n]),
-        a=shapes.a[:n].copy(),
-        m_t=1.0 + alpha,
-        tip=2.0 * (-1.0) ** np.arange(1, n + 1),
-        root_moment=np.zeros(n),
-    )
 
 
 def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
@@ -224,28 +176,3 @@ def space_bounds(shapes: ErrorShapes, gh: np.ndarray, scale: float) -> np.ndarra
         return np.zeros(shapes.w.size)
     top = np.abs(gh).max(axis=1)
     return (shapes.w * top[0] + shapes.s_env * top[1]) / scale
-
-
-def pair_model(a: modal.RodModel, b: modal.RodModel) -> modal.RodModel:
-    """Two uncoupled rods as one model: M, K0 block-diagonal, a stacked.
-
-    In the prescribed scene the base excitation is given, so rods side by side do not
-    interact: one run of this model is two runs at once, rod A's tip coming out as the
-    run's tip (``tip`` row) and rod B's tip as its root moment (``root_moment`` row).
-    """
-    na, nb = a.n, b.n
-    n = na + nb
-
-    def blocks(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        out = np.zeros((n, n))
-        out[:na, :na], out[na:, na:] = x, y
-        return out
-
-    return modal.RodModel(
-        M=blocks(a.M, b.M),
-        K0=blocks(a.K0, b.K0),
-        a=np.concatenate((a.a, b.a)),
-        m_t=a.m_t,
-        tip=np.concatenate((a.tip, np.zeros(nb))),
-        root_moment=np.concatenate((np.zeros(na), b.tip)),
-    )

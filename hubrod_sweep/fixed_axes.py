@@ -22,10 +22,12 @@ from scipy.linalg import eigh
 # import this module at its top for its method table without a circular-import failure
 from hubrod_sweep import columns, modal, scenes
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
+from hubrod_sweep.kernels.bases import shape_values
 from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
 from hubrod_sweep.kernels.profiles import speed_samples
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
+from hubrod_sweep.kernels.time_nodes import time_nodes
 
 # Output rows of a basis: tip and root moment (both monitored), in MONITORED order.
 N_ROWS = 2
@@ -64,33 +66,71 @@ class ModalBasis:
 class Bases:
     """Several ModalBasis stacked along a first axis (what the batch kernel takes).
 
+    Bases of fewer modes than the largest are padded with zeros; ``n_modes`` says how many
+    of the N entries of each are real (the kernel computes no others).
+
     Attributes
     ----------
     omega, phi_a : ndarray, shape (m, N)
     phi : ndarray, shape (m, N, N)
     out_rows : ndarray, shape (m, 2, N)
+    n_modes : ndarray of int64, shape (m,)
     """
 
     omega: np.ndarray
     phi: np.ndarray
     phi_a: np.ndarray
     out_rows: np.ndarray
+    n_modes: np.ndarray
 
     def __len__(self) -> int:
         return self.omega.shape[0]
 
     def __getitem__(self, i: int) -> ModalBasis:
-        return ModalBasis(self.omega[i], self.phi[i], self.phi_a[i], self.out_rows[i])
+        n = int(self.n_modes[i])
+        return ModalBasis(
+            self.omega[i, :n], self.phi[i, :n, :n], self.phi_a[i, :n], self.out_rows[i, :, :n]
+        )
 
     @classmethod
     def stack(cls, parts: Sequence[ModalBasis | Bases]) -> Bases:
-        """Concatenate single bases and stacks, in order."""
-        arrays = [
-            [np.atleast_1d(getattr(p, f))[None] if isinstance(p, ModalBasis) else getattr(p, f)
-             for p in parts]
-            for f in ("omega", "phi", "phi_a", "out_rows")
-        ]  # fmt: skip
-        return cls(*(np.concatenate(a) for a in arrays))
+        """Concatenate single bases and stacks, in order (padded to the largest N)."""
+        stacks = [p if isinstance(p, Bases) else _single(p) for p in parts]
+        if len(stacks) == 1:
+            return stacks[0]
+        n = max(b.omega.shape[1] for b in stacks)
+        return cls(
+            omega=np.concatenate([_pad(b.omega, n) for b in stacks]),
+            phi=np.concatenate([_pad(_pad(b.phi, n), n, axis=1) for b in stacks]),
+            phi_a=np.concatenate([_pad(b.phi_a, n) for b in stacks]),
+            out_rows=np.concatenate([_pad(b.out_rows, n) for b in stacks]),
+            n_modes=np.concatenate([b.n_modes for b in stacks]),
+        )
+
+
+def _single(basis: ModalBasis) -> Bases:
+    """One basis as a stack of one."""
+    return Bases(
+        omega=np.atleast_1d(basis.omega)[None],
+        phi=basis.phi[None],
+        phi_a=basis.phi_a[None],
+        out_rows=basis.out_rows[None],
+        n_modes=np.array([basis.omega.size], dtype=np.int64),
+    )
+
+
+def _pad(x: np.ndarray, n: int, axis: int = -1) -> np.ndarray:
+    """``x`` padded with zeros to length n along ``axis``."""
+    size = x.shape[axis]
+    if size == n:
+        return x
+    shape = list(x.shape)
+    shape[axis] = n
+    out = np.zeros(shape)
+    index = [slice(None)] * x.ndim
+    index[axis] = slice(0, size)
+    out[tuple(index)] = x
+    return out
 
 
 def modal_basis(model: modal.RodModel) -> ModalBasis:
@@ -123,7 +163,9 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
     Bases, of length m
     """
     alpha = np.ascontiguousarray(alpha, dtype=float)
-    u = np.ascontiguousarray(modal.shapes(np.asarray(beta, dtype=float), n).T.reshape(-1, n))
+    beta = np.ascontiguousarray(beta, dtype=float).reshape(-1)
+    u = np.empty((beta.size, n))
+    shape_values(beta, *modal.mode_constants(n), u)
     k0, integrals, tip, root_moment = modal.bare_rod(n)
     rows = np.vstack([tip, root_moment])
     m = alpha.size
@@ -132,6 +174,7 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
         phi=np.empty((m, n, n)),
         phi_a=np.empty((m, n)),
         out_rows=np.empty((m, rows.shape[0], n)),
+        n_modes=np.full(m, n, dtype=np.int64),
     )
     bases_kernel(alpha, u, k0, integrals, rows, out.omega, out.phi, out.phi_a, out.out_rows)
     return out
@@ -186,11 +229,23 @@ class ForcingTables:
     theta: np.ndarray  # (n_prof, n_save) hub angle at the samples
 
 
-def forcing_tables(profiles: Sequence[tuple]) -> ForcingTables:
-    """Build the forcing tables of ``profiles``, each a tuple of PROFILE_KEYS values."""
+def _profile_grid(T: float, t_end: float, save_dt: float, dt: float) -> scenes.TimeGrid:
+    """``scenes.time_grid`` of the speed profile's breakpoints T, 2T, 3T, by one kernel."""
+    n_save = int(np.floor(t_end / save_dt + 1e-9)) + 1
+    extra = np.array(sorted(t for t in (T, 2.0 * T, 3.0 * T, t_end) if 0.0 < t <= t_end))
+    nodes, rows = time_nodes(n_save, save_dt, extra, scenes.NODE_MERGE * dt)
+    return scenes.TimeGrid(nodes=nodes, save_rows=rows, tau=np.arange(n_save) * save_dt)
+
+
+def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> ForcingTables:
+    """Build the forcing tables of ``profiles``, each a tuple of PROFILE_KEYS values.
+
+    ``theta`` at the samples (only the modal coordinates and the state need it) is left
+    zero unless ``with_theta``.
+    """
     grids = []
     for _, T, t_end, save_dt, dt in profiles:
-        grid = scenes.time_grid(t_end, save_dt, dt, breakpoints=(T, 2.0 * T, 3.0 * T))
+        grid = _profile_grid(T, t_end, save_dt, dt)
         grids.append((grid, count_steps(grid.nodes, dt)))
     k = len(profiles)
     steps = max(n for _, n in grids)
@@ -217,7 +272,8 @@ def forcing_tables(profiles: Sequence[tuple]) -> ForcingTables:
         )  # fmt: skip
         t.tau[p] = grid.tau
         speed_samples(grid.tau, gamma0, T, t.gamma[p], t.gamma_dot[p])
-        profile_samples(grid.tau, gamma0, T, np.empty(n_save), t.theta[p])
+        if with_theta:
+            profile_samples(grid.tau, gamma0, T, np.empty(n_save), t.theta[p])
     return t
 
 
@@ -225,8 +281,9 @@ def run_batch(
     cases: Sequence[Mapping],
     fields: Sequence[str],
     models: Sequence[modal.RodModel] | None = None,
+    monitor: bool = True,
 ) -> dict[str, np.ndarray]:
-    """Run prescribed-scene cases (all with the same N, t_end and save_dt) in one call.
+    """Run prescribed-scene cases (all with the same t_end and save_dt) in one call.
 
     Parameters
     ----------
@@ -238,28 +295,35 @@ def run_batch(
         state, tau, the ``*_max`` summaries and status.
     models : sequence of RodModel, optional
         Rod models replacing the ones the inputs describe (for tests).
+    monitor : bool
+        Watch the outputs at every step (peaks, divergence, the linear-range flag). Without
+        it (tolerance mode's probe runs, which only compare samples) the ``*_max`` fields
+        are not available and the status only tells a non-finite state from OK.
 
     Returns
     -------
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
     """
+    if not monitor and any(f.endswith("_max") for f in fields):
+        raise ValueError("the *_max summaries need monitor=True")
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
     bases, basis_of = _bases(cases, models)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
-    tables = forcing_tables(list(zip(*values, strict=True)))
+    want_samples = any(f in fields for f in scenes.MONITORED)
+    want_states = any(f in fields for f in STATE_FIELDS)
+    tables = forcing_tables(list(zip(*values, strict=True)), with_theta=want_states)
     m = columns.length(cases)
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
-    want_samples = any(f in fields for f in scenes.MONITORED)
-    want_states = any(f in fields for f in STATE_FIELDS)
     samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
     modal_batch_solve(
+        bases.n_modes,
         bases.omega,
         bases.phi_a,
         bases.out_rows,
@@ -268,7 +332,7 @@ def run_batch(
         np.asarray(cases["delta"], dtype=float),
         tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
         tables.data, tables.rot, tables.gam,
-        N_ROWS, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
+        N_ROWS if monitor else 0, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
     )  # fmt: skip
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(scenes.MONITORED):
@@ -291,6 +355,9 @@ def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.n
     phi = bases.phi[basis_of]  # (m, N, N)
     rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
     gamma = tables.gamma[profile_of][:, :, None]
+    # the kernel leaves the padding of a basis of fewer modes NaN: those modes are zero
+    real = np.arange(phi.shape[-1]) < bases.n_modes[basis_of][:, None, None]
+    states = np.where(real[:, :, None], states, 0.0)
     eta = states[:, :, 0] + 1j * states[:, :, 1]
     deta = states[:, :, 2] + 1j * states[:, :, 3]
     # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}

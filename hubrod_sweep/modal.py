@@ -22,7 +22,8 @@ ROOT_XTOL = 1e-15
 
 def _characteristic(lam: float) -> float:
     """cos(lambda) + 1/cosh(lambda): zero exactly where cos(lambda) cosh(lambda) + 1 = 0."""
-    return np.cos(lam) + 1.0 / np.cosh(lam)
+    with np.errstate(over="ignore"):  # cosh overflows beyond mode ~226: 1/inf = 0 is right
+        return np.cos(lam) + 1.0 / np.cosh(lam)
 
 
 @cache
@@ -62,6 +63,16 @@ def _sigma_and_growth(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return sigma, growth
 
 
+@cache
+def mode_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """lambda_i, sigma_i and g_i of the first ``n`` modes (fixed numbers, computed once)."""
+    lam = roots(n)
+    out = (lam, *_sigma_and_growth(lam))
+    for array in out:
+        array.setflags(write=False)
+    return out
+
+
 def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
     """Mode shapes phi_i(xi) or their derivatives d^k phi_i / d xi^k.
 
@@ -81,8 +92,7 @@ def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
     -------
     phi : ndarray, shape (n,) for scalar ``xi``, else (n, m)
     """
-    lam = roots(n)
-    sigma, growth = _sigma_and_growth(lam)
+    lam, sigma, growth = mode_constants(n)
     x = np.asarray(xi, dtype=float)
     lx = np.multiply.outer(lam, x)
     lamb = lam.reshape((-1,) + (1,) * x.ndim)

@@ -38,8 +38,8 @@ rungs below can mislead the fit.
 
 **Reuse.** The modal method's cost is mostly per run (any step is stable), so its first
 rungs run on a coarser grid of samples (``PROBE_SAMPLES``, a subset of the stored ones),
-two rods per run (in the prescribed scene rods side by side do not interact:
-``pair_model``), and its final run on the study's grid enters the fit on those samples.
+all in one call of the batch kernel and without watching peaks (``run_probes``), and its
+final run on the study's grid enters the fit on those samples.
 RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
 accepted rung is itself the answer; their rod matrices are built once and truncated (the
 modes of N are the first N of any larger set, bit for bit).
@@ -58,13 +58,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import modal, scenes
+from hubrod_sweep import fixed_axes, modal, scenes
 from hubrod_sweep.config import TOLERANCE_METHODS
 from hubrod_sweep.error_model import (
     error_shapes,
     fit_errors,
-    pair_model,
-    probe_model,
     relative_difference,
     space_bounds,
     space_errors,
@@ -81,7 +79,9 @@ OUTPUTS = ("N_chosen", "dt_chosen", "error_estimate")
 MAX_TOLERANCE = 0.1
 
 # First rungs of the N ladder (they fix G and H), and the one of them the time estimate
-# (step halving) is made at.
+# (step halving) is made at. (2, 3, 4) makes RK4 cheaper where 4 modes do, but on 75
+# random torque case/tolerance pairs it missed once (1.02 of the tolerance) and came within
+# 0.84-0.86 three times, with estimates 1.5x low: (2, 3, 5) had no miss, worst 0.86.
 N_FIRST = (2, 3, 5)
 N_TIME = 2
 # Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
@@ -117,6 +117,8 @@ PROBE_SAMPLES = 150
 MAX_SUBSTEPS = 1 << 16
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
+# Outputs kept of the first rungs run together (``_Chooser.run_probes``).
+PROBE_FIELDS = ("tip_v", "tip_w", "status")
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
 FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
 
@@ -135,7 +137,7 @@ class Run:
     out: dict
     tip: np.ndarray
     final: bool
-    returnable: bool = True  # False for one of two rods run together (``pair_model``)
+    returnable: bool = True  # False for a probe run (``run_probes``: tips and status only)
 
 
 @dataclass(frozen=True)
@@ -260,26 +262,30 @@ class _Chooser:
         self.runs.append(run)
         return run
 
-    def run_pair(self, na: int, nb: int, dt: float) -> tuple[Run, Run]:
-        """Two rods of the prescribed scene in one run of the ladder's grid (``pair_model``).
+    def run_probes(self, probes: list[tuple[int, float]]) -> list[Run]:
+        """Runs of the prescribed scene at several (N, dt) on the ladder's grid, in one call.
 
-        Only their tips are kept (not returnable): rod A's is the run's tip, rod B's the
-        run's root moment.
+        The modal method's batch kernel (``fixed_axes.run_batch``) takes cases of any N
+        side by side, so the first rungs cost one call, not one each. Only their tips and
+        statuses are kept (not returnable).
         """
         spacing = self.stride * self.save_dt
-        alpha = float(self.inputs["alpha"])
-        model = pair_model(probe_model(self.shapes, alpha, na), probe_model(self.shapes, alpha, nb))
-        out = scenes.simulate_prescribed(self.case(model.n, dt, spacing), model=model)
-        tips = (
-            np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"]),
-            np.asarray(out["root_mv"]) + 1j * np.asarray(out["root_mw"]),
-        )
-        pair = tuple(
-            Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=False, returnable=False)
-            for n, tip in zip((na, nb), tips, strict=True)
-        )
-        self.runs.extend(pair)
-        return pair
+        cases = [self.case(n, dt, spacing) for n, dt in probes]
+        out = fixed_axes.run_batch(cases, PROBE_FIELDS, monitor=False)
+        runs = [
+            Run(
+                n=n,
+                dt=dt,
+                save_dt=spacing,
+                out={"status": int(out["status"][i])},
+                tip=out["tip_v"][i] + 1j * out["tip_w"][i],
+                final=False,
+                returnable=False,
+            )
+            for i, (n, dt) in enumerate(probes)
+        ]
+        self.runs.extend(runs)
+        return runs
 
     def stable_substeps(self, n: int, spacing: float) -> int:
         """Smallest m for which dt = spacing / m is within the method's stability limit."""
@@ -327,17 +333,18 @@ class _Chooser:
     def first_runs(self) -> Run | None:
         """The time estimate (step halving at N_TIME) and the first rungs N_FIRST.
 
-        Sets d_time; returns a failed run, if any. The modal method runs its rods two per
-        run (``pair_model``): N_TIME with the smaller other first rung at the ladder's
-        spacing P, N_TIME with the larger at P / 2.
+        Sets d_time; returns a failed run, if any. The modal method runs them all in one
+        call (``run_probes``): N_TIME and the smaller other first rung at the ladder's
+        spacing P, N_TIME and the larger at P / 2.
         """
         n = self.fixed_n or N_TIME
         spacing = self.stride * self.save_dt
         paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
         if paired:
             low_n, high_n = (k for k in N_FIRST if k != N_TIME)
-            coarse, low = self.run_pair(n, low_n, spacing)
-            fine, high = self.run_pair(n, high_n, spacing / 2)
+            coarse, low, fine, high = self.run_probes(
+                [(n, spacing), (low_n, spacing), (n, spacing / 2), (high_n, spacing / 2)]
+            )
             firsts = [low, coarse, high, fine]
         else:
             m = self.stable_substeps(n, spacing)

@@ -149,6 +149,17 @@ def test_modal_coordinates_are_refused():
         scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, with_modal=True)
 
 
+def test_static_tail_is_the_compliance_beyond_n():
+    """s(N): the tip compliance sum_i phi_i(1) a_i / lambda_i^4 beyond mode N, relative."""
+    alpha, beta, n_all = 0.8, 0.35, 400
+    k0, ints, tip_rows, _ = modal.bare_rod(n_all)
+    terms = tip_rows * (ints + alpha * modal.shapes(beta, n_all)) / k0
+    shapes = tolerance.error_shapes(alpha, beta, 60)
+    for n in (0, 1, 4, 17, 60):
+        assert shapes.s[n] == pytest.approx(terms[n:].sum() / terms.sum(), rel=1e-9, abs=1e-15)
+    assert shapes.s_env[17] == pytest.approx(np.abs(shapes.s[17:]).max())
+
+
 def test_error_shapes_are_the_models_own():
     shapes = tolerance.error_shapes(0.5, 0.7, 24)
     exact = modal.galerkin(0.5, 0.7, 200).frequencies()[0]
@@ -157,16 +168,6 @@ def test_error_shapes_are_the_models_own():
         assert shapes.w[n] == pytest.approx(w, rel=2e-2)
     assert np.all(np.diff(shapes.w[1:]) <= 0) and np.all(np.diff(shapes.s_env) <= 0)
     assert not tolerance.error_shapes(0.0, 0.7, 24).w.any()  # no mass: modes are exact
-
-
-def test_two_rods_run_as_one_model():
-    a, b = modal.galerkin(0.3, 0.7, 2), modal.galerkin(0.3, 0.7, 5)
-    case = {**PRESCRIBED, "N": 7, "dt": 0.05, "method": "modal"}
-    both = scenes.simulate_prescribed(case, model=tolerance.pair_model(a, b))
-    for model, row in ((a, "tip_"), (b, "root_m")):
-        one = scenes.simulate_prescribed({**case, "N": model.n}, model=model)
-        got = np.asarray(both[f"{row}v"]) + 1j * np.asarray(both[f"{row}w"])
-        assert tolerance.relative_difference(got, tip(one)) < 1e-12
 
 
 # --------------------------------------------------------------------------- studies

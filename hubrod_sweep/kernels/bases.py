@@ -9,9 +9,37 @@ sweep changes no bit.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
+
+
+@kernel
+def shape_values(xi, lam, sigma, growth, out):
+    """Mode shapes phi_i(xi) at many stations, in the overflow-free form of ``modal.shapes``.
+
+    phi = cos(l xi) - sigma sin(l xi) - g e^{l (xi - 1)} - (1 + sigma)/2 e^{-l xi}.
+
+    Parameters
+    ----------
+    xi : ndarray, shape (m,)
+    lam, sigma, growth : ndarray, shape (N,)
+        ``modal.mode_constants(N)``.
+    out : ndarray, shape (m, N)
+        Filled: out[c, i] = phi_i(xi[c]).
+    """
+    for c in range(xi.shape[0]):
+        x = xi[c]
+        for i in range(lam.shape[0]):
+            lx = lam[i] * x
+            out[c, i] = (
+                math.cos(lx)
+                - sigma[i] * math.sin(lx)
+                - growth[i] * math.exp(lam[i] * (x - 1.0))
+                - 0.5 * (1.0 + sigma[i]) * math.exp(-lx)
+            )
 
 
 @kernel

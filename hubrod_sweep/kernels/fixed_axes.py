@@ -267,7 +267,7 @@ def forcing_data(t, gamma0, T, phase):
     Returns
     -------
     tuple of float
-        (Re H, Im H, Re F, Im F, Re F', Im F', cos theta, sin theta).
+        (Re H, Im H, Re F, Im F, Re F', Im F', cos theta, sin theta, gamma).
     """
     theta, g, gd, gdd = profile_phase(t, gamma0, T, phase)
     ct = math.cos(theta)
@@ -284,4 +284,5 @@ def forcing_data(t, gamma0, T, phase):
         a * st + b * ct,
         ct,
         st,
+        g,
     )

@@ -31,7 +31,6 @@ from hubrod_sweep.kernels.fixed_axes import (
     STEP_REUSE_RTOL,
     forcing_data,
     phase_of,
-    profile_phase,
     step_coefficients,
 )
 from hubrod_sweep.kernels.jit import kernel
@@ -84,10 +83,10 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
     s = 0
     t_start = t_nodes[0]
     phase = phase_of(t_start, T)
-    h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(t_start, gamma0, T, phase)
+    h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(t_start, gamma0, T, phase)
     rot[0, 0] = ct
     rot[0, 1] = st
-    gam[0] = profile_phase(t_start, gamma0, T, phase)[1]
+    gam[0] = g
     save[0] = save_rows[0]
     for kn in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[kn]
@@ -110,8 +109,8 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
             if step_phase != phase:
                 # a breakpoint: the left data from this step's phase (one-sided gamma'')
                 phase = step_phase
-                h0r, h0i, f0r, f0i, g0r, g0i, ct, st = forcing_data(ta, gamma0, T, phase)
-            h1r, h1i, f1r, f1i, g1r, g1i, ct, st = forcing_data(tb, gamma0, T, phase)
+                h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(ta, gamma0, T, phase)
+            h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
             hh = h * h
             data[s, 0, 0] = h1r - h0r
             data[s, 1, 0] = h1i - h0i
@@ -127,7 +126,7 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
             save[s + 1] = save_rows[kn + 1] if j == nsub - 1 else -1
             rot[s + 1, 0] = ct
             rot[s + 1, 1] = st
-            gam[s + 1] = profile_phase(tb, gamma0, T, phase)[1]
+            gam[s + 1] = g
             h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
             s += 1
     return n_h
@@ -226,11 +225,10 @@ def _store(out_rows, er, ei, dr, di, ct, st, row, samples, states):
 
 @kernel
 def _solve_one(
-    out_rows, prop, w_eta, w_deta, h_unique, n_steps, hid, save, data, rot, gam,
+    n, out_rows, prop, w_eta, w_deta, h_unique, n_steps, hid, save, data, rot, gam,
     n_peak, bound, samples, peaks, states,
 ):  # fmt: skip
-    """One case from rest over one forcing table; returns a status code."""
-    n = out_rows.shape[1]
+    """One case of ``n`` modes from rest over one forcing table; returns a status code."""
     er = np.zeros(n)
     ei = np.zeros(n)
     dr = np.zeros(n)
@@ -280,7 +278,7 @@ def _solve_one(
 
 @kernel
 def modal_batch_solve(
-    omega, phi_a, out_rows, basis_of, profile_of, delta,
+    n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta,
     n_steps, n_h, h_unique, hid, save, data, rot, gam,
     n_peak, bound, samples, peaks, status, states,
 ):  # fmt: skip
@@ -288,6 +286,9 @@ def modal_batch_solve(
 
     Parameters
     ----------
+    n_modes : ndarray of int, shape (n_basis,)
+        Modes of each basis; basis b uses the first n_modes[b] entries along N (bases of
+        fewer modes are padded, and the padding is not computed).
     omega, phi_a : ndarray, shape (n_basis, N)
         Natural frequencies and Phi^T a of each basis (``fixed_axes.ModalBasis``).
     out_rows : ndarray, shape (n_basis, n_rows, N)
@@ -328,11 +329,13 @@ def modal_batch_solve(
     for c in range(basis_of.shape[0]):
         b = basis_of[c]
         p = profile_of[c]
+        nb = n_modes[b]
         for j in range(n_h[p]):
             step_coefficients(
-                omega[b], phi_a[b], delta[c], h_unique[p, j], prop[j], w_eta[j], w_deta[j], A, B
-            )
+                omega[b, :nb], phi_a[b, :nb], delta[c], h_unique[p, j],
+                prop[j, :, :nb], w_eta[j, :, :nb], w_deta[j, :, :nb], A, B,
+            )  # fmt: skip
         status[c] = _solve_one(
-            out_rows[b], prop, w_eta, w_deta, h_unique[p], n_steps[p], hid[p], save[p],
+            nb, out_rows[b], prop, w_eta, w_deta, h_unique[p], n_steps[p], hid[p], save[p],
             data[p], rot[p], gam[p], n_peak, bound, samples[c], peaks[c], states[c],
         )  # fmt: skip

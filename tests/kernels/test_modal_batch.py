@@ -90,13 +90,43 @@ def test_a_batch_equals_its_cases_run_one_by_one():
     assert np.array_equal(batch["tip_v"][0], batch["tip_v"][4])
 
 
+def test_cases_of_different_n_run_side_by_side_as_if_alone():
+    """Bases of fewer modes are padded, and the padding never enters the results."""
+    cases = [
+        {**MODAL, "N": 2},
+        {**MODAL, "N": 5, "alpha": 2.0, "beta": 0.4},
+        {**MODAL, "N": 3, "dt": 0.025},
+        {**MODAL, "N": 7, "gamma0": 1.1},
+    ]
+    fields = [*scenes.MONITORED, *SUMMARIES, "c", "e", "state", "status"]
+    batch = fixed_axes.run_batch(cases, fields)
+    unwatched = fixed_axes.run_batch(cases, ["tip_v", "tip_w", "status"], monitor=False)
+    for k, case in enumerate(cases):
+        one = scenes.simulate("prescribed", case, with_modal=True, full_state=True)
+        n = case["N"]
+        for f in fields:
+            got = batch[f][k]
+            if f in ("c", "e"):  # the padded columns are zero
+                assert not got[:, n:].any()
+                got = got[:, :n]
+            if f == "state":
+                assert not got.reshape(got.shape[0], 4, -1)[:, :, n:].any()
+                got = got.reshape(got.shape[0], 4, -1)[:, :, :n].reshape(got.shape[0], -1)
+            assert np.array_equal(got, one[f]), (k, f)
+        # without watching the peaks the samples are the same, bit for bit
+        assert np.array_equal(unwatched["tip_v"][k], one["tip_v"])
+        assert unwatched["status"][k] == 0
+    with pytest.raises(ValueError, match="monitor"):
+        fixed_axes.run_batch(cases, ["tip_v_max"], monitor=False)
+
+
 def test_one_forcing_table_per_profile_and_one_basis_per_rod(monkeypatch):
     calls = {"tables": 0, "bases": 0}
     tables, bases = fixed_axes.forcing_tables, fixed_axes.galerkin_bases
 
-    def count_tables(profiles):
+    def count_tables(profiles, **options):
         calls["tables"] += len(profiles)
-        return tables(profiles)
+        return tables(profiles, **options)
 
     def count_bases(alpha, beta, n):
         calls["bases"] += len(alpha)

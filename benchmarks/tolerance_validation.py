@@ -1,0 +1,154 @@
+"""Tolerance mode on random cases: does the chosen (N, dt) meet the tolerance?
+
+Run on demand from the repository root:
+
+    python benchmarks/tolerance_validation.py [--count 40] [--seed 0]   (a few minutes)
+    python benchmarks/tolerance_validation.py --quick --out DIR         (seconds)
+
+Draws ``--count`` random cases per scene (mass, position, eccentricity, profile or torque,
+run length) and runs each in tolerance mode at several tolerances; the error reached is
+measured against a reference converged in N and dt (prescribed: the modal method at
+N = 128 and save_dt / 2; torque: RK4 at N = 48 at its stability limit), with the relative
+tip error of ``benchmarks/work_precision.py``. Reports every failure (error above the
+tolerance), the worst error / tolerance and how far the estimates are from the truth.
+
+Writes ``tolerance_validation.json`` to ``results/benchmarks`` (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+import tolerance_cost as tc
+
+from hubrod_sweep import scenes, tolerance
+
+print = functools.partial(print, flush=True)
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT_DIR = ROOT / "results" / "benchmarks"
+TOLERANCES = {"prescribed": (1e-3, 1e-4, 1e-5, 1e-6), "torque": (1e-3, 1e-4, 1e-5)}
+# References: (N, steps per sample, None for RK4 at its stability limit).
+REFERENCE = {"prescribed": (128, 2), "torque": (48, None)}
+# Quick mode: few short cases, small references.
+QUICK = {"count": 2, "t_end": 3.0, "reference": {"prescribed": (24, 2), "torque": (12, None)}}
+QUICK_TOLERANCES = (1e-3,)
+SAVE_DT = 0.05
+
+
+def draw(scene: str, rng: np.random.Generator) -> dict:
+    """One random case of ``scene`` (log-uniform mass ratio, the rest uniform)."""
+    alpha = float(10.0 ** rng.uniform(-1.5, 1.0)) if rng.random() > 0.1 else 0.0
+    common = {
+        "alpha": alpha,
+        "beta": float(rng.uniform(0.1, 1.0)),
+        "delta": float(rng.uniform(0.02, 0.3)),
+        "save_dt": SAVE_DT,
+        "model": "galerkin",
+    }
+    if scene == "prescribed":
+        T = float(rng.uniform(2.0, 15.0))
+        return {
+            **common,
+            "gamma0": float(rng.uniform(0.2, 2.5)),
+            "T": T,
+            "t_end": float(min(40.0, 3.0 * T + rng.uniform(0.0, 10.0))),
+        }
+    T = float(rng.uniform(2.0, 10.0))
+    return {
+        **common,
+        "eta_h": float(10.0 ** rng.uniform(0.0, 1.3)),
+        "eta_1": 1e-5,
+        "E0": float(rng.uniform(0.3, 3.0)),
+        "T": T,
+        "t_end": float(min(15.0, T + rng.uniform(0.0, 8.0))),
+    }
+
+
+def reference(scene: str, inputs: dict, n_ref: int, m_ref: int | None) -> np.ndarray:
+    m = m_ref or tc.stable_m(scene, inputs, n_ref)
+    return tc.tip(tc.run(scene, inputs, n_ref, m))
+
+
+def main(argv=None) -> int:
+    """Run the validation; returns the exit status (1 if any case missed its tolerance)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--count", type=int, default=40, help="random cases per scene")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenes", nargs="*", default=list(TOLERANCES))
+    parser.add_argument("--quick", action="store_true", help="a few short cases")
+    parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(args.seed)
+    rows = []
+    for scene in args.scenes:
+        count = QUICK["count"] if args.quick else args.count
+        n_ref, m_ref = (QUICK["reference"] if args.quick else REFERENCE)[scene]
+        for i in range(count):
+            inputs = draw(scene, rng)
+            if args.quick:
+                inputs["t_end"] = min(inputs["t_end"], QUICK["t_end"])
+            t0 = time.perf_counter()
+            ref = reference(scene, inputs, n_ref, m_ref)
+            t_ref = time.perf_counter() - t0
+            tols = QUICK_TOLERANCES if args.quick else TOLERANCES[scene]
+            for tol in tols:
+                out = scenes.simulate(scene, {**inputs, "tolerance": tol})
+                achieved = tolerance.relative_difference(tc.tip(out), ref)
+                rows.append(
+                    {
+                        "scene": scene,
+                        "case": i,
+                        "inputs": inputs,
+                        "tolerance": tol,
+                        "N_chosen": int(out["N_chosen"]),
+                        "dt_chosen": float(out["dt_chosen"]),
+                        "error_estimate": float(out["error_estimate"]),
+                        "error_achieved": achieved,
+                        "status": int(out["status"]),
+                        "met": bool(achieved <= tol),
+                        "runs": int(out["tolerance_runs"]),
+                    }
+                )
+            worst = max(r["error_achieved"] / r["tolerance"] for r in rows[-len(tols) :])
+            print(
+                f"{scene} {i}: reference {t_ref:.1f} s, worst error / tol {worst:.2f}", flush=True
+            )
+    failures = [r for r in rows if not r["met"]]
+    ratios = [r["error_achieved"] / r["tolerance"] for r in rows]
+    spread = [
+        r["error_estimate"] / r["error_achieved"]
+        for r in rows
+        if r["error_achieved"] > 0.0 and math.isfinite(r["error_estimate"])
+    ]
+    summary = {
+        "quick": args.quick,
+        "seed": args.seed,
+        "pairs": len(rows),
+        "failures": len(failures),
+        "worst_error_over_tolerance": max(ratios),
+        "median_error_over_tolerance": float(np.median(ratios)),
+        "estimate_over_error_range": [min(spread), max(spread)] if spread else None,
+        "failed": failures,
+        "rows": rows,
+    }
+    (args.out / "tolerance_validation.json").write_text(json.dumps(summary, indent=2))
+    print(
+        f"{len(rows)} case/tolerance pairs, {len(failures)} failures; worst error / tolerance "
+        f"{summary['worst_error_over_tolerance']:.2f}, median "
+        f"{summary['median_error_over_tolerance']:.2f}; estimate / error in "
+        f"[{spread and min(spread):.2f}, {spread and max(spread):.2f}]"
+    )
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
