@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import modal
-from hubrod_sweep.kernels.error_shapes import error_shape_series
+from hubrod_sweep.kernels.error_shapes import error_shape_series, fit_series, model_errors
 
 # Modes of the "converged" model behind the error shapes w(N), s(N).
 N_SHAPES = 400
@@ -121,35 +121,11 @@ def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
         With ``leave_out`` and at least three equations: GH of the fit without each one of
         them in turn (what ``_Chooser.space_errors`` measures the misfit with); else [].
     """
-    a = ns[-1]
-    rows, rhs = [], []
-    for n, y in zip(ns[:-1], tips[:-1], strict=True):
-        diff = y - tips[-1]
-        size = float(np.max(np.abs(diff)))
-        if size == 0.0:
-            continue
-        rows.append(((shapes.w[n] - shapes.w[a]) / size, (shapes.s[n] - shapes.s[a]) / size))
-        rhs.append(diff / size)
-    if not rows:
-        return np.zeros((2, tips[-1].size), dtype=complex), []
-    design, rhs = np.array(rows), np.array(rhs)
-    norms = np.sqrt((design**2).sum(axis=0))
-    norms[norms == 0.0] = 1.0
-    design = design / norms
-    gram = design.T @ design + FIT_RCOND * np.eye(2)
-    proj = design.T @ rhs  # (2, n_samples)
-
-    def solve(g: np.ndarray, b: np.ndarray) -> np.ndarray:
-        det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
-        x = np.array([g[1, 1] * b[0] - g[0, 1] * b[1], g[0, 0] * b[1] - g[1, 0] * b[0]])
-        return x / det / norms[:, None]
-
-    gh = solve(gram, proj)
-    others = []
-    if leave_out and len(rows) >= 3:
-        for row, r in zip(design, rhs, strict=True):
-            others.append(solve(gram - np.outer(row, row), proj - np.outer(row, r)))
-    return gh, others
+    ns = np.asarray(ns, dtype=np.int64)
+    tips = np.array(tips, dtype=complex)
+    out = np.empty((len(ns), 2, tips.shape[1]), dtype=complex)
+    _, n_others = fit_series(shapes.w[ns], shapes.s[ns], tips, FIT_RCOND, leave_out, out)
+    return out[0], list(out[1 : 1 + n_others])
 
 
 def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> np.ndarray:
@@ -163,11 +139,9 @@ def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> 
         return np.zeros(ns.size)
     w = shapes.w[ns]
     s = np.where(shapes.s[ns] < 0.0, -shapes.s_env[ns], shapes.s_env[ns])
-    g, h = gh
-    # |w G + s H|^2 = w^2 |G|^2 + s^2 |H|^2 + 2 w s Re(G conj(H)), for every N at once
-    gg, hh, gh_re = (g * g.conj()).real, (h * h.conj()).real, (g * h.conj()).real
-    sq = np.outer(w * w, gg) + np.outer(s * s, hh) + np.outer(2.0 * w * s, gh_re)
-    return np.sqrt(np.maximum(sq.max(axis=1), 0.0)) / scale
+    out = np.empty(ns.size)
+    model_errors(w, s, np.ascontiguousarray(gh[0]), np.ascontiguousarray(gh[1]), out)
+    return out / scale
 
 
 def space_bounds(shapes: ErrorShapes, gh: np.ndarray, scale: float) -> np.ndarray:

@@ -144,39 +144,47 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
     )
 
 
-def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int) -> Bases:
-    """Bases of many Galerkin models with ``n`` modes at once (``kernels.bases``).
+def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> Bases:
+    """Bases of many Galerkin models at once (``kernels.bases``), each with its own N.
 
     As scipy's generalised solver does for one model: M = L L^T (Cholesky), the ordinary
     symmetric problem of C = L^-1 K0 L^-T, eigenvectors phi = L^-T y. This keeps the
     smallest frequencies accurate to ~1e-11 at N = 40 and alpha = 100, where the symmetric
     form M^-1/2 K0 M^-1/2 loses 3e-7 of omega_1. Each model's result is independent of the
-    others in the stack (no matrix products across it), so chunking changes no bit.
+    others in the stack (no matrix products across it; models of fewer modes are padded
+    with zeros), so chunking changes no bit.
 
     Parameters
     ----------
     alpha, beta : ndarray, shape (m,)
-    n : int
+    n : int or ndarray of int, shape (m,)
+        Modes of every model, or of each.
 
     Returns
     -------
     Bases, of length m
     """
-    alpha = np.ascontiguousarray(alpha, dtype=float)
+    alpha = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
     beta = np.ascontiguousarray(beta, dtype=float).reshape(-1)
-    u = np.empty((beta.size, n))
-    shape_values(beta, *modal.mode_constants(n), u)
-    k0, integrals, tip, root_moment = modal.bare_rod(n)
-    rows = np.vstack([tip, root_moment])
     m = alpha.size
+    n_modes = np.broadcast_to(np.asarray(n, dtype=np.int64), (m,)).copy()
+    n_max = int(n_modes.max())
+    u = np.empty((m, n_max))
+    shape_values(beta, *modal.mode_constants(n_max), u)
+    k0, integrals, tip, root_moment = modal.bare_rod(n_max)
+    rows = np.vstack([tip, root_moment])
+    padded = bool((n_modes < n_max).any())
+    empty = np.zeros if padded else np.empty
     out = Bases(
-        omega=np.empty((m, n)),
-        phi=np.empty((m, n, n)),
-        phi_a=np.empty((m, n)),
-        out_rows=np.empty((m, rows.shape[0], n)),
-        n_modes=np.full(m, n, dtype=np.int64),
+        omega=empty((m, n_max)),
+        phi=empty((m, n_max, n_max)),
+        phi_a=empty((m, n_max)),
+        out_rows=empty((m, rows.shape[0], n_max)),
+        n_modes=n_modes,
     )
-    bases_kernel(alpha, u, k0, integrals, rows, out.omega, out.phi, out.phi_a, out.out_rows)
+    bases_kernel(
+        alpha, n_modes, u, k0, integrals, rows, out.omega, out.phi, out.phi_a, out.out_rows
+    )
     return out
 
 
@@ -193,13 +201,11 @@ def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.n
     parts: list = []
     order = []  # basis numbers in the order of parts
     galerkin = first[names[first] == "galerkin"]
-    n_of = np.asarray(cases["N"])[galerkin]
-    for n in np.unique(n_of):
-        rows = galerkin[n_of == n]
-        alpha = np.asarray(cases["alpha"], dtype=float)[rows]
-        beta = np.asarray(cases["beta"], dtype=float)[rows]
-        parts.append(galerkin_bases(alpha, beta, int(n)))
-        order.extend(np.searchsorted(first, rows))
+    if galerkin.size:  # every Galerkin rod in one call, whatever its N
+        alpha = np.asarray(cases["alpha"], dtype=float)[galerkin]
+        beta = np.asarray(cases["beta"], dtype=float)[galerkin]
+        parts.append(galerkin_bases(alpha, beta, np.asarray(cases["N"])[galerkin]))
+        order.extend(np.searchsorted(first, galerkin))
     for j, case in enumerate(first):
         if names[case] != "galerkin":
             inputs = {k: np.asarray(rods[k])[case].item() for k in MODEL_KEYS}

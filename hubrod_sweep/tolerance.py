@@ -119,6 +119,8 @@ MAX_SUBSTEPS = 1 << 16
 MAX_RUNS = 16
 # Outputs kept of the first rungs run together (``_Chooser.run_probes``).
 PROBE_FIELDS = ("tip_v", "tip_w", "status")
+# Inputs of a probe run besides N, dt and save_dt (a Galerkin rod, the speed profile).
+PROBE_INPUTS = ("alpha", "beta", "delta", "gamma0", "T", "t_end")
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
 FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
 
@@ -247,6 +249,8 @@ class _Chooser:
         for r in self.runs:  # a run already made is reused
             if r.n == n and r.dt == dt and r.save_dt == spacing and r.returnable:
                 return r
+        if not final:  # a rung on the ladder's grid (the modal method): tips only
+            return self.run_probes([(n, dt)])[0]
         case = self.case(n, dt, spacing)
         if self.scene == "prescribed":
             # the modal method builds its own bases (no model: bit for bit what a study
@@ -270,7 +274,12 @@ class _Chooser:
         statuses are kept (not returnable).
         """
         spacing = self.stride * self.save_dt
-        cases = [self.case(n, dt, spacing) for n, dt in probes]
+        k = len(probes)
+        # the cases as columns (what run_batch works on), without a dict per case
+        cases = {name: np.full(k, self.inputs[name]) for name in PROBE_INPUTS}
+        cases["N"] = np.array([n for n, _ in probes])
+        cases["dt"] = np.array([dt for _, dt in probes])
+        cases["save_dt"] = np.full(k, spacing)
         out = fixed_axes.run_batch(cases, PROBE_FIELDS, monitor=False)
         runs = [
             Run(

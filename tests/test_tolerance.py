@@ -160,6 +160,21 @@ def test_static_tail_is_the_compliance_beyond_n():
     assert shapes.s_env[17] == pytest.approx(np.abs(shapes.s[17:]).max())
 
 
+def test_fit_recovers_the_series_of_exact_model_data():
+    """Tips made exactly of y + w(N) G + s(N) H give back G and H, also leaving one out
+    (to the bias of the fit's small ridge, FIT_RCOND = 1e-6 on unit columns)."""
+    shapes = tolerance.error_shapes(0.6, 0.45, 40)
+    rng = np.random.default_rng(5)
+    y, g, h = (rng.normal(size=(3, 80)) + 1j * rng.normal(size=(3, 80))) * [[1.0], [1e-2], [1e-3]]
+    ns = [2, 3, 5, 9, 17]
+    tips = [y + shapes.w[n] * g + shapes.s[n] * h for n in ns]
+    gh, others = tolerance.fit_errors(shapes, ns, tips, leave_out=True)
+    assert len(others) == len(ns) - 1
+    for fit in [gh, *others]:
+        assert np.max(np.abs(fit[0] - g)) < 1e-4 * np.max(np.abs(g))
+        assert np.max(np.abs(fit[1] - h)) < 1e-4 * np.max(np.abs(h))
+
+
 def test_error_shapes_are_the_models_own():
     shapes = tolerance.error_shapes(0.5, 0.7, 24)
     exact = modal.galerkin(0.5, 0.7, 200).frequencies()[0]

@@ -43,13 +43,19 @@ def shape_values(xi, lam, sigma, growth, out):
 
 
 @kernel
-def galerkin_bases(alpha, u, k0, integrals, rows, omega, phi, phi_a, out_rows):
-    """Modes of M = I + alpha u u^T, K0 = diag(k0) for every rod.
+def galerkin_bases(alpha, n_modes, u, k0, integrals, rows, omega, phi, phi_a, out_rows):
+    """Modes of M = I + alpha u u^T, K0 = diag(k0) for every rod, each with its own N.
+
+    Rod c uses the first n_modes[c] trial functions (the data of mode i do not depend on
+    how many there are, so every rod is computed as if alone); the rest of its outputs are
+    left as they are (the caller's padding).
 
     Parameters
     ----------
     alpha : ndarray, shape (m,)
         Mass ratios.
+    n_modes : ndarray of int, shape (m,)
+        Modes of each rod, at most N.
     u : ndarray, shape (m, N)
         Mode shapes at the mass, phi_i(beta).
     k0 : ndarray, shape (N,)
@@ -67,12 +73,13 @@ def galerkin_bases(alpha, u, k0, integrals, rows, omega, phi, phi_a, out_rows):
     out_rows : ndarray, shape (m, n_rows, N)
         Filled: rows @ phi.
     """
-    m, n = u.shape
-    stiff = np.diag(k0)
+    m = u.shape[0]
     for c in range(m):
-        mass = np.eye(n) + alpha[c] * np.outer(u[c], u[c])
+        n = n_modes[c]
+        uc = u[c, :n]
+        mass = np.eye(n) + alpha[c] * np.outer(uc, uc)
         low = np.linalg.cholesky(mass)
-        half = np.linalg.solve(low, stiff)  # L^-1 K0
+        half = np.linalg.solve(low, np.diag(k0[:n]))  # L^-1 K0
         w2, y = np.linalg.eigh(np.linalg.solve(low, np.ascontiguousarray(half.T)))
         vec = np.linalg.solve(np.ascontiguousarray(low.T), y)
         for j in range(n):

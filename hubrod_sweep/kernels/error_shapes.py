@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hubrod_sweep.kernels.jit import kernel
 
 # Newton steps on the secular equation at most (it converges in 4-8 from the one-mode root).
@@ -90,3 +92,108 @@ def error_shape_series(alpha, beta, lam, sigma, growth, n_max, k4, a, u, w, s, s
     for i in range(n_max, -1, -1):
         env = max(env, abs(s[i]))
         s_env[i] = env
+
+
+@kernel
+def model_errors(w, s, g, h, out):
+    """out[a] = max_t |w[a] G(t) + s[a] H(t)|: the error model at several N, no temporaries.
+
+    Parameters
+    ----------
+    w, s : ndarray, shape (n_a,)
+        The shapes at each N (s already signed as the caller wants it).
+    g, h : ndarray of complex, shape (n_samples,)
+        The fitted series G and H.
+    out : ndarray, shape (n_a,)
+        Filled.
+    """
+    for a in range(w.shape[0]):
+        best = 0.0
+        for t in range(g.shape[0]):
+            zr = w[a] * g[t].real + s[a] * h[t].real
+            zi = w[a] * g[t].imag + s[a] * h[t].imag
+            best = max(best, zr * zr + zi * zi)
+        out[a] = math.sqrt(best)
+
+
+@kernel
+def _solve_2x2(g00, g01, g10, g11, b0, b1, n0, n1, out, j):
+    """out[j] = (G, H) of the 2x2 normal equations, unscaled by the column norms n0, n1."""
+    det = g00 * g11 - g01 * g10
+    for t in range(b0.shape[0]):
+        out[j, 0, t] = (g11 * b0[t] - g01 * b1[t]) / det / n0
+        out[j, 1, t] = (g00 * b1[t] - g10 * b0[t]) / det / n1
+
+
+@kernel
+def fit_series(w, s, tips, ridge, leave_out, out):
+    """G, H of E_N = w(N) G + s(N) H from runs at several N (``error_model.fit_errors``).
+
+    Parameters
+    ----------
+    w, s : ndarray, shape (k,)
+        The shapes at each run's N; the last run is the anchor.
+    tips : ndarray of complex, shape (k, n_samples)
+        Each run's tip series.
+    ridge : float
+        Added to the diagonal of the (unit-column) normal equations.
+    leave_out : bool
+        Also fit without each equation in turn (when there are at least three).
+    out : ndarray of complex, shape (k, 2, n_samples)
+        Filled: out[0] the fit, out[1 : 1 + n_others] the leave-one-out fits.
+
+    Returns
+    -------
+    n_rows, n_others : int
+        Equations used (runs whose tip differs from the anchor's) and leave-out fits made.
+    """
+    k, n_t = tips.shape
+    a = k - 1
+    rows = np.zeros((k, 2))
+    rhs = np.zeros((k, n_t), dtype=np.complex128)
+    n_rows = 0
+    for i in range(k - 1):
+        size = 0.0
+        for t in range(n_t):
+            size = max(size, abs(tips[i, t] - tips[a, t]))
+        if size == 0.0:
+            continue
+        rows[n_rows, 0] = (w[i] - w[a]) / size
+        rows[n_rows, 1] = (s[i] - s[a]) / size
+        for t in range(n_t):
+            rhs[n_rows, t] = (tips[i, t] - tips[a, t]) / size
+        n_rows += 1
+    if n_rows == 0:
+        out[0, :, :] = 0.0
+        return 0, 0
+    n0 = math.sqrt((rows[:n_rows, 0] ** 2).sum())
+    n1 = math.sqrt((rows[:n_rows, 1] ** 2).sum())
+    n0 = n0 if n0 != 0.0 else 1.0
+    n1 = n1 if n1 != 0.0 else 1.0
+    for r in range(n_rows):
+        rows[r, 0] /= n0
+        rows[r, 1] /= n1
+    g00 = ridge
+    g01 = 0.0
+    g11 = ridge
+    for r in range(n_rows):
+        g00 += rows[r, 0] * rows[r, 0]
+        g01 += rows[r, 0] * rows[r, 1]
+        g11 += rows[r, 1] * rows[r, 1]
+    b0 = np.zeros(n_t, dtype=np.complex128)
+    b1 = np.zeros(n_t, dtype=np.complex128)
+    for r in range(n_rows):
+        for t in range(n_t):
+            b0[t] += rows[r, 0] * rhs[r, t]
+            b1[t] += rows[r, 1] * rhs[r, t]
+    _solve_2x2(g00, g01, g01, g11, b0, b1, n0, n1, out, 0)
+    if not leave_out or n_rows < 3:
+        return n_rows, 0
+    for r in range(n_rows):
+        d0 = rows[r, 0]
+        d1 = rows[r, 1]
+        _solve_2x2(
+            g00 - d0 * d0, g01 - d0 * d1, g01 - d1 * d0, g11 - d1 * d1,
+            b0 - d0 * rhs[r], b1 - d1 * rhs[r], n0, n1, out, 1 + r,
+        )  # fmt: skip
+    return n_rows, n_rows
