@@ -256,7 +256,7 @@ def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> Forcin
     k = len(profiles)
     steps = max(n for _, n in grids)
     max_h = max(g.nodes.size for g, _ in grids)
-    n_save = grids[0][0].tau.size
+    n_save = max(g.tau.size for g, _ in grids)
     t = ForcingTables(
         n_steps=np.array([n for _, n in grids], dtype=np.int64),
         n_h=np.zeros(k, dtype=np.int64),
@@ -266,9 +266,9 @@ def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> Forcin
         data=np.zeros((k, steps, 2, N_DATA)),
         rot=np.zeros((k, steps + 1, 2)),
         gam=np.zeros((k, steps + 1)),
-        tau=np.zeros((k, n_save)),
-        gamma=np.zeros((k, n_save)),
-        gamma_dot=np.zeros((k, n_save)),
+        tau=np.full((k, n_save), np.nan),
+        gamma=np.full((k, n_save), np.nan),
+        gamma_dot=np.full((k, n_save), np.nan),
         theta=np.zeros((k, n_save)),
     )
     for p, ((gamma0, T, _, _, dt), (grid, _)) in enumerate(zip(profiles, grids, strict=True)):
@@ -276,10 +276,11 @@ def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> Forcin
             grid.nodes, grid.save_rows, dt, gamma0, T,
             t.h_unique[p], t.hid[p], t.save[p], t.data[p], t.rot[p], t.gam[p],
         )  # fmt: skip
-        t.tau[p] = grid.tau
-        speed_samples(grid.tau, gamma0, T, t.gamma[p], t.gamma_dot[p])
+        own = grid.tau.size  # a profile with fewer samples than the longest: NaN after
+        t.tau[p, :own] = grid.tau
+        speed_samples(grid.tau, gamma0, T, t.gamma[p, :own], t.gamma_dot[p, :own])
         if with_theta:
-            profile_samples(grid.tau, gamma0, T, np.empty(n_save), t.theta[p])
+            profile_samples(grid.tau, gamma0, T, np.empty(own), t.theta[p, :own])
     return t
 
 
@@ -287,9 +288,9 @@ def run_batch(
     cases: Sequence[Mapping],
     fields: Sequence[str],
     models: Sequence[modal.RodModel] | None = None,
-    monitor: bool = True,
+    monitor: bool | np.ndarray = True,
 ) -> dict[str, np.ndarray]:
-    """Run prescribed-scene cases (all with the same t_end and save_dt) in one call.
+    """Run prescribed-scene cases in one call.
 
     Parameters
     ----------
@@ -301,17 +302,20 @@ def run_batch(
         state, tau, the ``*_max`` summaries and status.
     models : sequence of RodModel, optional
         Rod models replacing the ones the inputs describe (for tests).
-    monitor : bool
-        Watch the outputs at every step (peaks, divergence, the linear-range flag). Without
-        it (tolerance mode's probe runs, which only compare samples) the ``*_max`` fields
-        are not available and the status only tells a non-finite state from OK.
+    monitor : bool or ndarray of bool, shape (n_cases,)
+        Watch the outputs at every step (peaks, divergence, the linear-range flag), for
+        every case or for each. Without it (tolerance mode's probe runs, which only
+        compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite
+        state from OK.
 
     Returns
     -------
     dict of str to ndarray
         Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
+        Cases may differ in t_end and save_dt: the sample axis is then that of the case
+        with the most samples, and the others' rows after their own last are NaN.
     """
-    if not monitor and any(f.endswith("_max") for f in fields):
+    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
         raise ValueError("the *_max summaries need monitor=True")
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
@@ -328,6 +332,7 @@ def run_batch(
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
+    n_peak = np.where(np.broadcast_to(monitor, (m,)), N_ROWS, 0).astype(np.int64)
     modal_batch_solve(
         bases.n_modes,
         bases.omega,
@@ -338,7 +343,7 @@ def run_batch(
         np.asarray(cases["delta"], dtype=float),
         tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
         tables.data, tables.rot, tables.gam,
-        N_ROWS if monitor else 0, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
+        n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
     )  # fmt: skip
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(scenes.MONITORED):

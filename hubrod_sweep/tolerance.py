@@ -113,12 +113,29 @@ FREE_REACH = 2.5
 Q_FREE = 4.0
 # The modal method's first rungs store about this many samples (every k-th stored one).
 PROBE_SAMPLES = 150
+# The modal method's first call also runs a guess of the final N (``first_guess``), from
+# the model with these |G|, |H| over the largest |tip| (the largest of 80 random
+# prescribed case/tolerance pairs: 50 and 3.3, medians 8.6 and 0.90): a guess too low
+# costs a call more, one too high a little per mode (a run's cost at N <= GUESS_N_MAX is
+# mostly per call). No guess is made beyond GUESS_N_MAX, where the cost is in the modes.
+GUESS_G = 50.0
+GUESS_H = 3.3
+GUESS_N_MAX = 24
 # Steps per sample spacing are capped here (a guard against absurd time estimates).
 MAX_SUBSTEPS = 1 << 16
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
 # Outputs kept of the first rungs run together (``_Chooser.run_probes``).
 PROBE_FIELDS = ("tip_v", "tip_w", "status")
+# Outputs of a final run made together with them (those of scenes.simulate_prescribed).
+FINAL_FIELDS = (
+    *scenes.MONITORED,
+    *(f"{name}_max" for name in scenes.MONITORED),
+    "status",
+    "gamma",
+    "gamma_dot",
+    "tau",
+)
 # Inputs of a probe run besides N, dt and save_dt (a Galerkin rod, the speed profile).
 PROBE_INPUTS = ("alpha", "beta", "delta", "gamma0", "T", "t_end")
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
@@ -266,35 +283,61 @@ class _Chooser:
         self.runs.append(run)
         return run
 
-    def run_probes(self, probes: list[tuple[int, float]]) -> list[Run]:
+    def run_probes(
+        self, probes: list[tuple[int, float]], final: tuple[int, float] | None = None
+    ) -> list[Run]:
         """Runs of the prescribed scene at several (N, dt) on the ladder's grid, in one call.
 
-        The modal method's batch kernel (``fixed_axes.run_batch``) takes cases of any N
-        side by side, so the first rungs cost one call, not one each. Only their tips and
-        statuses are kept (not returnable).
+        The modal method's batch kernel (``fixed_axes.run_batch``) takes cases of any N and
+        sample grid side by side, so the first rungs cost one call, not one each. Only their
+        tips and statuses are kept (not returnable). ``final`` (N, dt), if given, is run in
+        the same call on the study's grid, watched, with every output (returnable, last in
+        the list): bit for bit what ``scenes.simulate`` gives for it alone.
         """
         spacing = self.stride * self.save_dt
-        k = len(probes)
+        runs_of = [(n, dt, spacing) for n, dt in probes]
+        if final is not None:
+            runs_of.append((*final, self.save_dt))
+        k = len(runs_of)
         # the cases as columns (what run_batch works on), without a dict per case
         cases = {name: np.full(k, self.inputs[name]) for name in PROBE_INPUTS}
-        cases["N"] = np.array([n for n, _ in probes])
-        cases["dt"] = np.array([dt for _, dt in probes])
-        cases["save_dt"] = np.full(k, spacing)
-        out = fixed_axes.run_batch(cases, PROBE_FIELDS, monitor=False)
+        for j, name in enumerate(("N", "dt", "save_dt")):
+            cases[name] = np.array([r[j] for r in runs_of])
+        watch = np.arange(k) == len(probes)  # only the final is watched
+        fields = FINAL_FIELDS if final is not None else PROBE_FIELDS
+        out = fixed_axes.run_batch(cases, fields, monitor=watch)
+        own = _n_samples(float(self.inputs["t_end"]), spacing)  # the ladder's samples
         runs = [
             Run(
                 n=n,
                 dt=dt,
                 save_dt=spacing,
                 out={"status": int(out["status"][i])},
-                tip=out["tip_v"][i] + 1j * out["tip_w"][i],
+                tip=out["tip_v"][i, :own] + 1j * out["tip_w"][i, :own],
                 final=False,
                 returnable=False,
             )
             for i, (n, dt) in enumerate(probes)
         ]
+        if final is not None:
+            runs.append(self._final_run(final, out, len(probes)))
         self.runs.extend(runs)
         return runs
+
+    def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
+        """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""
+        n_save = _n_samples(float(self.inputs["t_end"]), self.save_dt)
+        one = {}
+        for name in FINAL_FIELDS:
+            value = out[name][i]
+            if name == "status":
+                one[name] = int(value)
+            elif name.endswith("_max"):
+                one[name] = float(value)
+            else:
+                one[name] = value[:n_save]
+        tip = (one["tip_v"] + 1j * one["tip_w"])[self.rows]
+        return Run(n=final[0], dt=final[1], save_dt=self.save_dt, out=one, tip=tip, final=True)
 
     def stable_substeps(self, n: int, spacing: float) -> int:
         """Smallest m for which dt = spacing / m is within the method's stability limit."""
@@ -339,6 +382,20 @@ class _Chooser:
 
     # ------------------------------------------------------------------ estimates
 
+    def first_guess(self) -> int | None:
+        """N of a final run made together with the modal method's first rungs, or None.
+
+        The smallest N (at least the highest first rung) whose error from the model with
+        G and H as large as a case's get (``GUESS_G``, ``GUESS_H``) is within AIM *
+        tolerance; None if that is beyond ``GUESS_N_MAX``. A guess that the fit then
+        confirms is the answer, and the case costs one call; one that it does not is a
+        rung of the ladder like any other.
+        """
+        ns = np.arange(max(N_FIRST), min(GUESS_N_MAX, self.n_max) + 1)
+        model = self.shapes.w[ns] * GUESS_G + self.shapes.s_env[ns] * GUESS_H
+        fits = np.flatnonzero(model <= AIM * self.tol)
+        return int(ns[fits[0]]) if fits.size else None
+
     def first_runs(self) -> Run | None:
         """The time estimate (step halving at N_TIME) and the first rungs N_FIRST.
 
@@ -351,10 +408,14 @@ class _Chooser:
         paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
         if paired:
             low_n, high_n = (k for k in N_FIRST if k != N_TIME)
-            coarse, low, fine, high = self.run_probes(
-                [(n, spacing), (low_n, spacing), (n, spacing / 2), (high_n, spacing / 2)]
-            )
-            firsts = [low, coarse, high, fine]
+            probes = [(n, spacing), (low_n, spacing), (n, spacing / 2)]
+            guess = self.first_guess()
+            if guess != high_n:  # the highest first rung is needed on the ladder's grid
+                probes.append((high_n, spacing / 2))
+            final = None if guess is None else (guess, self.step(guess, final=True))
+            runs = self.run_probes(probes, final=final)
+            coarse, fine = runs[0], runs[2]
+            firsts = runs
         else:
             m = self.stable_substeps(n, spacing)
             coarse = self.run(n, spacing / m, final=False)

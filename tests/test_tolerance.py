@@ -129,6 +129,26 @@ def test_recorded_choice_is_what_ran(scene, inputs):
     assert abs(ratio - round(ratio)) < 1e-9
 
 
+def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
+    """The modal method's first rungs and its guess of the final N share one batch call."""
+    calls = []
+    run_batch = tolerance.fixed_axes.run_batch
+
+    def counted(cases, fields, *args, **kwargs):
+        calls.append(len(cases["N"]) if isinstance(cases, dict) else len(cases))
+        return run_batch(cases, fields, *args, **kwargs)
+
+    monkeypatch.setattr(tolerance.fixed_axes, "run_batch", counted)
+    case = {**PRESCRIBED, "tolerance": 1e-4}
+    chooser = tolerance._Chooser("prescribed", case)
+    guess = chooser.first_guess()
+    out = scenes.simulate("prescribed", case)
+    assert guess is not None and out["N_chosen"] == guess
+    assert calls == [5]  # four rungs and the final, in one call
+    # a tolerance no guess within GUESS_N_MAX serves: the rungs alone, then the final
+    assert tolerance._Chooser("prescribed", {**PRESCRIBED, "tolerance": 1e-9}).first_guess() is None
+
+
 def test_explicit_method_is_used():
     out = scenes.simulate(
         "prescribed", {**PRESCRIBED, "t_end": 4.0, "tolerance": 1e-3, "method": "rk4"}

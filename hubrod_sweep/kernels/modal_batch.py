@@ -306,8 +306,8 @@ def modal_batch_solve(
     rot : ndarray, shape (n_prof, max_steps + 1, 2)
     gam : ndarray, shape (n_prof, max_steps + 1)
         The forcing tables (``forcing_table``), padded to the longest.
-    n_peak : int
-        The first ``n_peak`` output rows are monitored (peaks, divergence).
+    n_peak : ndarray of int, shape (n_cases,)
+        The first n_peak[c] output rows of case c are monitored (peaks, divergence).
     bound : float
         Divergence bound on |monitored output|.
     samples : ndarray, shape (n_cases, n_save, 2 n_rows) or (n_cases, 0, 2 n_rows)
@@ -337,5 +337,5 @@ def modal_batch_solve(
             )  # fmt: skip
         status[c] = _solve_one(
             nb, out_rows[b], prop, w_eta, w_deta, h_unique[p], n_steps[p], hid[p], save[p],
-            data[p], rot[p], gam[p], n_peak, bound, samples[c], peaks[c], states[c],
+            data[p], rot[p], gam[p], n_peak[c], bound, samples[c], peaks[c], states[c],
         )  # fmt: skip
