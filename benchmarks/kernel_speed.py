@@ -7,7 +7,8 @@ Run on demand from the repository root:
 
 (in results/benchmarks unless ``--out`` says otherwise).
 
-"kernel" times ``rk4.rk4_solve`` on arguments prepared once (what the integrator costs);
+"kernel" times the scene's RK4 kernel on arguments prepared once (what the integrator
+costs: ``rk4.rk4_solve_decoupled`` for the prescribed scene, ``rk4.rk4_solve`` for torque);
 "case" times ``scenes.simulate`` (what a user pays per case, model set-up and output
 packing included). Both after a warm-up call (compile excluded), as the median and the
 minimum of repeats (the minimum is the figure least disturbed by other load). Checksums

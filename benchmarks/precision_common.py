@@ -31,7 +31,8 @@ from scipy.integrate import solve_ivp
 
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.rk4 import rk4_solve
+from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve, rk4_solve_decoupled
 
 TWO_PI = 2.0 * math.pi
 # Sample spacing of every case (the paper's figures).
@@ -265,10 +266,17 @@ def run_engine(case: Case, method: str, dt: float) -> dict:
 
 
 def kernel_call(case: Case, dt: float):
-    """A closure running ``rk4_solve`` alone on arguments built once (no per-case set-up)."""
+    """A closure running the scene's RK4 kernel alone on arguments built once.
+
+    No per-case set-up is timed. The prescribed scene's kernel is ``rk4_solve_decoupled``
+    (in modal coordinates, as ``scenes.simulate`` runs it), the torque scene's
+    ``rk4_solve``.
+    """
     inputs = engine_inputs(case, "rk4", dt)
     model = scenes.build_model(inputs)
     n = model.n
+    if case.scene == "prescribed":
+        return _decoupled_call(inputs, model, dt)
     A, b = model.derived()
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_T], prm[layout.P_DELTA] = inputs["T"], inputs["delta"]
@@ -295,6 +303,30 @@ def kernel_call(case: Case, dt: float):
         rk4_solve(
             sid, prm, model.M, A, model.a, b, y0, grid.nodes, grid.save_rows, dt, probe,
             n_mon, scenes.DIVERGENCE_BOUND, samples, peaks,
+        )  # fmt: skip
+        return samples
+
+    return call
+
+
+def _decoupled_call(inputs: dict, model, dt: float):
+    """``kernel_call`` of the prescribed scene: rk4_solve_decoupled on a prepared basis."""
+    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
+    prm = np.zeros(layout.N_PARAMS)
+    prm[layout.P_AMP], prm[layout.P_T] = inputs["gamma0"], inputs["T"]
+    prm[layout.P_DELTA] = inputs["delta"]
+    T = inputs["T"]
+    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, (T, 2 * T, 3 * T))
+    probe = modal_probe(scenes.probes(model, 0, 2 * model.n, False), phi)
+    n_mon = len(scenes.MONITORED)
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(n_mon)
+    y0 = np.zeros(probe.shape[1])
+
+    def call():
+        rk4_solve_decoupled(
+            prm, w2, phi_a, y0, grid.nodes, grid.save_rows, dt, probe, n_mon,
+            scenes.DIVERGENCE_BOUND, samples, peaks,
         )  # fmt: skip
         return samples
 

@@ -13,9 +13,11 @@ Run on demand from the repository root:
   else the largest stable step).
 - Peak: one core's double-precision rate, estimated by a numpy matmul (OpenBLAS, one
   thread: the OMP/OPENBLAS/MKL thread counts are set to 1 in a subprocess).
-- Where the time goes: the step is split into the kernels it runs (4 right-hand sides in
-  a dependent chain, 2 profile evaluations, the stage vector operations, the monitoring),
-  each timed alone in a loop, next to the measured whole step.
+- Where the time goes: the step is split into the kernels it runs (2 profile
+  evaluations, the monitoring and, for the torque scene's coupled kernel, 4 right-hand
+  sides in a dependent chain and the stage vector operations), each timed alone in a
+  loop, next to the measured whole step; the prescribed scene's mode loop (modal
+  coordinates, ``rk4_solve_decoupled``) is what the measured step leaves.
 """
 
 from __future__ import annotations
@@ -58,6 +60,9 @@ QUICK_REPEATS = 2
 SPIN_UP_TIME = 7.0
 # Operations of one profile evaluation besides its sin and cos (eq. 27, spin-up phase).
 PROFILE_FLOPS = 12
+# Decoupled prescribed RK4: operations per mode and step, and per step besides the modes.
+MODE_FLOPS = 108
+STEP_FLOPS = 6
 # Monitored outputs (tip_v, tip_w, root_mv, root_mw): each a dot product over N entries.
 N_MONITORED = 4
 
@@ -73,17 +78,32 @@ print(2.0 * n**3 / best / 1e9)
 
 
 def flops_per_step(scene: str, n: int) -> dict:
-    """Floating-point operations of one RK4 step of ``rk4_solve``, by part.
+    """Floating-point operations of one RK4 step of the scene's kernel, by part.
 
-    prescribed, per right-hand side (``rhs.prescribed_rates``): 4 N^2 for A c and A e
-    (a multiply and an add each), 8 + 8 per row for c'' and e'', 5 for the invariants.
-    torque (``rhs.torque_rates``): 4 N^2 (A c, A e) + 8 N^2 (M c, M e, M c', M e'),
-    10 + 13 + 6 per row (free-rod rates, hub coupling, gamma' correction), 8 scalars.
-    Both: 3 stage states y + c k (2 per entry), the update y + h/6 (k1 + 2 (k2 + k3) + k4)
-    (6 per entry), monitoring 4 dot products over N entries (2 per entry).
+    prescribed (``rk4_solve_decoupled``, modal coordinates), per mode: stage 1 15 (its
+    omega^2 - gamma^2 and two accelerations of 7), stages 2-4 8 for the stage state plus
+    14 (+1 where gamma changes), the update 6 per entry (24), delta phi_a 1: 108; per step
+    6 for 2 gamma and gamma^2 at three times.
+    torque (``rk4_solve`` on ``rhs.torque_rates``): 4 N^2 (A c, A e) + 8 N^2 (M c, M e,
+    M c', M e'), 10 + 13 + 6 per row (free-rod rates, hub coupling, gamma' correction), 8
+    scalars per right-hand side; 3 stage states y + c k (2 per entry), the update
+    y + h/6 (k1 + 2 (k2 + k3) + k4) (6 per entry).
+    Both: monitoring 4 dot products over N entries (2 per entry), two profile evaluations.
     """
-    ny = 4 * n if scene == "prescribed" else 4 * n + 2
-    rates = 4 * n * n + 16 * n + 5 if scene == "prescribed" else 12 * n * n + 29 * n + 8
+    if scene == "prescribed":
+        parts = {
+            "modes (4 stages and update)": MODE_FLOPS * n + STEP_FLOPS,
+            "monitoring": N_MONITORED * 2 * n,
+            "profile (2, besides sin/cos)": 2 * PROFILE_FLOPS,
+        }
+        return {
+            "parts": parts,
+            "total": sum(parts.values()),
+            "transcendentals": 4,
+            "state_size": 4 * n,
+        }
+    ny = 4 * n + 2
+    rates = 12 * n * n + 29 * n + 8
     parts = {
         "right-hand sides (4)": 4 * rates,
         "stage states (3)": 3 * 2 * ny,
@@ -94,7 +114,7 @@ def flops_per_step(scene: str, n: int) -> dict:
     return {
         "parts": parts,
         "total": sum(parts.values()),
-        "transcendentals": 4 if scene == "prescribed" else 2,
+        "transcendentals": 2,
         "state_size": ny,
     }
 
@@ -197,25 +217,31 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
     peaks = np.zeros(N_MONITORED)
     steps = MICRO_STEPS
     parts = {
-        "right-hand sides (4)": best_of(
-            lambda: _rates_loop(sid, steps, z, prm, model.M, A, model.a, b, k.copy()), repeats
-        ),
         "profile (2)": best_of(lambda: _forcing_loop(sid, steps, SPIN_UP_TIME, dt, prm), repeats),
-        "stage vectors": best_of(lambda: _vector_loop(steps, dt, z.copy(), k, z.copy()), repeats),
         "monitoring": best_of(
             lambda: _observe_loop(steps, probe, N_MONITORED, lo, hi, z.copy(), peaks), repeats
         ),
     }
+    if not prescribed:  # the coupled kernel's right-hand sides and stage vectors
+        parts["right-hand sides (4)"] = best_of(
+            lambda: _rates_loop(sid, steps, z, prm, model.M, A, model.a, b, k.copy()), repeats
+        )
+        parts["stage vectors"] = best_of(
+            lambda: _vector_loop(steps, dt, z.copy(), k, z.copy()), repeats
+        )
     parts_ns = {key: 1e9 * sec / steps for key, sec in parts.items()}
     whole = best_of(pc.kernel_call(case, dt), repeats)
     n_steps = pc.engine_steps(case, dt)
-    return {
+    out = {
         "measured_step_ns": 1e9 * whole / n_steps,
         "parts_alone_ns": parts_ns,
         "sum_of_parts_ns": sum(parts_ns.values()),
         "steps": n_steps,
         "kernel_seconds": whole,
     }
+    if prescribed:  # the mode loop is one block of code: its time is what the rest leaves
+        out["modes_by_difference_ns"] = out["measured_step_ns"] - out["sum_of_parts_ns"]
+    return out
 
 
 def target_dt(name: str, case: pc.Case, out_dir: pathlib.Path) -> tuple[float, str]:

@@ -263,7 +263,8 @@ def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
     once per round, CONFIRM_ROUNDS rounds: a slow spell of the machine (this VM's vCPU
     can be slowed by load the guest cannot see) then hits both sides of a ratio. A run's
     confirmed time is the median over the rounds; the rk4 runs are also timed in the
-    kernel alone (``rk4_solve`` on arguments built once).
+    kernel alone (``precision_common.kernel_call``: the scene's RK4 kernel on arguments
+    built once).
     """
     methods = ["rk4", "DOP853"] + (["modal"] if case.scene == "prescribed" else [])
     at = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}

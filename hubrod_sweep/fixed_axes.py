@@ -27,7 +27,6 @@ from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
 from hubrod_sweep.kernels.profiles import speed_samples
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
-from hubrod_sweep.kernels.time_nodes import time_nodes
 
 # Output rows of a basis: tip and root moment (both monitored), in MONITORED order.
 N_ROWS = 2
@@ -236,11 +235,8 @@ class ForcingTables:
 
 
 def _profile_grid(T: float, t_end: float, save_dt: float, dt: float) -> scenes.TimeGrid:
-    """``scenes.time_grid`` of the speed profile's breakpoints T, 2T, 3T, by one kernel."""
-    n_save = int(np.floor(t_end / save_dt + 1e-9)) + 1
-    extra = np.array(sorted(t for t in (T, 2.0 * T, 3.0 * T, t_end) if 0.0 < t <= t_end))
-    nodes, rows = time_nodes(n_save, save_dt, extra, scenes.NODE_MERGE * dt)
-    return scenes.TimeGrid(nodes=nodes, save_rows=rows, tau=np.arange(n_save) * save_dt)
+    """The time grid of the speed profile, whose breakpoints are T, 2T, 3T."""
+    return scenes.time_grid(t_end, save_dt, dt, breakpoints=(T, 2.0 * T, 3.0 * T))
 
 
 def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> ForcingTables:

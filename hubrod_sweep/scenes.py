@@ -15,6 +15,7 @@ import numpy as np
 
 from hubrod_sweep import exact, fixed_axes, modal, modes
 from hubrod_sweep.kernels import layout, status
+from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.newmark import (
     NEWMARK_BETA,
     NEWMARK_GAMMA,
@@ -23,7 +24,8 @@ from hubrod_sweep.kernels.newmark import (
     newmark_solve,
 )
 from hubrod_sweep.kernels.profiles import speed_samples
-from hubrod_sweep.kernels.rk4 import rk4_solve
+from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve, rk4_solve_decoupled
+from hubrod_sweep.kernels.time_nodes import time_nodes
 
 # |tip deflection| / L (or |root moment| L / EI) beyond which a run counts as diverged.
 DIVERGENCE_BOUND = 1e6
@@ -61,20 +63,16 @@ class TimeGrid:
 
 
 def time_grid(t_end: float, save_dt: float, dt: float, breakpoints=()) -> TimeGrid:
-    """Sample times k save_dt in [0, t_end] merged with the forcing's breakpoints and t_end."""
+    """Sample times k save_dt in [0, t_end] merged with the forcing's breakpoints and t_end.
+
+    Nodes closer than NODE_MERGE dt to the one before are merged into it (keeping its time
+    and the sample row of either); the merge runs in one kernel (``kernels.time_nodes``):
+    in numpy it cost about 30 us, a tenth of an RK4 case at N = 4.
+    """
     n_save = int(np.floor(t_end / save_dt + 1e-9)) + 1
-    tau = np.arange(n_save) * save_dt
-    extra = [t for t in (*breakpoints, t_end) if 0.0 < t <= t_end]
-    nodes = np.concatenate([tau, extra])
-    order = np.argsort(nodes, kind="stable")
-    nodes = nodes[order]
-    rows = np.concatenate([np.arange(n_save), -np.ones(len(extra), dtype=np.int64)])[order]
-    keep = np.concatenate([[True], np.diff(nodes) > NODE_MERGE * dt])
-    # a merged duplicate keeps the sample row of whichever copy carried one
-    groups = np.cumsum(keep) - 1
-    merged_rows = np.full(int(groups[-1]) + 1, -1, dtype=np.int64)
-    np.maximum.at(merged_rows, groups, rows)
-    return TimeGrid(nodes=nodes[keep], save_rows=merged_rows, tau=tau)
+    extra = np.array(sorted(t for t in (*breakpoints, t_end) if 0.0 < t <= t_end), dtype=float)
+    nodes, rows = time_nodes(n_save, float(save_dt), extra, NODE_MERGE * dt)
+    return TimeGrid(nodes=nodes, save_rows=rows, tau=np.arange(n_save) * save_dt)
 
 
 def build_model(inputs: Mapping) -> modal.RodModel:
@@ -120,6 +118,16 @@ class StabilityError(ValueError):
         self.key, self.value, self.problem = key, value, problem
 
 
+def largest_frequency(model: modal.RodModel) -> float:
+    """omega_max, the largest rest frequency of (K0, M) (negative omega^2 counts as zero).
+
+    From ``bases.modal_decoupling``, the kernel whose basis the prescribed scene's RK4 runs in:
+    on N = 4 scipy's eigh spends more time checking its arguments than solving.
+    """
+    w2 = modal_decoupling(model.M, model.K0, model.a)[0]
+    return float(np.sqrt(max(float(w2.max()), 0.0)))
+
+
 def fastest_rate(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
     """Largest |eigenvalue| of the linearised rotating-frame system over the run.
 
@@ -127,7 +135,7 @@ def fastest_rate(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
     omega_max + max|gamma|; for the torque scene max|gamma| is bounded by the torque's largest
     impulse |E0| T / pi over the constant part J_eff of the hub's inertia.
     """
-    omega_max = float(model.frequencies()[-1])
+    omega_max = largest_frequency(model)
     if scene == "prescribed":
         return omega_max + abs(float(inputs["gamma0"]))
     j_eff = torque_j_eff(
@@ -199,6 +207,24 @@ def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
     return int(status), samples, peaks
 
 
+def _integrate_decoupled(inputs, model, prm, grid, probe):
+    """The prescribed scene by RK4 in modal coordinates (``rk4.rk4_solve_decoupled``).
+
+    The rod starts from rest, which is zero in either coordinates. (The stability check
+    solves the same eigenproblem again, ~5 us at N = 4: ``step_size`` keeps its signature,
+    which tests replace to bypass the check.)
+    """
+    dt = step_size("prescribed", inputs, model)
+    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(MONITORED))
+    status = rk4_solve_decoupled(
+        prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes, grid.save_rows, dt,
+        modal_probe(probe, phi), len(MONITORED), DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return int(status), samples, peaks
+
+
 # Fixed-step integrators over the (q, q') form, by method name: (common args, out arrays).
 STEPPERS = {
     "rk4": lambda args, samples, peaks: rk4_solve(*args, samples, peaks),
@@ -263,9 +289,12 @@ def _prescribed_stepped(inputs, with_modal, full_state, model):
     probe = probes(model, 0, 2 * n, with_modal)
     if full_state:
         probe = np.vstack([probe, np.eye(4 * n)])
-    status, samples, peaks = _integrate(
-        layout.PRESCRIBED, inputs, model, prm, np.zeros(4 * n), grid, probe
-    )
+    if inputs.get("method", "rk4") == "rk4":
+        status, samples, peaks = _integrate_decoupled(inputs, model, prm, grid, probe)
+    else:
+        status, samples, peaks = _integrate(
+            layout.PRESCRIBED, inputs, model, prm, np.zeros(4 * n), grid, probe
+        )
     out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
     out["tau"] = grid.tau
     return flag_linear_limit(out)

@@ -19,6 +19,42 @@ def test_time_grid_lands_on_breakpoints_and_samples():
     assert np.all(np.diff(g.nodes) > 0)
 
 
+def numpy_time_grid(t_end, save_dt, dt, breakpoints=()):
+    """The grid by a stable sort of samples and breakpoints, then merging (plain numpy)."""
+    n_save = int(np.floor(t_end / save_dt + 1e-9)) + 1
+    tau = np.arange(n_save) * save_dt
+    extra = [t for t in (*breakpoints, t_end) if 0.0 < t <= t_end]
+    nodes = np.concatenate([tau, extra])
+    order = np.argsort(nodes, kind="stable")
+    nodes = nodes[order]
+    rows = np.concatenate([np.arange(n_save), -np.ones(len(extra), dtype=np.int64)])[order]
+    keep = np.concatenate([[True], np.diff(nodes) > scenes.NODE_MERGE * dt])
+    groups = np.cumsum(keep) - 1
+    merged_rows = np.full(int(groups[-1]) + 1, -1, dtype=np.int64)
+    np.maximum.at(merged_rows, groups, rows)
+    return nodes[keep], merged_rows, tau
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        (60.0, 0.05, 1.0 / 60.0, (15.0, 30.0, 45.0)),
+        (60.0, 0.05, 0.01, (45.0, 17.123, 15.0, 30.0, 17.123)),  # unsorted, repeated
+        (1.03, 0.1, 0.01, ()),
+        (7.0, 0.1, 0.02, (0.3 + 1e-13, 2.0 - 1e-13, 0.0, -1.0, 9.0)),  # near samples, outside
+        (5e-11, 1e-12, 0.01, (2.5e-11,)),  # samples closer than the merge gap chain
+        (0.0, 0.05, 0.01, (15.0,)),
+    ],
+)
+def test_time_grid_is_the_stable_sort_and_merge(args):
+    g = scenes.time_grid(*args)
+    nodes, rows, tau = numpy_time_grid(*args)
+    np.testing.assert_array_equal(g.nodes, nodes)
+    np.testing.assert_array_equal(g.save_rows, rows)
+    np.testing.assert_array_equal(g.tau, tau)
+    assert g.save_rows.dtype == np.int64
+
+
 def test_t_end_not_on_a_sample_is_still_reached():
     g = scenes.time_grid(1.03, 0.1, 0.01)
     assert g.nodes[-1] == 1.03 and g.tau[-1] == pytest.approx(1.0)
