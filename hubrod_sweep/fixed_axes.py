@@ -166,7 +166,7 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
     alpha = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
     beta = np.ascontiguousarray(beta, dtype=float).reshape(-1)
     m = alpha.size
-    n_modes = np.broadcast_to(np.asarray(n, dtype=np.int64), (m,)).copy()
+    n_modes = np.full(m, n, dtype=np.int64) if np.ndim(n) == 0 else np.asarray(n, np.int64)
     n_max = int(n_modes.max())
     u = np.empty((m, n_max))
     shape_values(beta, *modal.mode_constants(n_max), u)
@@ -328,7 +328,10 @@ def run_batch(
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
-    n_peak = np.where(np.broadcast_to(monitor, (m,)), N_ROWS, 0).astype(np.int64)
+    if np.ndim(monitor) == 0:  # (np.full: broadcast_to costs several microseconds)
+        n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
+    else:
+        n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
     modal_batch_solve(
         bases.n_modes,
         bases.omega,
