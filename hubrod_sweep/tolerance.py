@@ -89,10 +89,12 @@ N_TIME = 2
 # returned at that N with its larger estimate.
 N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64}
 N_MAX = max(N_MAX_OF.values())
-# Accept a run when its estimated error is at most ACCEPT * tolerance ...
-ACCEPT = 0.85
+# Accept a run when its estimated error is at most ACCEPT * tolerance ... (on 530 random
+# prescribed and 75 torque case/tolerance pairs the estimates were 0.73 of the true error
+# at the lowest: at 0.85 one pair ended 1.01 over its tolerance)
+ACCEPT = 0.75
 # ... and aim the next N at an estimated error of AIM * tolerance.
-AIM = 0.75
+AIM = 0.65
 # A fit whose estimate of the largest N run moves by a fraction f when any one run below
 # it is left out (its misfit) widens the spatial estimates by 1 + MISFIT_FACTOR * f.
 MISFIT_FACTOR = 1.0
@@ -103,8 +105,10 @@ TIME_SAFETY = 2.0
 # Time error the first rungs may have, relative (their differences are far larger).
 RUNG_TIME_FLOOR = 1e-6
 # A next N more than EXTRAPOLATE times the largest N run so far gets a rung half-way
-# first (on the ladder's grid), so that no estimate rests on a long extrapolation.
-EXTRAPOLATE = 8.0
+# first (on the ladder's grid), so that no estimate rests on a long extrapolation. (8 made
+# the heavy Fig. 5-like case at 1e-6 run a rung at 27 between 5 and 54; a final run that
+# misses is followed by another in any case.)
+EXTRAPOLATE = 12.0
 # A run within FREE_REACH times the N of a run below it (by at least MIN_RATIO) is also
 # held to the difference between the two, d / ((N / N_below)^Q_FREE - 1): a guard, at low
 # N, against a model fitted to the few rungs below it.
