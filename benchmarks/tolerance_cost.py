@@ -27,7 +27,10 @@ paper's Fig. 5 and Fig. 8 cases and on random validation sets) and the tolerance
 - the ratios: tolerance mode / best and chosen run / best (target: tolerance mode <= 2).
 
 Cost is wall time per case, compile excluded: a warm-up call, then the median of repeats
-(``precision_common.timed``, which also measures the load of other processes). BLAS runs
+(``precision_common.timed``, which also measures the load of other processes); the
+figures in the table and the ratios are those of a second, interleaved measurement of
+tolerance mode, the chosen run and every timed candidate (``interleaved``: ROUNDS rounds,
+each timing all of them), so that a slow spell of the machine hits both sides of a ratio. BLAS runs
 single-threaded (``--blas-threads``): on this shared 2-vCPU machine a threaded eigen-solve
 at N >= 32 costs several times a single-threaded one, on both sides of a ratio.
 
@@ -101,6 +104,12 @@ REFERENCE = {"prescribed": ((160, 4), (128, 2)), "torque": ((96, None), (64, Non
 # multiples of it, and the number of N beyond the first that meets the tolerance timed too.
 M_FACTORS = (1, 2, 4, 8)
 EXTRA_N = 2
+# Interleaved re-measurement of the ratio's sides: rounds, and the time each item's calls
+# take per round at least (this VM has slow spells its load figures do not show: a
+# tolerance-mode case and the best run timed minutes apart differed by 2x for nothing).
+ROUNDS = 15
+ROUND_SECONDS = 0.05
+QUICK_ROUNDS = 1
 # Largest N of the hand-picked grid.
 N_GRID_MAX = 64
 # Quick mode: short runs, small references, loose tolerances.
@@ -222,6 +231,28 @@ def hand_picked(scene, inputs, ref, tol, timed, n_max) -> dict:
     return {**best, "timed": timings, "tried": tried}
 
 
+def interleaved(fns: dict, rounds: int) -> dict:
+    """Median over ``rounds`` of each function's time per call, all timed in every round.
+
+    Each round calls every function in turn, each enough times to take ROUND_SECONDS, so
+    a slow spell of the machine hits every side of a ratio alike.
+    """
+    reps = {}
+    for key, fn in fns.items():
+        fn()  # warm-up
+        t0 = time.perf_counter()
+        fn()
+        reps[key] = max(1, math.ceil(ROUND_SECONDS / max(time.perf_counter() - t0, 1e-9)))
+    times: dict = {key: [] for key in fns}
+    for _ in range(rounds):
+        for key, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(reps[key]):
+                fn()
+            times[key].append((time.perf_counter() - t0) / reps[key])
+    return {key: float(np.median(t)) for key, t in times.items()}
+
+
 def study(name, scene, inputs, tols, quick, wait) -> list[dict]:
     """Every tolerance of one case: the tolerance-mode run, its cost and the best pair."""
     ref, ref_info = reference(scene, inputs, quick)
@@ -243,6 +274,23 @@ def study(name, scene, inputs, tols, quick, wait) -> list[dict]:
         chosen = {**inputs, "N": n, "dt": dt, "method": out["method_chosen"]}
         t_one, _, _ = timed(lambda chosen=chosen: scenes.simulate(scene, chosen))
         best = hand_picked(scene, inputs, ref, tol, timed, n_max)
+        # the ratio's sides again, interleaved: tolerance mode, the chosen run, every
+        # candidate of the hand-picked grid
+        fns = {
+            "tolerance": lambda case=case: scenes.simulate(scene, case),
+            "chosen": lambda chosen=chosen: scenes.simulate(scene, chosen),
+        }
+        for c in best.get("timed", []):
+            m = round(inputs["save_dt"] / c["dt"])
+            fns[(c["N"], m)] = lambda n=c["N"], m=m: run(scene, inputs, n, m)
+        side = interleaved(fns, QUICK_ROUNDS if quick else ROUNDS)
+        for c in best.get("timed", []):
+            c["interleaved_seconds"] = side[(c["N"], round(inputs["save_dt"] / c["dt"]))]
+        if best.get("timed"):
+            pick = min(best["timed"], key=lambda c: c["interleaved_seconds"])
+            best.update({k: pick[k] for k in ("N", "dt", "error")})
+            best["seconds"] = pick["interleaved_seconds"]
+        t_tol, t_one = side["tolerance"], side["chosen"]
         ratio = t_tol / best["seconds"]
         row = {
             "case": name,

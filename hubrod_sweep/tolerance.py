@@ -32,9 +32,9 @@ max_t |w(N) G + s(N) H| (``space_errors``, with |s| replaced by its envelope
 max_{j >= N} |s(j)| so that a zero crossing of the tail is not taken for a lucky N),
 widened when the fit leaves part of the runs' differences unexplained (its misfit). The
 smallest N meeting the target is run next and enters the fit; it is accepted when its
-estimate holds, else the next N is tried. A run at most ``FREE_REACH`` times the N of a
-run below it is also held to their difference (``free_estimate``): at low N the few
-rungs below can mislead the fit.
+estimate holds, else the next N is tried. A run not far above a run below it
+(``FREE_GUARD``, by scene) is also held to their difference (``free_estimate``): at low N
+the few rungs below can mislead the fit.
 
 **Reuse.** The modal method's cost is mostly per run (any step is stable), so its first
 rungs run on a coarser grid of samples (``PROBE_SAMPLES``, a subset of the stored ones),
@@ -111,10 +111,13 @@ RUNG_TIME_FLOOR = 1e-6
 EXTRAPOLATE = 12.0
 # A run within FREE_REACH times the N of a run below it (by at least MIN_RATIO) is also
 # held to the difference between the two, d / ((N / N_below)^Q_FREE - 1): a guard, at low
-# N, against a model fitted to the few rungs below it.
+# N, against a model fitted to the few rungs below it. By scene: with the hub free the
+# error falls more slowly and less regularly in N (the tangential modes' mass is
+# M - hub a a^T); on random torque cases with the mass near the clamp (beta ~ 0.1,
+# alpha 3-5) the fit's estimate was 2-3x low and 3 of 90 case/tolerance pairs missed (up
+# to 1.9x) with the prescribed scene's (2.5, 4); with (4, 2) none did.
 MIN_RATIO = 1.5
-FREE_REACH = 2.5
-Q_FREE = 4.0
+FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.0)}  # (FREE_REACH, Q_FREE)
 # The modal method's first rungs store about this many samples (every k-th stored one).
 PROBE_SAMPLES = 150
 # The modal method's first call also runs a guess of the final N (``first_guess``), from
@@ -484,12 +487,13 @@ class _Chooser:
         return errors, space_bounds(self.shapes, gh, scale) * widen
 
     def free_estimate(self, run: Run) -> float:
-        """The guard of FREE_REACH: the difference to the nearest run below, scaled."""
+        """The guard of FREE_GUARD: the difference to the nearest run below, scaled."""
+        reach, q_free = FREE_GUARD[self.scene]
         below = [r for r in self.ladder() if r.n * MIN_RATIO <= run.n]
-        if not below or run.n > FREE_REACH * below[-1].n:
+        if not below or run.n > reach * below[-1].n:
             return 0.0
         rho = run.n / below[-1].n
-        return relative_difference(below[-1].tip, run.tip) / (rho**Q_FREE - 1.0)
+        return relative_difference(below[-1].tip, run.tip) / (rho**q_free - 1.0)
 
     # ------------------------------------------------------------------ the choice
 
