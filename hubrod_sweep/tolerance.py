@@ -115,9 +115,10 @@ EXTRAPOLATE = 12.0
 # error falls more slowly and less regularly in N (the tangential modes' mass is
 # M - hub a a^T); on random torque cases with the mass near the clamp (beta ~ 0.1,
 # alpha 3-5) the fit's estimate was 2-3x low and 3 of 90 case/tolerance pairs missed (up
-# to 1.9x) with the prescribed scene's (2.5, 4); with (4, 2) none did.
+# to 1.9x) with the prescribed scene's (2.5, 4); with (4, 2.5) none did ((4, 3) still
+# missed one at 1.01, (4, 2) costs a case of ``benchmarks/tolerance_cost.py`` N 7 for 6).
 MIN_RATIO = 1.5
-FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.0)}  # (FREE_REACH, Q_FREE)
+FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.5)}  # (FREE_REACH, Q_FREE)
 # The modal method's first rungs store about this many samples (every k-th stored one).
 PROBE_SAMPLES = 150
 # The modal method's first call also runs a guess of the final N (``first_guess``), from
