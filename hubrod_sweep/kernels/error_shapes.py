@@ -21,6 +21,22 @@ SECULAR_RTOL = 1e-15
 
 
 @kernel
+def _secular_sums(alpha, u, k4, mu):
+    """sum_i r_i and sum_i r_i / (k_i - mu), r_i = alpha u_i^2 / (k_i - mu).
+
+    f(mu) = mu sum r - 1 is the secular equation of the first eigenvalue; the two sums
+    give f and its derivative sum r + mu sum r / (k - mu).
+    """
+    r_sum = 0.0
+    r2_sum = 0.0
+    for i in range(u.shape[0]):
+        r = alpha * u[i] * u[i] / (k4[i] - mu)
+        r_sum += r
+        r2_sum += r / (k4[i] - mu)
+    return r_sum, r2_sum
+
+
+@kernel
 def error_shape_series(alpha, beta, lam, sigma, growth, n_max, k4, a, u, w, s, s_env):
     """Fill the mode data and the error shapes of the Galerkin rod (alpha, beta).
 
@@ -65,22 +81,12 @@ def error_shape_series(alpha, beta, lam, sigma, growth, n_max, k4, a, u, w, s, s
     if alpha > 0.0 and u[0] != 0.0:
         mu = k4[0] / (1.0 + alpha * u[0] * u[0])  # the one-mode root, above the converged one
         for _ in range(SECULAR_MAX_ITER):
-            r_sum = 0.0
-            r2_sum = 0.0
-            for i in range(n):
-                r = alpha * u[i] * u[i] / (k4[i] - mu)
-                r_sum += r
-                r2_sum += r / (k4[i] - mu)
+            r_sum, r2_sum = _secular_sums(alpha, u, k4, mu)
             step = (mu * r_sum - 1.0) / (r_sum + mu * r2_sum)
             mu -= step
             if abs(step) <= SECULAR_RTOL * mu:
                 break
-        r_sum = 0.0
-        r2_sum = 0.0
-        for i in range(n):
-            r = alpha * u[i] * u[i] / (k4[i] - mu)
-            r_sum += r
-            r2_sum += r / (k4[i] - mu)
+        r_sum, r2_sum = _secular_sums(alpha, u, k4, mu)
         slope = r_sum + mu * r2_sum
         # f_inf - f_N at mu: the tail of the secular sum beyond N
         f_tail = 0.0

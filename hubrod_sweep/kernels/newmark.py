@@ -14,7 +14,12 @@ import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.linalg import lu_factor, lu_solve
-from hubrod_sweep.kernels.output import observe_support, row_support, store_support, substeps
+from hubrod_sweep.kernels.output import (
+    observe_support,
+    start_outputs,
+    store_support,
+    substeps,
+)
 from hubrod_sweep.kernels.rhs import accel, accel_jacobian
 from hubrod_sweep.kernels.status import NEWTON_FAILED, NONFINITE, OK
 
@@ -169,13 +174,9 @@ def newmark_solve(
     jac_h = np.zeros(1)
     dx = np.empty(nq)
     y = y0.copy()
-    lo, hi = row_support(probe)
-    peaks[:] = 0.0
-    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
+    lo, hi, status = start_outputs(probe, n_peak, y, bound, peaks, save_rows[0], samples)
     if status != OK:
         return status
-    if save_rows[0] >= 0:
-        store_support(probe, lo, hi, y, save_rows[0], samples)
     for k in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[k]
         span = t_nodes[k + 1] - t0

@@ -112,6 +112,27 @@ def store_support(probe, lo, hi, y, row, samples):
 
 
 @kernel
+def start_outputs(probe, n_peak, y, bound, peaks, first_row, samples):
+    """What every integrator does with the initial state, before its first step.
+
+    Finds the rows' supports, resets ``peaks`` and observes ``y`` (``observe_support``),
+    and stores it in sample row ``first_row`` if that is >= 0 and the state is sound.
+
+    Returns
+    -------
+    lo, hi : ndarray of int64, shape (n_out,)
+        From ``row_support``.
+    status : int
+    """
+    lo, hi = row_support(probe)
+    peaks[:] = 0.0
+    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
+    if status == OK and first_row >= 0:
+        store_support(probe, lo, hi, y, first_row, samples)
+    return lo, hi, status
+
+
+@kernel
 def substeps(span, dt):
     """Number of equal steps of at most ``dt`` that cover ``span`` (at least one)."""
     n = int(math.ceil(span / dt - 1e-9))

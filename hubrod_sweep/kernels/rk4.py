@@ -38,7 +38,12 @@ import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T, PRESCRIBED
-from hubrod_sweep.kernels.output import observe_support, row_support, store_support, substeps
+from hubrod_sweep.kernels.output import (
+    observe_support,
+    start_outputs,
+    store_support,
+    substeps,
+)
 from hubrod_sweep.kernels.profiles import speed_profile, torque_profile
 from hubrod_sweep.kernels.rhs import prescribed_rates, torque_rates
 from hubrod_sweep.kernels.status import OK
@@ -151,13 +156,9 @@ def rk4_solve(
     y = y0.copy()
     k = np.empty(N_STAGES * ny)  # k1..k4, one after the other
     z = np.empty(ny)  # the state a stage is evaluated at
-    lo, hi = row_support(probe)
-    peaks[:] = 0.0
-    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
+    lo, hi, status = start_outputs(probe, n_peak, y, bound, peaks, save_rows[0], samples)
     if status != OK:
         return status
-    if save_rows[0] >= 0:
-        store_support(probe, lo, hi, y, save_rows[0], samples)
     f_start = forcing(scene, t_nodes[0], prm)
     for node in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[node]
@@ -274,13 +275,9 @@ def rk4_solve_decoupled(
     period = prm[P_T]
     d = prm[P_DELTA]
     y = y0.copy()
-    lo, hi = row_support(probe)
-    peaks[:] = 0.0
-    status = observe_support(probe, n_peak, lo, hi, y, bound, peaks)
+    lo, hi, status = start_outputs(probe, n_peak, y, bound, peaks, save_rows[0], samples)
     if status != OK:
         return status
-    if save_rows[0] >= 0:
-        store_support(probe, lo, hi, y, save_rows[0], samples)
     g1, gd1 = speed_profile(t_nodes[0], gamma0, period)
     for node in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[node]
