@@ -16,13 +16,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
 
 # scenes is imported as a module (names looked up at call time) so that scenes itself may
 # import this module at its top for its method table without a circular-import failure
 from hubrod_sweep import columns, modal, scenes
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
-from hubrod_sweep.kernels.bases import shape_values
+from hubrod_sweep.kernels.bases import modal_decoupling, shape_values
 from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
 from hubrod_sweep.kernels.profiles import speed_samples
@@ -133,12 +132,12 @@ def _pad(x: np.ndarray, n: int, axis: int = -1) -> np.ndarray:
 
 
 def modal_basis(model: modal.RodModel) -> ModalBasis:
-    """Eigen-decomposition of one rod model (scipy's generalised symmetric solver)."""
-    w2, phi = eigh(model.K0, model.M)
+    """Eigen-decomposition of one rod model (``bases.modal_decoupling``)."""
+    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     return ModalBasis(
         omega=np.sqrt(np.clip(w2, 0.0, None)),
         phi=phi,
-        phi_a=phi.T @ model.a,
+        phi_a=phi_a,
         out_rows=np.vstack([model.tip, model.root_moment]) @ phi,
     )
 
@@ -401,17 +400,27 @@ def simulate_prescribed_modal(
     ``with_modal`` also c, e (n_save, N); with ``full_state`` the state y = (c, e, c', e')
     as ``state`` (n_save, 4N).
     """
-    monitored = scenes.MONITORED
     fields = (
-        *monitored,
-        *(f"{name}_max" for name in monitored),
-        *("status", "gamma", "gamma_dot", "tau"),
+        *scenes.CASE_FIELDS,
         *(("c", "e") if with_modal else ()),
         *(("state",) if full_state else ()),
     )
     out = run_batch([inputs], fields, None if model is None else [model])
-    case = {name: value[0] for name, value in out.items()}
-    case["status"] = int(case["status"])
-    for name in scenes.MONITORED:
-        case[f"{name}_max"] = float(case[f"{name}_max"])
+    return case_outputs(out, 0)
+
+
+def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = None) -> dict:
+    """Case ``i`` of a ``run_batch`` result as ``scenes.simulate_prescribed`` gives it.
+
+    Plain scalars for the status and the ``*_max`` summaries; ``n_save`` cuts the sample
+    axis to the case's own samples (in a batch of different grids it is the longest).
+    """
+    case = {}
+    for name, value in out.items():
+        if name == "status":
+            case[name] = int(value[i])
+        elif name.endswith("_max"):
+            case[name] = float(value[i])
+        else:
+            case[name] = value[i] if n_save is None else value[i][:n_save]
     return case

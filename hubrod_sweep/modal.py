@@ -121,8 +121,7 @@ def integrals(n: int) -> np.ndarray:
     -------
     ndarray, shape (n,)
     """
-    lam = roots(n)
-    sigma, _ = _sigma_and_growth(lam)
+    lam, sigma, _ = mode_constants(n)
     return -2.0 * sigma / lam
 
 

@@ -42,6 +42,15 @@ SUBSTEP_SAFETY = 0.9
 
 # Monitored outputs, in probe-row order; each has a "_max" summary.
 MONITORED = ("tip_v", "tip_w", "root_mv", "root_mw")
+# Outputs of every prescribed-scene case (``simulate_prescribed`` without c, e, state).
+CASE_FIELDS = (
+    *MONITORED,
+    *(f"{name}_max" for name in MONITORED),
+    "status",
+    "gamma",
+    "gamma_dot",
+    "tau",
+)
 
 
 @dataclass(frozen=True)
@@ -124,18 +133,26 @@ def largest_frequency(model: modal.RodModel) -> float:
     From ``bases.modal_decoupling``, the kernel whose basis the prescribed scene's RK4 runs in:
     on N = 4 scipy's eigh spends more time checking its arguments than solving.
     """
-    w2 = modal_decoupling(model.M, model.K0, model.a)[0]
+    return omega_max_of(modal_decoupling(model.M, model.K0, model.a)[0])
+
+
+def omega_max_of(w2: np.ndarray) -> float:
+    """sqrt of the largest of the eigenvalues omega_k^2 (a negative one counts as zero)."""
     return float(np.sqrt(max(float(w2.max()), 0.0)))
 
 
-def fastest_rate(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
+def fastest_rate(
+    scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
+) -> float:
     """Largest |eigenvalue| of the linearised rotating-frame system over the run.
 
     The rotating-frame frequencies are omega_k +- gamma (MODEL.md), so the fastest is
     omega_max + max|gamma|; for the torque scene max|gamma| is bounded by the torque's largest
-    impulse |E0| T / pi over the constant part J_eff of the hub's inertia.
+    impulse |E0| T / pi over the constant part J_eff of the hub's inertia. ``omega_max`` is
+    the model's largest rest frequency if the caller has it (else it is solved for).
     """
-    omega_max = largest_frequency(model)
+    if omega_max is None:
+        omega_max = largest_frequency(model)
     if scene == "prescribed":
         return omega_max + abs(float(inputs["gamma0"]))
     j_eff = torque_j_eff(
@@ -144,8 +161,12 @@ def fastest_rate(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
     return omega_max + abs(float(inputs["E0"])) * float(inputs["T"]) / (np.pi * j_eff)
 
 
-def step_size(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
+def step_size(
+    scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
+) -> float:
     """The largest step the integrator may take: dt, checked against RK4's stability limit.
+
+    ``omega_max`` as in ``fastest_rate``.
 
     Raises
     ------
@@ -155,7 +176,7 @@ def step_size(scene: str, inputs: Mapping, model: modal.RodModel) -> float:
     dt = float(inputs["dt"])
     if inputs.get("method", "rk4") != "rk4":
         return dt
-    rate = fastest_rate(scene, inputs, model)
+    rate = fastest_rate(scene, inputs, model, omega_max)
     stable = RK4_STABILITY / rate
     if dt <= stable:
         return dt
@@ -210,12 +231,11 @@ def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
 def _integrate_decoupled(inputs, model, prm, grid, probe):
     """The prescribed scene by RK4 in modal coordinates (``rk4.rk4_solve_decoupled``).
 
-    The rod starts from rest, which is zero in either coordinates. (The stability check
-    solves the same eigenproblem again, ~5 us at N = 4: ``step_size`` keeps its signature,
-    which tests replace to bypass the check.)
+    The rod starts from rest, which is zero in either coordinates. One eigen-solve serves
+    the stability check and the change of variables.
     """
-    dt = step_size("prescribed", inputs, model)
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
+    dt = step_size("prescribed", inputs, model, omega_max_of(w2))
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(MONITORED))
     status = rk4_solve_decoupled(

@@ -135,15 +135,6 @@ MAX_SUBSTEPS = 1 << 16
 MAX_RUNS = 16
 # Outputs kept of the first rungs run together (``_Chooser.run_probes``).
 PROBE_FIELDS = ("tip_v", "tip_w", "status")
-# Outputs of a final run made together with them (those of scenes.simulate_prescribed).
-FINAL_FIELDS = (
-    *scenes.MONITORED,
-    *(f"{name}_max" for name in scenes.MONITORED),
-    "status",
-    "gamma",
-    "gamma_dot",
-    "tau",
-)
 # Inputs of a probe run besides N, dt and save_dt (a Galerkin rod, the speed profile).
 PROBE_INPUTS = ("alpha", "beta", "delta", "gamma0", "T", "t_end")
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
@@ -312,7 +303,7 @@ class _Chooser:
         for j, name in enumerate(("N", "dt", "save_dt")):
             cases[name] = np.array([r[j] for r in runs_of])
         watch = np.arange(k) == len(probes)  # only the final is watched
-        fields = FINAL_FIELDS if final is not None else PROBE_FIELDS
+        fields = scenes.CASE_FIELDS if final is not None else PROBE_FIELDS
         out = fixed_axes.run_batch(cases, fields, monitor=watch)
         own = _n_samples(float(self.inputs["t_end"]), spacing)  # the ladder's samples
         runs = [
@@ -335,15 +326,7 @@ class _Chooser:
     def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
         """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""
         n_save = _n_samples(float(self.inputs["t_end"]), self.save_dt)
-        one = {}
-        for name in FINAL_FIELDS:
-            value = out[name][i]
-            if name == "status":
-                one[name] = int(value)
-            elif name.endswith("_max"):
-                one[name] = float(value)
-            else:
-                one[name] = value[:n_save]
+        one = fixed_axes.case_outputs(out, i, n_save)
         tip = (one["tip_v"] + 1j * one["tip_w"])[self.rows]
         return Run(n=final[0], dt=final[1], save_dt=self.save_dt, out=one, tip=tip, final=True)
 

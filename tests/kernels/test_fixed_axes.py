@@ -190,7 +190,9 @@ def test_rk4_is_unstable_where_modal_is_accurate(references, monkeypatch):
     with pytest.raises(scenes.StabilityError):
         scenes.simulate("prescribed", inputs)
     # with the engine's pre-check bypassed RK4 blows up
-    monkeypatch.setattr(scenes, "step_size", lambda scene, case, model: float(case["dt"]))
+    monkeypatch.setattr(
+        scenes, "step_size", lambda scene, case, model, omega_max=None: float(case["dt"])
+    )
     rk4 = scenes.simulate("prescribed", inputs)
     assert rk4["status"] != OK
     out = simulate_prescribed_modal(inputs)
