@@ -37,6 +37,20 @@ from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.output import substeps
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
+# Lanes of one vector loop: LLVM vectorises a loop of doubles 4 wide and 4 interleaved, so
+# it takes the vector path only from 16 iterations; cases run in a multiple of this.
+VECTOR_LANES = 16
+# From this many modes, VECTOR_LANES lanes (zeros after the modes) cost less than the scalar
+# loop over the modes alone (measured over 1200 steps: 36 us for 16 lanes, 37 us for 6
+# scalar modes, 75 us for 12).
+PAD_FROM = 7
+# Coefficients per lane and step length: cos, sin / omega, -omega sin, then the N_DATA
+# weights of the step data in eta(h) and the N_DATA in eta'(h).
+N_COEF = 3 + 2 * N_DATA
+# max |u (1 - u)^2| = max |u^2 (1 - u)| on [0, 1]: the largest weight of an end slope in a
+# cubic Hermite interpolant (whose value weights lie in [0, 1] and sum to 1).
+HERMITE_SLOPE_BOUND = 4.0 / 27.0
+
 
 @kernel
 def count_steps(t_nodes, dt):
@@ -156,19 +170,24 @@ def cubic_peak(x0, x1, m0, m1):
 
 
 @kernel
-def _outputs(out_rows, r, er, ei, dr, di, ct, st, g):
-    """Rotating-frame output row ``r`` and its time derivative: (v, w, v', w')."""
-    zr = 0.0
-    zi = 0.0
-    zdr = 0.0
-    zdi = 0.0
-    for k in range(er.shape[0]):
-        c = out_rows[r, k]
-        zr += c * er[k]
-        zi += c * ei[k]
-        # Z' - i gamma Z: the derivative of Z e^{-i theta} before the rotation
-        zdr += c * (dr[k] + g * ei[k])
-        zdi += c * (di[k] - g * er[k])
+def _step_peak(peak, x0, x1, m0, m1):
+    """``peak`` raised to the largest |p| of the step's cubic Hermite p (see cubic_peak).
+
+    |p| <= max(|x0|, |x1|) + HERMITE_SLOPE_BOUND (|m0| + |m1|) on the step, so the
+    critical points are only sought when that bound passes the peak so far.
+    """
+    top = max(abs(x0), abs(x1))
+    if top + HERMITE_SLOPE_BOUND * (abs(m0) + abs(m1)) <= peak:
+        return peak
+    return max(peak, top, cubic_peak(x0, x1, m0, m1))
+
+
+@kernel
+def _rotated(zr, zi, sr, si, ct, st, g):
+    """(v, w, v', w') of a row from Z = zr + i zi, its sums sr + i si against eta'."""
+    # Z' - i gamma Z: the derivative of Z e^{-i theta} before the rotation
+    zdr = sr + g * zi
+    zdi = si - g * zr
     return (
         zr * ct + zi * st,
         zi * ct - zr * st,
@@ -177,103 +196,132 @@ def _outputs(out_rows, r, er, ei, dr, di, ct, st, g):
     )
 
 
-@kernel
-def _observe(out_rows, n_peak, er, ei, dr, di, ct, st, g, h, prev, bound, peaks):
-    """Update the peaks of the first ``n_peak`` rows over the last step; returns a status.
+@kernel(inline=True)
+def _propagate(cf, data, s, state, n_lanes):
+    """One exact step of every lane: state <- propagator state + weights . step data.
 
-    ``prev[r]`` holds (v, w, v', w') of row r at the step's start and gets them at its end.
+    ``cf`` (N_COEF, n_lanes) holds the coefficients of the step's length. One flat loop
+    over the lanes, which LLVM vectorises (from VECTOR_LANES lanes on) as long as ``cf`` is
+    the same array over the loop around it (the caller keeps it so over runs of one step
+    length: a base that changes every step made the loop 3x slower); the step data are
+    loaded once into scalars.
     """
-    for r in range(n_peak):
-        v, w, vd, wd = _outputs(out_rows, r, er, ei, dr, di, ct, st, g)
-        if not (math.isfinite(v) and math.isfinite(w)):
-            return NONFINITE
-        if abs(v) > bound or abs(w) > bound:
-            return DIVERGED
-        pv = max(abs(v), cubic_peak(prev[r, 0], v, h * prev[r, 2], h * vd))
-        pw = max(abs(w), cubic_peak(prev[r, 1], w, h * prev[r, 3], h * wd))
-        if pv > peaks[2 * r]:
-            peaks[2 * r] = pv
-        if pw > peaks[2 * r + 1]:
-            peaks[2 * r + 1] = pw
-        prev[r, 0] = v
-        prev[r, 1] = w
-        prev[r, 2] = vd
-        prev[r, 3] = wd
-    return OK
+    a0 = data[s, 0, 0]
+    a1 = data[s, 0, 1]
+    a2 = data[s, 0, 2]
+    a3 = data[s, 0, 3]
+    a4 = data[s, 0, 4]
+    b0 = data[s, 1, 0]
+    b1 = data[s, 1, 1]
+    b2 = data[s, 1, 2]
+    b3 = data[s, 1, 3]
+    b4 = data[s, 1, 4]
+    for k in range(n_lanes):
+        c = cf[0, k]
+        sn = cf[1, k]
+        ms = cf[2, k]
+        er = state[0, k]
+        ei = state[1, k]
+        dr = state[2, k]
+        di = state[3, k]
+        fer = cf[3, k] * a0 + cf[4, k] * a1 + cf[5, k] * a2 + cf[6, k] * a3 + cf[7, k] * a4
+        fei = cf[3, k] * b0 + cf[4, k] * b1 + cf[5, k] * b2 + cf[6, k] * b3 + cf[7, k] * b4
+        fdr = cf[8, k] * a0 + cf[9, k] * a1 + cf[10, k] * a2 + cf[11, k] * a3 + cf[12, k] * a4
+        fdi = cf[8, k] * b0 + cf[9, k] * b1 + cf[10, k] * b2 + cf[11, k] * b3 + cf[12, k] * b4
+        state[0, k] = c * er + sn * dr + fer
+        state[1, k] = c * ei + sn * di + fei
+        state[2, k] = ms * er + c * dr + fdr
+        state[3, k] = ms * ei + c * di + fdi
 
 
-@kernel
-def _store(out_rows, er, ei, dr, di, ct, st, row, samples, states):
-    """samples[row] = (Re, Im) of each row of out_rows @ eta e^{-i theta}; states[row]."""
-    n = er.shape[0]
-    if samples.shape[0] > 0:
-        for r in range(out_rows.shape[0]):
-            zr = 0.0
-            zi = 0.0
-            for k in range(n):
-                zr += out_rows[r, k] * er[k]
-                zi += out_rows[r, k] * ei[k]
-            samples[row, 2 * r] = zr * ct + zi * st
-            samples[row, 2 * r + 1] = zi * ct - zr * st
-    if states.shape[0] > 0:
-        for k in range(n):
-            states[row, 0, k] = er[k]
-            states[row, 1, k] = ei[k]
-            states[row, 2, k] = dr[k]
-            states[row, 3, k] = di[k]
-
-
-@kernel
+@kernel(sums=True)
 def _solve_one(
-    n, out_rows, prop, w_eta, w_deta, h_unique, n_steps, hid, save, data, rot, gam,
+    n_modes, n_lanes, rows, coef, h_unique, n_steps, hid, save, data, rot, gam,
     n_peak, bound, samples, peaks, states,
 ):  # fmt: skip
-    """One case of ``n`` modes from rest over one forcing table; returns a status code."""
-    er = np.zeros(n)
-    ei = np.zeros(n)
-    dr = np.zeros(n)
-    di = np.zeros(n)
-    prev = np.zeros((n_peak, 4))
+    """One case from rest over one forcing table; returns a status code.
+
+    ``coef[j]`` holds the propagator and weights of step length j for n_lanes lanes: the
+    case's n_modes modes, then zero lanes (whose state stays exactly 0). After each step
+    the output rows are summed over the lanes (SIMD partial sums: SUM_OPTIONS) once for
+    both uses: the peaks and divergence of the first ``n_peak`` rows, and the samples.
+    The observation is written out here rather than in a helper: a helper taking the
+    arrays cost about 50 ns per step in reference counting, more than its work.
+    """
+    state = np.zeros((4, n_lanes))
+    prev = np.zeros((n_peak, 4))  # (v, w, v', w') of each watched row at the step's start
     peaks[:] = 0.0
-    if save[0] >= 0:
-        _store(out_rows, er, ei, dr, di, rot[0, 0], rot[0, 1], save[0], samples, states)
-    for s in range(n_steps):
-        j = hid[s]
-        check = 0.0
-        for k in range(n):
-            c = prop[j, 0, k]
-            sn = prop[j, 1, k]
-            ms = prop[j, 2, k]
-            fer = 0.0
-            fei = 0.0
-            fdr = 0.0
-            fdi = 0.0
-            for q in range(N_DATA):
-                fer += w_eta[j, q, k] * data[s, 0, q]
-                fei += w_eta[j, q, k] * data[s, 1, q]
-                fdr += w_deta[j, q, k] * data[s, 0, q]
-                fdi += w_deta[j, q, k] * data[s, 1, q]
-            ner = c * er[k] + sn * dr[k] + fer
-            nei = c * ei[k] + sn * di[k] + fei
-            ndr = ms * er[k] + c * dr[k] + fdr
-            ndi = ms * ei[k] + c * di[k] + fdi
-            er[k] = ner
-            ei[k] = nei
-            dr[k] = ndr
-            di[k] = ndi
-            check += ner + nei + ndr + ndi
-        if not math.isfinite(check):
-            return NONFINITE
-        ct = rot[s + 1, 0]
-        st = rot[s + 1, 1]
-        status = _observe(
-            out_rows, n_peak, er, ei, dr, di, ct, st, gam[s + 1], h_unique[j], prev, bound, peaks
-        )
-        if status != OK:
-            return status
-        if save[s + 1] >= 0:
-            _store(out_rows, er, ei, dr, di, ct, st, save[s + 1], samples, states)
+    n_rows = rows.shape[0]
+    has_samples = samples.shape[0] > 0
+    has_states = states.shape[0] > 0
+    if save[0] >= 0:  # from rest: every output is 0
+        if has_samples:
+            samples[save[0], :] = 0.0
+        if has_states:
+            states[save[0], :, :n_modes] = 0.0
+    start = 0
+    while start < n_steps:  # runs of one step length (see _propagate)
+        j = hid[start]
+        stop = start + 1
+        while stop < n_steps and hid[stop] == j:
+            stop += 1
+        cf = coef[j]
+        h = h_unique[j]
+        for s in range(start, stop):
+            _propagate(cf, data, s, state, n_lanes)
+            row = save[s + 1]
+            keep = row >= 0 and has_samples
+            ct = rot[s + 1, 0]
+            st = rot[s + 1, 1]
+            g = gam[s + 1]
+            for r in range(n_rows if keep else n_peak):
+                zr = 0.0
+                zi = 0.0
+                sr = 0.0
+                si = 0.0
+                for k in range(n_lanes):
+                    c = rows[r, k]
+                    zr += c * state[0, k]
+                    zi += c * state[1, k]
+                    sr += c * state[2, k]
+                    si += c * state[3, k]
+                v, w, vd, wd = _rotated(zr, zi, sr, si, ct, st, g)
+                if not (math.isfinite(v) and math.isfinite(w)):
+                    # every lane enters every row (0 * nan is nan): this sees any bad lane
+                    return NONFINITE
+                if r < n_peak:
+                    if abs(v) > bound or abs(w) > bound:
+                        return DIVERGED
+                    peaks[2 * r] = _step_peak(peaks[2 * r], prev[r, 0], v, h * prev[r, 2], h * vd)
+                    peaks[2 * r + 1] = _step_peak(
+                        peaks[2 * r + 1], prev[r, 1], w, h * prev[r, 3], h * wd
+                    )
+                    prev[r, 0] = v
+                    prev[r, 1] = w
+                    prev[r, 2] = vd
+                    prev[r, 3] = wd
+                if keep:
+                    samples[row, 2 * r] = v
+                    samples[row, 2 * r + 1] = w
+            if row >= 0 and has_states:
+                for q in range(4):
+                    for k in range(n_modes):
+                        states[row, q, k] = state[q, k]
+        start = stop
+    # a case watched nowhere (no peaks, no samples): a bad lane stays bad to the end
+    for q in range(4):
+        for k in range(n_lanes):
+            if not math.isfinite(state[q, k]):
+                return NONFINITE
     return OK
+
+
+@kernel
+def lanes_of(n):
+    """Vector lanes a case of ``n`` modes runs in (see VECTOR_LANES, PAD_FROM)."""
+    if n < PAD_FROM:
+        return n
+    return -(-n // VECTOR_LANES) * VECTOR_LANES
 
 
 @kernel
@@ -320,22 +368,30 @@ def modal_batch_solve(
         If not empty, Re eta, Im eta, Re eta', Im eta' at the sample times.
     """
     n = omega.shape[1]
-    max_h = h_unique.shape[1]
-    prop = np.empty((max_h, 3, n))
-    w_eta = np.empty((max_h, N_DATA, n))
-    w_deta = np.empty((max_h, N_DATA, n))
+    n_rows = out_rows.shape[1]
+    width = lanes_of(n)
+    most_h = 1  # step lengths of the longest table (h_unique is padded to n_nodes)
+    for p in range(n_h.shape[0]):
+        most_h = max(most_h, n_h[p])
+    coef = np.zeros((most_h, N_COEF, width))
+    rows = np.zeros((n_rows, width))
     A = np.empty(N_MOMENTS)
     B = np.empty(N_MOMENTS)
     for c in range(basis_of.shape[0]):
         b = basis_of[c]
         p = profile_of[c]
         nb = n_modes[b]
+        nl = lanes_of(nb)
         for j in range(n_h[p]):
             step_coefficients(
                 omega[b, :nb], phi_a[b, :nb], delta[c], h_unique[p, j],
-                prop[j, :, :nb], w_eta[j, :, :nb], w_deta[j, :, :nb], A, B,
+                coef[j, 0:3, :nb], coef[j, 3 : 3 + N_DATA, :nb],
+                coef[j, 3 + N_DATA :, :nb], A, B,
             )  # fmt: skip
+            coef[j, :, nb:nl] = 0.0  # lanes left by a case of more modes
+        rows[:, :nb] = out_rows[b, :, :nb]
+        rows[:, nb:nl] = 0.0
         status[c] = _solve_one(
-            nb, out_rows[b], prop, w_eta, w_deta, h_unique[p], n_steps[p], hid[p], save[p],
-            data[p], rot[p], gam[p], n_peak[c], bound, samples[c], peaks[c], states[c],
+            nb, nl, rows, coef, h_unique[p], n_steps[p], hid[p], save[p], data[p], rot[p],
+            gam[p], n_peak[c], bound, samples[c], peaks[c], states[c],
         )  # fmt: skip

@@ -9,7 +9,17 @@ from scipy.optimize import minimize_scalar
 
 from hubrod_sweep import fixed_axes, modal, scenes
 from hubrod_sweep.kernels import fixed_axes as step_rule
-from hubrod_sweep.kernels.modal_batch import cubic_peak, forcing_table
+from hubrod_sweep.kernels.modal_batch import (
+    HERMITE_SLOPE_BOUND,
+    N_COEF,
+    PAD_FROM,
+    VECTOR_LANES,
+    _solve_one,
+    _step_peak,
+    cubic_peak,
+    forcing_table,
+    lanes_of,
+)
 from tests.conftest import FIG05
 
 SUMMARIES = [f"{name}_max" for name in scenes.MONITORED]
@@ -153,3 +163,52 @@ def test_refined_peaks_are_continuous_maxima_at_long_steps():
         sampled = np.abs(coarse[name]).max()
         assert abs(sampled - ref[f"{name}_max"]) / ref[f"{name}_max"] > 1e-5
         assert coarse[f"{name}_max"] == pytest.approx(ref[f"{name}_max"], rel=1e-5)
+
+
+def test_the_slope_bound_never_skips_a_peak():
+    """_step_peak skips the critical points only where they cannot raise the peak."""
+    rng = np.random.default_rng(7)
+    skipped = 0
+    for _ in range(20000):
+        x0, x1, m0, m1 = rng.normal(size=4) * rng.choice([0.01, 1.0, 100.0], size=4)
+        peak = abs(rng.normal()) * 2.0
+        exact = max(peak, abs(x0), abs(x1), cubic_peak(x0, x1, m0, m1))
+        assert _step_peak(peak, x0, x1, m0, m1) == exact
+        top = max(abs(x0), abs(x1))
+        skipped += top + HERMITE_SLOPE_BOUND * (abs(m0) + abs(m1)) <= peak
+    assert skipped > 1000  # the shortcut is taken
+    # the bound is attained: u (1 - u)^2 at u = 1/3 (x0 = x1 = 0, m0 = 1, m1 = 0)
+    assert cubic_peak(0.0, 0.0, 1.0, 0.0) == pytest.approx(HERMITE_SLOPE_BOUND, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 7, 12])
+def test_zero_vector_lanes_change_nothing(n):
+    """A case run in VECTOR_LANES lanes (zeros after its modes) equals its scalar run."""
+    assert lanes_of(n) == (n if n < PAD_FROM else VECTOR_LANES)
+    basis = fixed_axes.galerkin_bases(np.array([0.5]), np.array([1.0]), n)[0]
+    grid = scenes.time_grid(60.0, 0.05, 0.05, breakpoints=(15.0, 30.0, 45.0))
+    steps = grid.nodes.size - 1
+    h_u, hid = np.zeros(grid.nodes.size), np.zeros(steps, np.int64)
+    save, data = np.zeros(steps + 1, np.int64), np.zeros((steps, 2, 5))
+    rot, gam = np.zeros((steps + 1, 2)), np.zeros(steps + 1)
+    forcing_table(grid.nodes, grid.save_rows, 0.05, 0.4, 15.0, h_u, hid, save, data, rot, gam)
+    runs = []
+    for lanes in (n, VECTOR_LANES):
+        coef = np.zeros((1, N_COEF, lanes))
+        step_rule.step_coefficients(
+            basis.omega, basis.phi_a, 0.1, h_u[0], coef[0, :3, :n], coef[0, 3:8, :n],
+            coef[0, 8:, :n], np.empty(5), np.empty(5),
+        )  # fmt: skip
+        rows = np.zeros((2, lanes))
+        rows[:, :n] = basis.out_rows
+        samples, peaks, states = np.zeros((grid.tau.size, 4)), np.zeros(4), np.zeros((0, 4, n))
+        status = _solve_one(
+            n, lanes, rows, coef, h_u, steps, hid, save, data, rot, gam, 2, 1e6,
+            samples, peaks, states,
+        )  # fmt: skip
+        runs.append((status, samples, peaks))
+    (s1, x1, p1), (s2, x2, p2) = runs
+    assert s1 == s2 == 0
+    assert np.abs(x1).max() > 1e-3  # a real response
+    assert np.abs(x1 - x2).max() <= 1e-13 * np.abs(x1).max()
+    assert p1 == pytest.approx(p2, rel=1e-13)
