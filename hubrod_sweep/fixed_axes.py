@@ -22,9 +22,8 @@ import numpy as np
 from hubrod_sweep import columns, modal, scenes
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
 from hubrod_sweep.kernels.bases import modal_decoupling, shape_values
-from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
-from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table, modal_batch_solve
-from hubrod_sweep.kernels.profiles import speed_samples
+from hubrod_sweep.kernels.modal_batch import modal_batch_solve
+from hubrod_sweep.kernels.profile_tables import profile_tables
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 
 # Output rows of a basis: tip and root moment (both monitored), in MONITORED order.
@@ -233,50 +232,18 @@ class ForcingTables:
     theta: np.ndarray  # (n_prof, n_save) hub angle at the samples
 
 
-def _profile_grid(T: float, t_end: float, save_dt: float, dt: float) -> scenes.TimeGrid:
-    """The time grid of the speed profile, whose breakpoints are T, 2T, 3T."""
-    return scenes.time_grid(t_end, save_dt, dt, breakpoints=(T, 2.0 * T, 3.0 * T))
-
-
 def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> ForcingTables:
     """Build the forcing tables of ``profiles``, each a tuple of PROFILE_KEYS values.
 
-    ``theta`` at the samples (only the modal coordinates and the state need it) is left
-    zero unless ``with_theta``.
+    One kernel call for the whole list (``kernels.profile_tables``). ``theta`` at the
+    samples (only the modal coordinates and the state need it) is left zero unless
+    ``with_theta``.
     """
-    grids = []
-    for _, T, t_end, save_dt, dt in profiles:
-        grid = _profile_grid(T, t_end, save_dt, dt)
-        grids.append((grid, count_steps(grid.nodes, dt)))
-    k = len(profiles)
-    steps = max(n for _, n in grids)
-    max_h = max(g.nodes.size for g, _ in grids)
-    n_save = max(g.tau.size for g, _ in grids)
-    t = ForcingTables(
-        n_steps=np.array([n for _, n in grids], dtype=np.int64),
-        n_h=np.zeros(k, dtype=np.int64),
-        h_unique=np.zeros((k, max_h)),
-        hid=np.zeros((k, steps), dtype=np.int64),
-        save=np.full((k, steps + 1), -1, dtype=np.int64),
-        data=np.zeros((k, steps, 2, N_DATA)),
-        rot=np.zeros((k, steps + 1, 2)),
-        gam=np.zeros((k, steps + 1)),
-        tau=np.full((k, n_save), np.nan),
-        gamma=np.full((k, n_save), np.nan),
-        gamma_dot=np.full((k, n_save), np.nan),
-        theta=np.zeros((k, n_save)),
+    columns_of = np.array(profiles, dtype=float).reshape(-1, len(PROFILE_KEYS)).T
+    gamma0, T, t_end, save_dt, dt = (np.ascontiguousarray(c) for c in columns_of)
+    return ForcingTables(
+        *profile_tables(gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE, with_theta)
     )
-    for p, ((gamma0, T, _, _, dt), (grid, _)) in enumerate(zip(profiles, grids, strict=True)):
-        t.n_h[p] = forcing_table(
-            grid.nodes, grid.save_rows, dt, gamma0, T,
-            t.h_unique[p], t.hid[p], t.save[p], t.data[p], t.rot[p], t.gam[p],
-        )  # fmt: skip
-        own = grid.tau.size  # a profile with fewer samples than the longest: NaN after
-        t.tau[p, :own] = grid.tau
-        speed_samples(grid.tau, gamma0, T, t.gamma[p, :own], t.gamma_dot[p, :own])
-        if with_theta:
-            profile_samples(grid.tau, gamma0, T, np.empty(own), t.theta[p, :own])
-    return t
 
 
 def run_batch(
