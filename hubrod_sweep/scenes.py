@@ -25,6 +25,7 @@ from hubrod_sweep.kernels.newmark import (
 )
 from hubrod_sweep.kernels.profiles import speed_samples
 from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve, rk4_solve_decoupled
+from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
 from hubrod_sweep.kernels.time_nodes import time_nodes
 
 # |tip deflection| / L (or |root moment| L / EI) beyond which a run counts as diverged.
@@ -245,6 +246,25 @@ def _integrate_decoupled(inputs, model, prm, grid, probe):
     return int(status), samples, peaks
 
 
+def _integrate_torque_decoupled(inputs, model, prm, grid, probe):
+    """The torque scene by RK4 in modal coordinates (``rk4_torque``).
+
+    As ``_integrate_decoupled``: hub and rod start from rest (zero in either coordinates),
+    one eigen-solve serves the stability check and the change of variables, and ``probe``
+    (rows on the physical state) is carried over to the modal one, so the outputs, the full
+    state included, are the physical ones.
+    """
+    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
+    dt = step_size("torque", inputs, model, omega_max_of(w2))
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(MONITORED))
+    status = rk4_solve_torque_decoupled(
+        prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes, grid.save_rows, dt,
+        torque_modal_probe(probe, phi), len(MONITORED), DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return int(status), samples, peaks
+
+
 # Fixed-step integrators over the (q, q') form, by method name: (common args, out arrays).
 STEPPERS = {
     "rk4": lambda args, samples, peaks: rk4_solve(*args, samples, peaks),
@@ -335,7 +355,8 @@ def simulate_torque(
     """One case of the torque scene: hub and rod from rest, torque of eq. (28).
 
     Returns the outputs of ``simulate_prescribed`` plus theta (n_save,); gamma is computed;
-    ``state`` is y = (theta, c, e, gamma, c', e'), shape (n_save, 4N + 2).
+    ``state`` is y = (theta, c, e, gamma, c', e'), shape (n_save, 4N + 2). RK4 runs in modal
+    coordinates (``_integrate_torque_decoupled``), Newmark on the coupled form.
     """
     model = model or build_model(inputs)
     n = model.n
@@ -358,9 +379,12 @@ def simulate_torque(
     hub[0, 0] = 1.0  # theta
     hub[1, nq] = 1.0  # gamma
     probe = np.vstack([probe, hub] + ([np.eye(2 * nq)] if full_state else []))
-    status, samples, peaks = _integrate(
-        layout.TORQUE, inputs, model, prm, np.zeros(2 * nq), grid, probe
-    )
+    if inputs.get("method", "rk4") == "rk4":
+        status, samples, peaks = _integrate_torque_decoupled(inputs, model, prm, grid, probe)
+    else:
+        status, samples, peaks = _integrate(
+            layout.TORQUE, inputs, model, prm, np.zeros(2 * nq), grid, probe
+        )
     out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
     out["tau"] = grid.tau
     return flag_linear_limit(out)
