@@ -32,7 +32,8 @@ from scipy.integrate import solve_ivp
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import modal_decoupling
-from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve, rk4_solve_decoupled
+from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve_decoupled
+from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
 
 TWO_PI = 2.0 * math.pi
 # Sample spacing of every case (the paper's figures).
@@ -268,41 +269,38 @@ def run_engine(case: Case, method: str, dt: float) -> dict:
 def kernel_call(case: Case, dt: float):
     """A closure running the scene's RK4 kernel alone on arguments built once.
 
-    No per-case set-up is timed. The prescribed scene's kernel is ``rk4_solve_decoupled``
-    (in modal coordinates, as ``scenes.simulate`` runs it), the torque scene's
-    ``rk4_solve``.
+    No per-case set-up is timed. Both scenes' kernels run in modal coordinates, as
+    ``scenes.simulate`` runs them: ``rk4_solve_decoupled`` (prescribed) and
+    ``rk4_torque.rk4_solve_torque_decoupled`` (torque).
     """
     inputs = engine_inputs(case, "rk4", dt)
     model = scenes.build_model(inputs)
-    n = model.n
     if case.scene == "prescribed":
         return _decoupled_call(inputs, model, dt)
-    A, b = model.derived()
+    return _torque_call(inputs, model, dt)
+
+
+def _torque_call(inputs: dict, model, dt: float):
+    """``kernel_call`` of the torque scene: rk4_solve_torque_decoupled on a prepared basis."""
+    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
+    n = model.n
     prm = np.zeros(layout.N_PARAMS)
-    prm[layout.P_T], prm[layout.P_DELTA] = inputs["T"], inputs["delta"]
-    T = inputs["T"]
-    if case.scene == "prescribed":
-        sid, nq, offset = layout.PRESCRIBED, 2 * n, 0
-        prm[layout.P_AMP] = inputs["gamma0"]
-        breaks = (T, 2 * T, 3 * T)
-    else:
-        sid, nq, offset = layout.TORQUE, 2 * n + 1, 1
-        prm[layout.P_AMP] = inputs["E0"]
-        prm[layout.P_JEFF] = scenes.torque_j_eff(
-            model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
-        )
-        breaks = (T,)
-    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, breaks)
-    probe = scenes.probes(model, offset, nq, False)
+    prm[layout.P_AMP], prm[layout.P_T] = inputs["E0"], inputs["T"]
+    prm[layout.P_DELTA] = inputs["delta"]
+    prm[layout.P_JEFF] = scenes.torque_j_eff(
+        model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
+    )
+    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, (inputs["T"],))
+    probe = torque_modal_probe(scenes.probes(model, 1, 2 * n + 1, False), phi)
     n_mon = len(scenes.MONITORED)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(n_mon)
-    y0 = np.zeros(2 * nq)
+    y0 = np.zeros(probe.shape[1])
 
     def call():
-        rk4_solve(
-            sid, prm, model.M, A, model.a, b, y0, grid.nodes, grid.save_rows, dt, probe,
-            n_mon, scenes.DIVERGENCE_BOUND, samples, peaks,
+        rk4_solve_torque_decoupled(
+            prm, w2, phi_a, y0, grid.nodes, grid.save_rows, dt, probe, n_mon,
+            scenes.DIVERGENCE_BOUND, samples, peaks,
         )  # fmt: skip
         return samples
 

@@ -14,10 +14,9 @@ Run on demand from the repository root:
 - Peak: one core's double-precision rate, estimated by a numpy matmul (OpenBLAS, one
   thread: the OMP/OPENBLAS/MKL thread counts are set to 1 in a subprocess).
 - Where the time goes: the step is split into the kernels it runs (2 profile
-  evaluations, the monitoring and, for the torque scene's coupled kernel, 4 right-hand
-  sides in a dependent chain and the stage vector operations), each timed alone in a
-  loop, next to the measured whole step; the prescribed scene's mode loop (modal
-  coordinates, ``rk4_solve_decoupled``) is what the measured step leaves.
+  evaluations and the monitoring), each timed alone in a loop, next to the measured whole
+  step; the mode loops (both scenes run in modal coordinates: ``rk4_solve_decoupled``,
+  ``rk4_torque.rk4_solve_torque_decoupled``) are what the measured step leaves.
 """
 
 from __future__ import annotations
@@ -37,7 +36,6 @@ import precision_common as pc
 from hubrod_sweep import scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.output import observe_support, row_support
-from hubrod_sweep.kernels.rhs import prescribed_rates, torque_rates
 from hubrod_sweep.kernels.rk4 import forcing
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -63,6 +61,12 @@ PROFILE_FLOPS = 12
 # Decoupled prescribed RK4: operations per mode and step, and per step besides the modes.
 MODE_FLOPS = 108
 STEP_FLOPS = 6
+# Decoupled torque RK4, per mode and step: stage 1 22 (Rx 6, Rs 5, the hub sums 6 + 5),
+# stages 2-4 35 each (the previous stage's Euler terms 5, the stage state 8, then as stage
+# 1), stage 4's Euler terms and the update 29: 156; per step 42 (gamma, 2 gamma, gamma^2
+# and gamma' at four stages, the theta and gamma updates).
+TORQUE_MODE_FLOPS = 156
+TORQUE_STEP_FLOPS = 42
 # Monitored outputs (tip_v, tip_w, root_mv, root_mw): each a dot product over N entries.
 N_MONITORED = 4
 
@@ -84,38 +88,24 @@ def flops_per_step(scene: str, n: int) -> dict:
     omega^2 - gamma^2 and two accelerations of 7), stages 2-4 8 for the stage state plus
     14 (+1 where gamma changes), the update 6 per entry (24), delta phi_a 1: 108; per step
     6 for 2 gamma and gamma^2 at three times.
-    torque (``rk4_solve`` on ``rhs.torque_rates``): 4 N^2 (A c, A e) + 8 N^2 (M c, M e,
-    M c', M e'), 10 + 13 + 6 per row (free-rod rates, hub coupling, gamma' correction), 8
-    scalars per right-hand side; 3 stage states y + c k (2 per entry), the update
-    y + h/6 (k1 + 2 (k2 + k3) + k4) (6 per entry).
+    torque (``rk4_solve_torque_decoupled``, modal coordinates): TORQUE_MODE_FLOPS per mode,
+    TORQUE_STEP_FLOPS per step (see the constants).
     Both: monitoring 4 dot products over N entries (2 per entry), two profile evaluations.
     """
-    if scene == "prescribed":
-        parts = {
-            "modes (4 stages and update)": MODE_FLOPS * n + STEP_FLOPS,
-            "monitoring": N_MONITORED * 2 * n,
-            "profile (2, besides sin/cos)": 2 * PROFILE_FLOPS,
-        }
-        return {
-            "parts": parts,
-            "total": sum(parts.values()),
-            "transcendentals": 4,
-            "state_size": 4 * n,
-        }
-    ny = 4 * n + 2
-    rates = 12 * n * n + 29 * n + 8
+    prescribed = scene == "prescribed"
+    per_mode, per_step = (
+        (MODE_FLOPS, STEP_FLOPS) if prescribed else (TORQUE_MODE_FLOPS, TORQUE_STEP_FLOPS)
+    )
     parts = {
-        "right-hand sides (4)": 4 * rates,
-        "stage states (3)": 3 * 2 * ny,
-        "update": 6 * ny,
+        "modes (4 stages and update)": per_mode * n + per_step,
         "monitoring": N_MONITORED * 2 * n,
         "profile (2, besides sin/cos)": 2 * PROFILE_FLOPS,
     }
     return {
         "parts": parts,
         "total": sum(parts.values()),
-        "transcendentals": 2,
-        "state_size": ny,
+        "transcendentals": 4 if prescribed else 2,
+        "state_size": 4 * n if prescribed else 4 * n + 2,
     }
 
 
@@ -137,19 +127,6 @@ def machine_peak(order: int) -> float:
 
 
 @numba.njit(error_model="numpy")
-def _rates_loop(scene, steps, z, prm, M, A, a, b, k):
-    nq = z.shape[0] // 2
-    for _ in range(steps):
-        for _stage in range(4):
-            if scene == layout.PRESCRIBED:
-                prescribed_rates(0.2, 0.01, prm[2], z, 0, z, nq, A, b, k, nq)
-            else:
-                torque_rates(0.1, prm[2], prm[3], z, 0, z, nq, M, A, a, b, k, nq)
-            z[nq] = 1e-3 + 1e-9 * k[nq]
-    return k[nq]
-
-
-@numba.njit(error_model="numpy")
 def _forcing_loop(scene, steps, t0, h, prm):
     s = 0.0
     for i in range(steps):
@@ -157,20 +134,6 @@ def _forcing_loop(scene, steps, t0, h, prm):
         f_end = forcing(scene, t0 + (i + 1) * h, prm)
         s += f_mid[0] + f_end[1]
     return s
-
-
-@numba.njit(error_model="numpy")
-def _vector_loop(steps, h, y, k, z):
-    ny = y.shape[0]
-    for _ in range(steps):
-        for stage in range(1, 4):
-            c = h if stage == 3 else 0.5 * h
-            for i in range(ny):
-                z[i] = y[i] + c * k[(stage - 1) * ny + i]
-            y[0] = 1e-9 * z[1]
-        for i in range(ny):
-            y[i] = y[i] + h / 6.0 * (k[i] + 2.0 * (k[ny + i] + k[2 * ny + i]) + k[3 * ny + i])
-    return y[0]
 
 
 @numba.njit(error_model="numpy")
@@ -197,7 +160,6 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
     """ns per step of the whole kernel and of each of its parts timed alone."""
     model = scenes.build_model(case.inputs)
     n = model.n
-    A, b = model.derived()
     prescribed = case.scene == "prescribed"
     sid = layout.PRESCRIBED if prescribed else layout.TORQUE
     prm = np.zeros(layout.N_PARAMS)
@@ -211,7 +173,6 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
     ny = 2 * nq
     rng = np.random.default_rng(0)
     z = 1e-3 * rng.random(ny)
-    k = 1e-3 * rng.random(4 * ny)
     probe = scenes.probes(model, 0 if prescribed else 1, nq, False)
     lo, hi = row_support(probe)
     peaks = np.zeros(N_MONITORED)
@@ -222,13 +183,6 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
             lambda: _observe_loop(steps, probe, N_MONITORED, lo, hi, z.copy(), peaks), repeats
         ),
     }
-    if not prescribed:  # the coupled kernel's right-hand sides and stage vectors
-        parts["right-hand sides (4)"] = best_of(
-            lambda: _rates_loop(sid, steps, z, prm, model.M, A, model.a, b, k.copy()), repeats
-        )
-        parts["stage vectors"] = best_of(
-            lambda: _vector_loop(steps, dt, z.copy(), k, z.copy()), repeats
-        )
     parts_ns = {key: 1e9 * sec / steps for key, sec in parts.items()}
     whole = best_of(pc.kernel_call(case, dt), repeats)
     n_steps = pc.engine_steps(case, dt)
@@ -239,8 +193,8 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
         "steps": n_steps,
         "kernel_seconds": whole,
     }
-    if prescribed:  # the mode loop is one block of code: its time is what the rest leaves
-        out["modes_by_difference_ns"] = out["measured_step_ns"] - out["sum_of_parts_ns"]
+    # the mode loops are one block of code: their time is what the rest leaves
+    out["modes_by_difference_ns"] = out["measured_step_ns"] - out["sum_of_parts_ns"]
     return out
 
 
