@@ -229,38 +229,30 @@ def _integrate(scene_id, inputs, model, prm, y0, grid, probe):
     return int(status), samples, peaks
 
 
-def _integrate_decoupled(inputs, model, prm, grid, probe):
-    """The prescribed scene by RK4 in modal coordinates (``rk4.rk4_solve_decoupled``).
+# RK4 in the rod's M-orthonormal modal coordinates, by scene: (kernel, the map of output
+# rows on the physical state to rows on the modal one).
+DECOUPLED_RK4 = {
+    "prescribed": (rk4_solve_decoupled, modal_probe),
+    "torque": (rk4_solve_torque_decoupled, torque_modal_probe),
+}
 
-    The rod starts from rest, which is zero in either coordinates. One eigen-solve serves
-    the stability check and the change of variables.
+
+def _integrate_decoupled(scene, inputs, model, prm, grid, probe):
+    """RK4 in modal coordinates (``rk4.rk4_solve_decoupled``, ``rk4_torque``).
+
+    The rod (and hub) start from rest, which is zero in either coordinates. One eigen-solve
+    serves the stability check and the change of variables; ``probe`` (rows on the physical
+    state) is carried over to the modal one, so every output, the full state included, is
+    the physical one.
     """
+    solve, to_modal = DECOUPLED_RK4[scene]
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
-    dt = step_size("prescribed", inputs, model, omega_max_of(w2))
+    dt = step_size(scene, inputs, model, omega_max_of(w2))
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(MONITORED))
-    status = rk4_solve_decoupled(
+    status = solve(
         prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes, grid.save_rows, dt,
-        modal_probe(probe, phi), len(MONITORED), DIVERGENCE_BOUND, samples, peaks,
-    )  # fmt: skip
-    return int(status), samples, peaks
-
-
-def _integrate_torque_decoupled(inputs, model, prm, grid, probe):
-    """The torque scene by RK4 in modal coordinates (``rk4_torque``).
-
-    As ``_integrate_decoupled``: hub and rod start from rest (zero in either coordinates),
-    one eigen-solve serves the stability check and the change of variables, and ``probe``
-    (rows on the physical state) is carried over to the modal one, so the outputs, the full
-    state included, are the physical ones.
-    """
-    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
-    dt = step_size("torque", inputs, model, omega_max_of(w2))
-    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(MONITORED))
-    status = rk4_solve_torque_decoupled(
-        prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes, grid.save_rows, dt,
-        torque_modal_probe(probe, phi), len(MONITORED), DIVERGENCE_BOUND, samples, peaks,
+        to_modal(probe, phi), len(MONITORED), DIVERGENCE_BOUND, samples, peaks,
     )  # fmt: skip
     return int(status), samples, peaks
 
@@ -330,7 +322,7 @@ def _prescribed_stepped(inputs, with_modal, full_state, model):
     if full_state:
         probe = np.vstack([probe, np.eye(4 * n)])
     if inputs.get("method", "rk4") == "rk4":
-        status, samples, peaks = _integrate_decoupled(inputs, model, prm, grid, probe)
+        status, samples, peaks = _integrate_decoupled("prescribed", inputs, model, prm, grid, probe)
     else:
         status, samples, peaks = _integrate(
             layout.PRESCRIBED, inputs, model, prm, np.zeros(4 * n), grid, probe
@@ -356,7 +348,7 @@ def simulate_torque(
 
     Returns the outputs of ``simulate_prescribed`` plus theta (n_save,); gamma is computed;
     ``state`` is y = (theta, c, e, gamma, c', e'), shape (n_save, 4N + 2). RK4 runs in modal
-    coordinates (``_integrate_torque_decoupled``), Newmark on the coupled form.
+    coordinates (``_integrate_decoupled``), Newmark on the coupled form.
     """
     model = model or build_model(inputs)
     n = model.n
@@ -380,7 +372,7 @@ def simulate_torque(
     hub[1, nq] = 1.0  # gamma
     probe = np.vstack([probe, hub] + ([np.eye(2 * nq)] if full_state else []))
     if inputs.get("method", "rk4") == "rk4":
-        status, samples, peaks = _integrate_torque_decoupled(inputs, model, prm, grid, probe)
+        status, samples, peaks = _integrate_decoupled("torque", inputs, model, prm, grid, probe)
     else:
         status, samples, peaks = _integrate(
             layout.TORQUE, inputs, model, prm, np.zeros(2 * nq), grid, probe

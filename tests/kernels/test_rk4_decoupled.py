@@ -29,7 +29,7 @@ SERIES = ("tip_v", "tip_w", "root_mv", "root_mw", "c", "e", "state")
 W1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]  # first frequency of the Fig. 5 rod
 
 
-def coupled_integrate(inputs, model, prm, grid, probe):
+def coupled_integrate(scene, inputs, model, prm, grid, probe):
     """What ``scenes._integrate_decoupled`` returns, by the coupled kernel ``rk4_solve``."""
     y0 = np.zeros(probe.shape[1])
     return scenes._integrate(layout.PRESCRIBED, inputs, model, prm, y0, grid, probe)
@@ -93,7 +93,7 @@ def test_substeps_are_those_of_the_coupled_path(fig05, monkeypatch):
         seen.append(args[6])  # dt
         return rk4_solve_decoupled(*args)
 
-    monkeypatch.setattr(scenes, "rk4_solve_decoupled", spy)
+    monkeypatch.setitem(scenes.DECOUPLED_RK4, "prescribed", (spy, modal_probe))
     new, old = both_paths(fig05, monkeypatch)
     assert_same(new, old)
     # the step is SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)

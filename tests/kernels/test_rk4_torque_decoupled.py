@@ -30,8 +30,8 @@ SERIES = ("tip_v", "tip_w", "root_mv", "root_mw", "theta", "gamma", "c", "e")
 STATE_BLOCKS = ("theta", "c", "e", "gamma", "c'", "e'")
 
 
-def coupled_integrate(inputs, model, prm, grid, probe):
-    """What ``scenes._integrate_torque_decoupled`` returns, by the coupled ``rk4_solve``."""
+def coupled_integrate(scene, inputs, model, prm, grid, probe):
+    """What ``scenes._integrate_decoupled`` returns, by the coupled ``rk4_solve``."""
     y0 = np.zeros(probe.shape[1])
     return scenes._integrate(layout.TORQUE, inputs, model, prm, y0, grid, probe)
 
@@ -41,7 +41,7 @@ def both_paths(inputs, monkeypatch, **options):
     options = {"with_modal": True, "full_state": True, **options}
     new = scenes.simulate("torque", inputs, **options)
     with monkeypatch.context() as patch:
-        patch.setattr(scenes, "_integrate_torque_decoupled", coupled_integrate)
+        patch.setattr(scenes, "_integrate_decoupled", coupled_integrate)
         old = scenes.simulate("torque", inputs, **options)
     return new, old
 
@@ -129,7 +129,7 @@ def test_substeps_are_those_of_the_coupled_path(fig08, monkeypatch):
         seen.append(args[6])  # dt
         return rk4_solve_torque_decoupled(*args)
 
-    monkeypatch.setattr(scenes, "rk4_solve_torque_decoupled", spy)
+    monkeypatch.setitem(scenes.DECOUPLED_RK4, "torque", (spy, torque_modal_probe))
     new, old = both_paths(fig08, monkeypatch)
     assert_same(new, old, 12)
     # SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)
@@ -153,7 +153,7 @@ def test_newmark_stays_on_the_coupled_kernel(fig08, monkeypatch):
         calls.append(args)
         return rk4_solve_torque_decoupled(*args)
 
-    monkeypatch.setattr(scenes, "rk4_solve_torque_decoupled", spy)
+    monkeypatch.setitem(scenes.DECOUPLED_RK4, "torque", (spy, torque_modal_probe))
     fig08["t_end"] = 5.0
     scenes.simulate("torque", {**fig08, "method": "newmark"})
     assert not calls
