@@ -41,9 +41,13 @@ from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 # it takes the vector path only from 16 iterations; cases run in a multiple of this.
 VECTOR_LANES = 16
 # From this many modes, VECTOR_LANES lanes (zeros after the modes) cost less than the scalar
-# loop over the modes alone (measured over 1200 steps: 36 us for 16 lanes, 37 us for 6
-# scalar modes, 75 us for 12).
+# loop over the modes alone (Fig. 5, 1200 steps, whole kernel: 6 modes 68 us scalar, 65 us
+# in 16 lanes; 7: 72 / 68; 8: 79 / 65; 12: 99 / 66).
 PAD_FROM = 7
+# Past one block, LLVM vectorises most of a remainder itself: it is padded to a whole block
+# only from this many modes (measured: 18, 20, 24 modes 81, 78, 86 us against 100 us in 32
+# lanes; 26 and 28 even; 30 modes 108 against 101; 44 modes 128 against 123 in 48).
+PAD_TAIL_FROM = 12
 # Coefficients per lane and step length: cos, sin / omega, -omega sin, then the N_DATA
 # weights of the step data in eta(h) and the N_DATA in eta'(h).
 N_COEF = 3 + 2 * N_DATA
@@ -318,10 +322,13 @@ def _solve_one(
 
 @kernel
 def lanes_of(n):
-    """Vector lanes a case of ``n`` modes runs in (see VECTOR_LANES, PAD_FROM)."""
+    """Vector lanes a case of ``n`` modes runs in (see VECTOR_LANES, PAD_FROM, PAD_TAIL_FROM)."""
     if n < PAD_FROM:
         return n
-    return -(-n // VECTOR_LANES) * VECTOR_LANES
+    if n <= VECTOR_LANES:
+        return VECTOR_LANES
+    tail = n % VECTOR_LANES
+    return n if tail < PAD_TAIL_FROM else n + VECTOR_LANES - tail
 
 
 @kernel

@@ -12,7 +12,6 @@ from hubrod_sweep.kernels import fixed_axes as step_rule
 from hubrod_sweep.kernels.modal_batch import (
     HERMITE_SLOPE_BOUND,
     N_COEF,
-    PAD_FROM,
     VECTOR_LANES,
     _solve_one,
     _step_peak,
@@ -181,10 +180,10 @@ def test_the_slope_bound_never_skips_a_peak():
     assert cubic_peak(0.0, 0.0, 1.0, 0.0) == pytest.approx(HERMITE_SLOPE_BOUND, rel=1e-12)
 
 
-@pytest.mark.parametrize("n", [3, 7, 12])
-def test_zero_vector_lanes_change_nothing(n):
-    """A case run in VECTOR_LANES lanes (zeros after its modes) equals its scalar run."""
-    assert lanes_of(n) == (n if n < PAD_FROM else VECTOR_LANES)
+@pytest.mark.parametrize("n, chosen", [(3, 3), (7, 16), (12, 16), (20, 20), (30, 32)])
+def test_zero_vector_lanes_change_nothing(n, chosen):
+    """A case run in padded lanes (zeros after its modes) equals its run in n lanes."""
+    assert lanes_of(n) == chosen
     basis = fixed_axes.galerkin_bases(np.array([0.5]), np.array([1.0]), n)[0]
     grid = scenes.time_grid(60.0, 0.05, 0.05, breakpoints=(15.0, 30.0, 45.0))
     steps = grid.nodes.size - 1
@@ -193,7 +192,7 @@ def test_zero_vector_lanes_change_nothing(n):
     rot, gam = np.zeros((steps + 1, 2)), np.zeros(steps + 1)
     forcing_table(grid.nodes, grid.save_rows, 0.05, 0.4, 15.0, h_u, hid, save, data, rot, gam)
     runs = []
-    for lanes in (n, VECTOR_LANES):
+    for lanes in (n, -(-n // VECTOR_LANES) * VECTOR_LANES):  # unpadded, padded to a block
         coef = np.zeros((1, N_COEF, lanes))
         step_rule.step_coefficients(
             basis.omega, basis.phi_a, 0.1, h_u[0], coef[0, :3, :n], coef[0, 3:8, :n],
