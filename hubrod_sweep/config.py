@@ -9,12 +9,10 @@ wrong.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import itertools
 import math
 import numbers
 import os
-import re
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -23,148 +21,49 @@ from typing import Any
 
 import numpy as np
 
-SCENES = ("prescribed", "torque", "modes")
-MODELS = ("galerkin", "liu", "exact")
-#: Structural models each scene can use ("exact": the two-segment frequency equation).
-SCENE_MODELS: dict[str, tuple[str, ...]] = {
-    "prescribed": ("galerkin", "liu"),
-    "torque": ("galerkin",),
-    "modes": ("galerkin", "liu", "exact"),
-}
-STORES = ("full", "summary")
-METHODS = ("rk4", "newmark", "modal")
-#: Time integration methods each time-stepped scene can use ("modal": exact propagation of
-#: the fixed-axes oscillators, prescribed scene only).
-SCENE_METHODS: dict[str, tuple[str, ...]] = {
-    "prescribed": ("rk4", "newmark", "modal"),
-    "torque": ("rk4", "newmark"),
-    "modes": METHODS,
-}
+from hubrod_sweep.si_units import SI_TIMES, system_from_si, times_from_si
+from hubrod_sweep.vocabulary import (
+    FIELDS,
+    INPUT_UNITS_AND_NAMES,
+    METHODS,
+    MODELS,
+    OVERRIDABLE,
+    SCENE_INPUTS,
+    SCENE_METHODS,
+    SCENE_MODELS,
+    SCENES,
+    SECTIONS,
+    SET_BY_PHYSICAL,
+    SPECS,
+    STORES,
+    SWEEPABLE,
+    TIME_KEYS,
+    ConfigError,
+    check_keys,
+    coerce,
+    sub_table,
+    suggest,
+)
 
-_TIME_INPUTS = ("t_end", "dt", "save_dt", "method", "tolerance")
-_TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
-#: Inputs each scene uses, by bare name; only these may be swept or overridden.
-SCENE_INPUTS: dict[str, tuple[str, ...]] = {
-    "prescribed": ("alpha", "beta", "delta", "N", "gamma0", "T", *_TIME_INPUTS, "model"),
-    "torque": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", *_TORQUE_REST),
-    "modes": ("alpha", "beta", "N", "gamma", "count", "model"),
-}
-
-#: Units and long name of every sweepable input, by bare name.
-INPUT_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
-    "alpha": ("1", "mass ratio m/(rho A L)"),
-    "beta": ("1", "mass position ratio b/L"),
-    "delta": ("1", "hub radius ratio r0/L"),
-    "eta_h": ("1", "hub inertia ratio J_H/(rho A L^3)"),
-    "eta_1": ("1", "cross-section rotary inertia ratio (d/L)^2/8"),
-    "d_over_l": ("1", "slenderness ratio d/L"),
-    "N": ("1", "number of modes per direction"),
-    "gamma0": ("1", "steady speed ratio of the profile"),
-    "T": ("1", "duration of one phase (dimensionless time)"),
-    "E0": ("1", "dimensionless torque amplitude"),
-    "gamma": ("1", "steady speed ratio"),
-    "count": ("1", "number of rotating-frame frequencies reported"),
-    "t_end": ("1", "end of the run (dimensionless time)"),
-    "dt": ("1", "time step (dimensionless time)"),
-    "save_dt": ("1", "spacing of stored samples (dimensionless time)"),
-    "method": ("", "time integration method"),
-    "model": ("", "structural model"),
-    "tolerance": ("1", "target relative tip error (N and dt chosen per case)"),
-}
-
-SWEEPABLE: tuple[str, ...] = tuple(INPUT_UNITS_AND_NAMES)
-OVERRIDABLE: tuple[str, ...] = (*SWEEPABLE, "output", "name", "store", "shortcuts")
-
-_NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
-_PHYS_DIMLESS = ("alpha", "delta", "eta_h", "eta_1", "d_over_l")
-_TIME_KEYS = ("t_end", "dt", "save_dt")
-
-
-def _ge(lo: float) -> tuple[Callable[[Any], bool], str]:
-    return (lambda x: x >= lo), f"must be >= {lo}"
-
-
-def _gt(lo: float) -> tuple[Callable[[Any], bool], str]:
-    return (lambda x: x > lo), f"must be > {lo}"
-
-
-def _one_of(choices: tuple[str, ...], what: str) -> tuple[Callable[[Any], bool], str]:
-    return (lambda s: s in choices), f"unknown {what}; valid: {', '.join(map(repr, choices))}"
-
-
-_ANY: tuple[None, str] = (None, "")
-# bare name -> (kind, test, problem when the test fails)
-_SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
-    "alpha": ("float", *_ge(0)),
-    "beta": ("float", lambda x: 0 <= x <= 1, "must be in [0, 1]"),
-    "delta": ("float", *_ge(0)),
-    "eta_h": ("float", *_gt(0)),
-    "eta_1": ("float", *_ge(0)),
-    "d_over_l": ("float", *_ge(0)),
-    "N": ("int", lambda x: 1 <= x <= 200, "must be in [1, 200]"),
-    "gamma0": ("float", *_ANY),
-    "T": ("float", *_gt(0)),
-    "E0": ("float", *_ANY),
-    "gamma": ("float", *_ge(0)),
-    "count": ("int", *_ge(1)),
-    "t_end": ("float", *_gt(0)),
-    "dt": ("float", *_gt(0)),
-    "save_dt": ("float", *_gt(0)),
-    "method": ("str", *_one_of(METHODS, "method")),
-    "model": ("str", *_one_of(MODELS, "model")),
-    "tolerance": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
-    "store": ("str", *_one_of(STORES, "store")),
-    "substep": ("bool", *_ANY),
-    "shortcuts": ("bool", *_ANY),
-    "scene": ("str", *_one_of(SCENES, "scene")),
-    "name": ("str", _NAME_RE.fullmatch, "must be non-empty and use only A-Z a-z 0-9 _ . -"),
-    "output": ("str", bool, "must not be empty"),
-}
-_PHYS_SPECS = {k: ("float", *_gt(0)) for k in ("m", "L", "d", "E", "rho", "J_H")}
-_PHYS_SPECS["r0"] = ("float", *_ge(0))
-_PHYS_SPECS["b"] = ("float", *_ge(0))
-_PHYS_ORDER = ("m", "L", "d", "E", "rho", "r0", "J_H", "b")
-
-_SECTIONS: dict[str, tuple[str, ...]] = {
-    "study": ("name", "scene", "output", "model", "store", "shortcuts"),
-    "system": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", "N", "physical"),
-    "motion": ("gamma0", "T", "physical"),
-    "torque": ("E0", "T"),
-    "modes": ("gamma", "count"),
-    "time": ("t_end", "dt", "method", "save_dt", "substep", "tolerance", "physical"),
-    "sweep": (),
-}
-# bare name -> (Study attribute, field); "T" depends on the scene
-_FIELDS = {n: (s, n) for s, ks in _SECTIONS.items() for n in ks if s != "sweep"}
-_FIELDS.update({n: ("info", n) for n in _SECTIONS["study"]})
-_FIELDS["d_over_l"] = ("system", "eta_1")
-
-
-class ConfigError(ValueError):
-    """An invalid study: one line naming the source, the dotted key, the value and the problem.
-
-    Parameters
-    ----------
-    source : str
-        Path of the study file, or ``"<dict>"``.
-    key : str
-        Dotted key such as ``"system.beta"``; ``""`` for file-level problems.
-    value : object
-        The offending value, or None.
-    problem : str
-        What is wrong.
-    """
-
-    def __init__(self, source: str, key: str, value: Any, problem: str) -> None:
-        self.source, self.key, self.value, self.problem = str(source), key, value, problem
-        head = key
-        if value is not None:
-            head = f"{key} = {value!r}" if key else repr(value)
-        text = f"{self.source}: {head}: {problem}" if head else f"{self.source}: {problem}"
-        super().__init__(text.replace("\r", " ").replace("\n", " "))
-
-    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
-        return type(self), (self.source, self.key, self.value, self.problem)
+# The vocabulary's public names are part of this module's interface (imported from here).
+__all__ = [
+    "INPUT_UNITS_AND_NAMES",
+    "METHODS",
+    "MODELS",
+    "OVERRIDABLE",
+    "SCENES",
+    "SCENE_INPUTS",
+    "SCENE_METHODS",
+    "SCENE_MODELS",
+    "STORES",
+    "SWEEPABLE",
+    "TOLERANCE_METHODS",
+    "ConfigError",
+    "Study",
+    "input_value",
+    "load_study",
+    "with_inputs",
+]
 
 
 @dataclass(frozen=True)
@@ -259,54 +158,6 @@ class Study:
         return with_inputs(self, **values)
 
 
-def _suggest(name: str, valid: Iterable[str]) -> str:
-    valid = list(valid)
-    close = difflib.get_close_matches(name, valid, n=1)
-    return f"; did you mean {close[0]!r}?" if close else f"; valid: {', '.join(valid)}"
-
-
-def _coerce(name: str, value: Any, source: str, key: str, specs: Mapping = _SPECS) -> Any:
-    kind, test, problem = specs[name]
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(source, key, value, f"must be true or false, not {value!r}")
-    elif kind == "str":
-        if not isinstance(value, str):
-            raise ConfigError(source, key, value, f"must be a string, not {type(value).__name__}")
-    elif isinstance(value, bool | np.bool_) or not isinstance(
-        value, numbers.Integral if kind == "int" else numbers.Real
-    ):
-        what = "an integer" if kind == "int" else "a number"
-        raise ConfigError(source, key, value, f"must be {what}, not {type(value).__name__}")
-    elif kind == "int":
-        value = int(value)
-    else:
-        try:
-            value = float(value)
-        except OverflowError:
-            value = math.inf
-        if not math.isfinite(value):
-            raise ConfigError(source, key, value, "must be finite")
-    if test is not None and not test(value):
-        raise ConfigError(source, key, value, problem)
-    return value
-
-
-def _table(data: Mapping, name: str, source: str, prefix: str = "") -> Mapping:
-    table = data.get(name, {})
-    if not isinstance(table, Mapping):
-        raise ConfigError(source, prefix + name, table, "must be a table")
-    return table
-
-
-def _check_keys(table: Mapping, valid: Iterable[str], prefix: str, source: str) -> None:
-    valid = tuple(valid)
-    for k in table:
-        if k not in valid:
-            what = "section" if not prefix else "key"
-            raise ConfigError(source, prefix + str(k), None, f"unknown {what}" + _suggest(k, valid))
-
-
 def _check_used(name: str, scene: str, source: str, key: str, value: Any) -> None:
     if name not in SCENE_INPUTS[scene]:
         used = ", ".join(SCENE_INPUTS[scene])
@@ -334,112 +185,51 @@ def _field(name: str, scene: str, source: str) -> tuple[str, str]:
         if scene not in ("prescribed", "torque"):
             raise ConfigError(source, "T", None, f"T is not an input of scene {scene!r}")
         return ("motion" if scene == "prescribed" else "torque"), "T"
-    return _FIELDS[name]
+    return FIELDS[name]
 
 
 def _dotted(name: str, scene: str) -> str:
     if name == "T" and scene in ("prescribed", "torque"):
         return ("motion" if scene == "prescribed" else "torque") + ".T"
-    section = _FIELDS[name][0] if name in _FIELDS else ""
+    section = FIELDS[name][0] if name in FIELDS else ""
     return f"{'study' if section == 'info' else section}.{name}".lstrip(".")
 
 
-def _physical(phys: Mapping, source: str, beta_given: bool) -> dict[str, Any]:
-    _check_keys(phys, _PHYS_ORDER, "system.physical.", source)
-    for k in _PHYS_ORDER[:-1]:
-        if k not in phys:
-            problem = "required key is missing (give m, L, d, E, rho, r0 and J_H)"
-            raise ConfigError(source, f"system.physical.{k}", None, problem)
-    p = {
-        k: _coerce(k, phys[k], source, f"system.physical.{k}", _PHYS_SPECS)
-        for k in _PHYS_ORDER
-        if k in phys
-    }
-    m, L, d, E, rho, r0, J_H = (p[k] for k in _PHYS_ORDER[:-1])
-    area, inertia = math.pi * d**2 / 4, math.pi * d**4 / 64
-    out = {
-        "alpha": m / (rho * area * L),
-        "delta": r0 / L,
-        "eta_h": J_H / (rho * area * L**3),
-        "eta_1": d**2 / (8 * L**2),
-        "physical": tuple(p.items()),
-        "time_scale": math.sqrt(E * inertia / (rho * area * L**4)),
-    }
-    if "b" in p:
-        if p["b"] > L:
-            raise ConfigError(source, "system.physical.b", p["b"], f"must be <= L = {L!r}")
-        if beta_given:
-            problem = "give either system.beta or system.physical.b, not both"
-            raise ConfigError(source, "system.beta", None, problem)
-        out["beta"] = p["b"] / L
-    return out
-
-
-# SI keys of [motion.physical] / [time.physical] -> (dimensionless input, conversion kind):
-# a speed in rad/s is divided by the time scale, a time in s multiplied by it.
-_PHYS_TIMES = {
-    "motion": {"omega": ("gamma0", "speed"), "T": ("T", "time")},
-    "time": {"t_end": ("t_end", "time"), "dt": ("dt", "time"), "save_dt": ("save_dt", "time")},
-}
-
-
-def _physical_times(table: Mapping, section: str, system: System, source: str) -> dict:
-    """Dimensionless motion or time inputs from their SI form in ``[<section>.physical]``."""
-    if "physical" not in table:
-        return {}
-    phys = _table(table, "physical", source, f"{section}.")
-    keys = _PHYS_TIMES[section]
-    _check_keys(phys, keys, f"{section}.physical.", source)
-    if system.time_scale is None:
-        problem = "needs [system.physical] (its time scale converts seconds and rad/s)"
-        raise ConfigError(source, f"{section}.physical", None, problem)
-    out = {}
-    for key, raw in phys.items():
-        name, kind = keys[key]
-        dotted = f"{section}.physical.{key}"
-        if name in table:
-            problem = f"give either {section}.{name} or {dotted}, not both"
-            raise ConfigError(source, dotted, raw, problem)
-        value = _coerce(name, raw, source, dotted)
-        out[name] = value / system.time_scale if kind == "speed" else value * system.time_scale
-    return out
-
-
 def _build_system(table: Mapping, source: str) -> System:
-    kw = {k: _coerce(k, v, source, f"system.{k}") for k, v in table.items() if k != "physical"}
+    kw = {k: coerce(k, v, source, f"system.{k}") for k, v in table.items() if k != "physical"}
     if "d_over_l" in kw:
         if "eta_1" in kw:
             problem = "give either eta_1 or d_over_l, not both"
             raise ConfigError(source, "system.d_over_l", kw["d_over_l"], problem)
         kw["eta_1"] = kw.pop("d_over_l") ** 2 / 8
     if "physical" in table:
-        phys = _table(table, "physical", source, "system.")
-        for k in _PHYS_DIMLESS:
+        phys = sub_table(table, "physical", source, "system.")
+        for k in SET_BY_PHYSICAL:
             if k in table:
                 problem = "not allowed together with [system.physical], which sets it"
                 raise ConfigError(source, f"system.{k}", table[k], problem)
-        kw.update(_physical(phys, source, "beta" in table))
+        kw.update(system_from_si(phys, source, "beta" in table))
     return System(**kw)
 
 
 def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
-    _check_keys(data, _SECTIONS, "", source)
-    tables = {s: _table(data, s, source) for s in _SECTIONS}
-    for s, keys in _SECTIONS.items():
+    check_keys(data, SECTIONS, "", source)
+    tables = {s: sub_table(data, s, source) for s in SECTIONS}
+    for s, keys in SECTIONS.items():
         if s != "sweep":
-            _check_keys(tables[s], keys, f"{s}.", source)
+            check_keys(tables[s], keys, f"{s}.", source)
     for k in ("name", "scene"):
         if k not in tables["study"]:
             raise ConfigError(source, f"study.{k}", None, "required key is missing")
 
     def coerced(s: str) -> dict[str, Any]:
-        kw = {k: _coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"}
+        kw = {k: coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"}
         return kw
 
     system = _build_system(tables["system"], source)
     time_kw, motion_kw = coerced("time"), coerced("motion")
-    time_kw.update(_physical_times(tables["time"], "time", system, source))
-    motion_kw.update(_physical_times(tables["motion"], "motion", system, source))
+    time_kw.update(times_from_si(tables["time"], "time", system.time_scale, source))
+    motion_kw.update(times_from_si(tables["motion"], "motion", system.time_scale, source))
     time = Time(**time_kw)
     given = _given(tables)
     problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="tolerance" in given)
@@ -468,10 +258,10 @@ def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
                 given[str(key)] = f"sweep.{key}"
             elif key != "physical":
                 given[str(key)] = f"{section}.{key}"
-            elif section in _PHYS_TIMES and isinstance(table[key], Mapping):
+            elif section in SI_TIMES and isinstance(table[key], Mapping):
                 for sub in table[key]:
-                    if sub in _PHYS_TIMES[section]:
-                        given[_PHYS_TIMES[section][sub][0]] = f"{section}.physical.{sub}"
+                    if sub in SI_TIMES[section]:
+                        given[SI_TIMES[section][sub][0]] = f"{section}.physical.{sub}"
     return given
 
 
@@ -522,16 +312,16 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
     for name, raw in values.items():
         key = key_of(name)
         if name not in OVERRIDABLE:
-            raise ConfigError(src, key, raw, "unknown input" + _suggest(name, OVERRIDABLE))
+            raise ConfigError(src, key, raw, "unknown input" + suggest(name, OVERRIDABLE))
         if name in SWEEPABLE:
             _check_used(name, scene, src, key, raw)
-        if (name in _PHYS_DIMLESS and physical) or (name == "beta" and "b" in physical):
+        if (name in SET_BY_PHYSICAL and physical) or (name == "beta" and "b" in physical):
             problem = "set by [system.physical]; remove that table to give it directly"
             raise ConfigError(src, key, raw, problem)
         if name == "output" and (raw is None or isinstance(raw, os.PathLike)):
-            value = None if raw is None else _coerce(name, os.fspath(raw), src, key)
+            value = None if raw is None else coerce(name, os.fspath(raw), src, key)
         else:
-            value = _coerce(name, raw, src, key)
+            value = coerce(name, raw, src, key)
         if name == "model":
             _check_model(value, scene, src, key)
         if name == "method" and value not in SCENE_METHODS[scene]:
@@ -546,7 +336,7 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
         t = new["time"]
         problem = _time_problem(t.t_end, t.dt, t.save_dt, chosen_dt="tolerance" in given)
         if problem:
-            name = [n for n in values if n in _TIME_KEYS][-1]
+            name = [n for n in values if n in TIME_KEYS][-1]
             raise ConfigError(src, key_of(name), values[name], problem)
     gone = _aliases(values)
     sweep = tuple(axis for axis in study.sweep if axis[0] not in gone)
@@ -555,16 +345,16 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
 
 
 def _axis_values(name: str, raw: Any, source: str, key: str) -> list[Any]:
-    kind = _SPECS[name][0]
+    kind = SPECS[name][0]
     if isinstance(raw, Mapping):
         if kind == "str":
             raise ConfigError(source, key, dict(raw), "give a list of values for this input")
-        _check_keys(raw, ("start", "stop", "num"), key + ".", source)
+        check_keys(raw, ("start", "stop", "num"), key + ".", source)
         for k in ("start", "stop", "num"):
             if k not in raw:
                 raise ConfigError(source, f"{key}.{k}", None, "required key is missing")
         # any finite number (the values themselves are checked below)
-        ends = [_coerce("gamma0", raw[k], source, f"{key}.{k}") for k in ("start", "stop")]
+        ends = [coerce("gamma0", raw[k], source, f"{key}.{k}") for k in ("start", "stop")]
         num = raw["num"]
         if isinstance(num, bool) or not isinstance(num, numbers.Integral) or num < 1:
             raise ConfigError(source, f"{key}.num", num, "must be an integer >= 1")
@@ -582,7 +372,7 @@ def _axis_values(name: str, raw: Any, source: str, key: str) -> list[Any]:
     else:
         problem = "must be a list of values or a table {start, stop, num}"
         raise ConfigError(source, key, raw, problem)
-    out = [_coerce(name, v, source, key) for v in values]
+    out = [coerce(name, v, source, key) for v in values]
     seen: set[Any] = set()
     for v in out:
         if v in seen:
@@ -597,7 +387,7 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     for name, raw in table.items():
         key = f"sweep.{name}"
         if name not in SWEEPABLE:
-            raise ConfigError(src, key, None, "unknown sweep key" + _suggest(name, SWEEPABLE))
+            raise ConfigError(src, key, None, "unknown sweep key" + suggest(name, SWEEPABLE))
         _check_used(name, scene, src, key, None)
         if name in skip:
             continue
@@ -608,10 +398,10 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     names = [n for n, _ in axes]
     if "eta_1" in names and "d_over_l" in names:
         raise ConfigError(src, "sweep.d_over_l", None, "sweep either eta_1 or d_over_l")
-    timed = [(n, v) for n, v in axes if n in _TIME_KEYS]
+    timed = [(n, v) for n, v in axes if n in TIME_KEYS]
     if len(timed) > 1:
         for combo in itertools.product(*(v for _, v in timed)):
-            t = {k: getattr(base.time, k) for k in _TIME_KEYS}
+            t = {k: getattr(base.time, k) for k in TIME_KEYS}
             t.update(zip((n for n, _ in timed), combo, strict=True))
             chosen = "tolerance" in dict(base.given)
             problem = _time_problem(t["t_end"], t["dt"], t["save_dt"], chosen_dt=chosen)
@@ -707,8 +497,8 @@ def input_value(study: Study, name: str) -> Any:
     """
     if name == "scene":
         return study.info.scene
-    if name not in _FIELDS and name != "T":
-        raise ConfigError(study.source, name, None, "unknown input" + _suggest(name, OVERRIDABLE))
+    if name not in FIELDS and name != "T":
+        raise ConfigError(study.source, name, None, "unknown input" + suggest(name, OVERRIDABLE))
     attr, field = _field(name, study.info.scene, study.source)
     value = getattr(getattr(study, attr), field)
     return math.sqrt(8 * value) if name == "d_over_l" else value

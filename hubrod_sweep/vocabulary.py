@@ -1,0 +1,205 @@
+"""The study file's vocabulary: every key, its kind and range, its units, and its errors.
+
+What ``config`` reads a study with and what the Dataset labels its inputs with
+(``INPUT_UNITS_AND_NAMES``), declared once: the scenes, models, methods and stores; the
+inputs each scene uses; the kind and valid range of every key (``SPECS``) and the section
+it sits in (``SECTIONS``, ``FIELDS``); ``ConfigError``, the one error of an invalid study,
+and the helpers that check a value or a table against them.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import re
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+SCENES = ("prescribed", "torque", "modes")
+MODELS = ("galerkin", "liu", "exact")
+#: Structural models each scene can use ("exact": the two-segment frequency equation).
+SCENE_MODELS: dict[str, tuple[str, ...]] = {
+    "prescribed": ("galerkin", "liu"),
+    "torque": ("galerkin",),
+    "modes": ("galerkin", "liu", "exact"),
+}
+STORES = ("full", "summary")
+METHODS = ("rk4", "newmark", "modal")
+#: Time integration methods each time-stepped scene can use ("modal": exact propagation of
+#: the fixed-axes oscillators, prescribed scene only).
+SCENE_METHODS: dict[str, tuple[str, ...]] = {
+    "prescribed": ("rk4", "newmark", "modal"),
+    "torque": ("rk4", "newmark"),
+    "modes": METHODS,
+}
+
+_TIME_INPUTS = ("t_end", "dt", "save_dt", "method", "tolerance")
+_TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
+#: Inputs each scene uses, by bare name; only these may be swept or overridden.
+SCENE_INPUTS: dict[str, tuple[str, ...]] = {
+    "prescribed": ("alpha", "beta", "delta", "N", "gamma0", "T", *_TIME_INPUTS, "model"),
+    "torque": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", *_TORQUE_REST),
+    "modes": ("alpha", "beta", "N", "gamma", "count", "model"),
+}
+
+#: Units and long name of every sweepable input, by bare name.
+INPUT_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
+    "alpha": ("1", "mass ratio m/(rho A L)"),
+    "beta": ("1", "mass position ratio b/L"),
+    "delta": ("1", "hub radius ratio r0/L"),
+    "eta_h": ("1", "hub inertia ratio J_H/(rho A L^3)"),
+    "eta_1": ("1", "cross-section rotary inertia ratio (d/L)^2/8"),
+    "d_over_l": ("1", "slenderness ratio d/L"),
+    "N": ("1", "number of modes per direction"),
+    "gamma0": ("1", "steady speed ratio of the profile"),
+    "T": ("1", "duration of one phase (dimensionless time)"),
+    "E0": ("1", "dimensionless torque amplitude"),
+    "gamma": ("1", "steady speed ratio"),
+    "count": ("1", "number of rotating-frame frequencies reported"),
+    "t_end": ("1", "end of the run (dimensionless time)"),
+    "dt": ("1", "time step (dimensionless time)"),
+    "save_dt": ("1", "spacing of stored samples (dimensionless time)"),
+    "method": ("", "time integration method"),
+    "model": ("", "structural model"),
+    "tolerance": ("1", "target relative tip error (N and dt chosen per case)"),
+}
+
+SWEEPABLE: tuple[str, ...] = tuple(INPUT_UNITS_AND_NAMES)
+OVERRIDABLE: tuple[str, ...] = (*SWEEPABLE, "output", "name", "store", "shortcuts")
+
+_NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+SET_BY_PHYSICAL = ("alpha", "delta", "eta_h", "eta_1", "d_over_l")
+TIME_KEYS = ("t_end", "dt", "save_dt")
+
+
+def at_least(lo: float) -> tuple[Callable[[Any], bool], str]:
+    return (lambda x: x >= lo), f"must be >= {lo}"
+
+
+def greater_than(lo: float) -> tuple[Callable[[Any], bool], str]:
+    return (lambda x: x > lo), f"must be > {lo}"
+
+
+def _one_of(choices: tuple[str, ...], what: str) -> tuple[Callable[[Any], bool], str]:
+    return (lambda s: s in choices), f"unknown {what}; valid: {', '.join(map(repr, choices))}"
+
+
+_ANY: tuple[None, str] = (None, "")
+# bare name -> (kind, test, problem when the test fails)
+SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
+    "alpha": ("float", *at_least(0)),
+    "beta": ("float", lambda x: 0 <= x <= 1, "must be in [0, 1]"),
+    "delta": ("float", *at_least(0)),
+    "eta_h": ("float", *greater_than(0)),
+    "eta_1": ("float", *at_least(0)),
+    "d_over_l": ("float", *at_least(0)),
+    "N": ("int", lambda x: 1 <= x <= 200, "must be in [1, 200]"),
+    "gamma0": ("float", *_ANY),
+    "T": ("float", *greater_than(0)),
+    "E0": ("float", *_ANY),
+    "gamma": ("float", *at_least(0)),
+    "count": ("int", *at_least(1)),
+    "t_end": ("float", *greater_than(0)),
+    "dt": ("float", *greater_than(0)),
+    "save_dt": ("float", *greater_than(0)),
+    "method": ("str", *_one_of(METHODS, "method")),
+    "model": ("str", *_one_of(MODELS, "model")),
+    "tolerance": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
+    "store": ("str", *_one_of(STORES, "store")),
+    "substep": ("bool", *_ANY),
+    "shortcuts": ("bool", *_ANY),
+    "scene": ("str", *_one_of(SCENES, "scene")),
+    "name": ("str", _NAME_RE.fullmatch, "must be non-empty and use only A-Z a-z 0-9 _ . -"),
+    "output": ("str", bool, "must not be empty"),
+}
+SECTIONS: dict[str, tuple[str, ...]] = {
+    "study": ("name", "scene", "output", "model", "store", "shortcuts"),
+    "system": ("alpha", "beta", "delta", "eta_h", "eta_1", "d_over_l", "N", "physical"),
+    "motion": ("gamma0", "T", "physical"),
+    "torque": ("E0", "T"),
+    "modes": ("gamma", "count"),
+    "time": ("t_end", "dt", "method", "save_dt", "substep", "tolerance", "physical"),
+    "sweep": (),
+}
+# bare name -> (Study attribute, field); "T" depends on the scene
+FIELDS = {n: (s, n) for s, ks in SECTIONS.items() for n in ks if s != "sweep"}
+FIELDS.update({n: ("info", n) for n in SECTIONS["study"]})
+FIELDS["d_over_l"] = ("system", "eta_1")
+
+
+class ConfigError(ValueError):
+    """An invalid study: one line naming the source, the dotted key, the value and the problem.
+
+    Parameters
+    ----------
+    source : str
+        Path of the study file, or ``"<dict>"``.
+    key : str
+        Dotted key such as ``"system.beta"``; ``""`` for file-level problems.
+    value : object
+        The offending value, or None.
+    problem : str
+        What is wrong.
+    """
+
+    def __init__(self, source: str, key: str, value: Any, problem: str) -> None:
+        self.source, self.key, self.value, self.problem = str(source), key, value, problem
+        head = key
+        if value is not None:
+            head = f"{key} = {value!r}" if key else repr(value)
+        text = f"{self.source}: {head}: {problem}" if head else f"{self.source}: {problem}"
+        super().__init__(text.replace("\r", " ").replace("\n", " "))
+
+    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
+        return type(self), (self.source, self.key, self.value, self.problem)
+
+
+def suggest(name: str, valid: Iterable[str]) -> str:
+    valid = list(valid)
+    close = difflib.get_close_matches(name, valid, n=1)
+    return f"; did you mean {close[0]!r}?" if close else f"; valid: {', '.join(valid)}"
+
+
+def coerce(name: str, value: Any, source: str, key: str, specs: Mapping = SPECS) -> Any:
+    kind, test, problem = specs[name]
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, value, f"must be true or false, not {value!r}")
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(source, key, value, f"must be a string, not {type(value).__name__}")
+    elif isinstance(value, bool | np.bool_) or not isinstance(
+        value, numbers.Integral if kind == "int" else numbers.Real
+    ):
+        what = "an integer" if kind == "int" else "a number"
+        raise ConfigError(source, key, value, f"must be {what}, not {type(value).__name__}")
+    elif kind == "int":
+        value = int(value)
+    else:
+        try:
+            value = float(value)
+        except OverflowError:
+            value = math.inf
+        if not math.isfinite(value):
+            raise ConfigError(source, key, value, "must be finite")
+    if test is not None and not test(value):
+        raise ConfigError(source, key, value, problem)
+    return value
+
+
+def sub_table(data: Mapping, name: str, source: str, prefix: str = "") -> Mapping:
+    table = data.get(name, {})
+    if not isinstance(table, Mapping):
+        raise ConfigError(source, prefix + name, table, "must be a table")
+    return table
+
+
+def check_keys(table: Mapping, valid: Iterable[str], prefix: str, source: str) -> None:
+    valid = tuple(valid)
+    for k in table:
+        if k not in valid:
+            what = "section" if not prefix else "key"
+            raise ConfigError(source, prefix + str(k), None, f"unknown {what}" + suggest(k, valid))
