@@ -254,6 +254,7 @@ def _solve_one(
     """
     state = np.zeros((4, n_lanes))
     prev = np.zeros((n_peak, 4))  # (v, w, v', w') of each watched row at the step's start
+    sample = np.zeros(2 * rows.shape[0])  # (Re, Im) of every row after the step
     peaks[:] = 0.0
     n_rows = rows.shape[0]
     has_samples = samples.shape[0] > 0
@@ -304,9 +305,10 @@ def _solve_one(
                     prev[r, 1] = w
                     prev[r, 2] = vd
                     prev[r, 3] = wd
-                if keep:
-                    samples[row, 2 * r] = v
-                    samples[row, 2 * r + 1] = w
+                sample[2 * r] = v
+                sample[2 * r + 1] = w
+            if keep:  # only once every row passed: a failed step stores nothing
+                samples[row, :] = sample
             if row >= 0 and has_states:
                 for q in range(4):
                     for k in range(n_modes):

@@ -9,6 +9,7 @@ from scipy.optimize import minimize_scalar
 
 from hubrod_sweep import fixed_axes, modal, scenes
 from hubrod_sweep.kernels import fixed_axes as step_rule
+from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.kernels.modal_batch import (
     HERMITE_SLOPE_BOUND,
     N_COEF,
@@ -211,3 +212,21 @@ def test_zero_vector_lanes_change_nothing(n, chosen):
     assert np.abs(x1).max() > 1e-3  # a real response
     assert np.abs(x1 - x2).max() <= 1e-13 * np.abs(x1).max()
     assert p1 == pytest.approx(p2, rel=1e-13)
+
+
+def test_a_diverged_step_stores_nothing(monkeypatch):
+    """At the step whose output passes the bound the run stops: that sample row and all
+    later ones stay NaN, the earlier ones are those of the unbounded run."""
+    free = scenes.simulate("prescribed", MODAL)
+    bound = 0.5 * free["root_mv_max"]  # the root moment passes it, the tip never does
+    assert free["tip_v_max"] < bound
+    monkeypatch.setattr(scenes, "DIVERGENCE_BOUND", bound)
+    out = scenes.simulate("prescribed", MODAL)
+    assert out["status"] == status_codes.DIVERGED
+    rows = np.column_stack([out[name] for name in scenes.MONITORED])
+    filled = ~np.isnan(rows).any(axis=1)
+    first_gap = int(np.argmin(filled))
+    assert 0 < first_gap and not filled[first_gap:].any()  # no partly written row
+    assert np.isnan(rows[first_gap:]).all()
+    for name in scenes.MONITORED:
+        assert np.array_equal(out[name][:first_gap], free[name][:first_gap])
