@@ -10,6 +10,7 @@ from scipy.optimize import minimize_scalar
 from hubrod_sweep import fixed_axes, modal, scenes
 from hubrod_sweep.kernels import fixed_axes as step_rule
 from hubrod_sweep.kernels import status as status_codes
+from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_modes, shape_values
 from hubrod_sweep.kernels.modal_batch import (
     HERMITE_SLOPE_BOUND,
     N_COEF,
@@ -230,3 +231,28 @@ def test_a_diverged_step_stores_nothing(monkeypatch):
     assert np.isnan(rows[first_gap:]).all()
     for name in scenes.MONITORED:
         assert np.array_equal(out[name][:first_gap], free[name][:first_gap])
+
+
+@pytest.mark.parametrize("n", [1, 3, 12, 40, 128])
+@pytest.mark.parametrize("alpha, beta", [(0.0, 0.7), (5.0, 0.0), (1e-6, 1e-6), (0.1, 1.0),
+                                         (5.0, 0.37), (100.0, 0.8)])  # fmt: skip
+def test_secular_modes_match_the_dense_solver(n, alpha, beta):
+    """rank_one_modes (secular equation) against Cholesky + eigh + Rayleigh refinement.
+
+    Both give each omega^2 to ~1e-15 relative, also the smallest at N = 128, where eigh's
+    own eigenvalue is only good to eps * omega_max^2 (1e-9 of omega_1^2 there)."""
+    lam, sigma, growth = modal.mode_constants(n)
+    u = np.empty((1, n))
+    shape_values(np.array([beta]), lam, sigma, growth, u)
+    u, k = u[0], lam**4
+    w2, phi = rank_one_modes(k, u, alpha)
+    mass = np.eye(n) + alpha * np.outer(u, u)
+    ref, _, _ = modal_decoupling(mass, np.diag(k), np.ones(n))
+    assert np.all(np.diff(w2) > 0)
+    assert np.max(np.abs(w2 - ref) / ref) < 1e-12
+    assert np.abs(phi.T @ mass @ phi - np.eye(n)).max() < 1e-12
+    stiff = phi.T @ np.diag(k) @ phi
+    assert np.abs(stiff - np.diag(w2)).max() < 1e-12 * np.sqrt(np.outer(w2, w2)).max()
+    if alpha == 0.0 or beta == 0.0:  # the mass decouples: the bare rod exactly
+        assert np.array_equal(w2, k)
+        assert np.abs(np.abs(phi) - np.diag(np.diag(np.abs(phi)))).max() == 0.0
