@@ -14,6 +14,7 @@ from collections.abc import Callable, Hashable
 
 import numpy as np
 from scipy.linalg import cho_factor
+from scipy.optimize import linear_sum_assignment
 
 from hubrod_sweep.modal import RodModel
 
@@ -59,16 +60,24 @@ def rotating_frequencies(model: RodModel, gamma: float) -> np.ndarray:
 
 # Whirl labels: in the direction of the hub's rotation (seen from fixed axes) or against it.
 FORWARD, BACKWARD = 1, -1
+# Eigenvalues closer than this times ||S||_1 are one repeated eigenvalue. At exact crossings
+# LAPACK splits them by at most 4e-17 ||S||; crossings missed by 1e-7 of gamma are apart by
+# at least 7e-15 ||S|| (rods of N = 4, 8, 40).
+DOUBLE_RTOL = 5e-16
 
 
 def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...]:
     """Rotating-frame frequencies with the branch each belongs to, from the eigenvectors.
 
-    Each eigenvector is projected on the modes of the rod at rest (its largest share names
-    the mode k) and the phase between its radial and tangential parts gives the direction
-    of its whirl in the rotating frame; adding gamma gives the direction in fixed axes:
-    forward (with the hub, mu = |omega_k - gamma|) or backward (mu = omega_k + gamma). The
-    labels follow a branch through crossings, where sorting by value would swap them.
+    Each eigenvector is projected on the modes of the rod at rest; the modes are assigned
+    two eigenvectors each, one to one, maximising the total share
+    (``linear_sum_assignment``), which names the mode k. The phase between the radial and
+    tangential parts of that mode gives the direction of its whirl in the rotating frame;
+    adding gamma gives the direction in fixed axes: forward (with the hub,
+    mu = |omega_k - gamma|) or backward (mu = omega_k + gamma). The labels follow a branch
+    through crossings, where sorting by value would swap them; exactly at a crossing the
+    one-to-one assignment keeps both branches (naming each vector by its largest share
+    alone could name one of them twice).
 
     Returns
     -------
@@ -86,13 +95,21 @@ def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...
     if np.count_nonzero(keep) < 2 * n:
         keep = np.argsort(-lam.imag)[: 2 * n]
     lam, vec = lam[keep], vec[:, keep]
+    vec = _split_double_frequencies(S, lam, vec)
     _, V = np.linalg.eigh(orthonormal_stiffness(model))
     zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
-    share = np.abs(zc) ** 2 + np.abs(ze) ** 2
-    mode = np.argmax(share, axis=0) + 1
+    share = np.abs(zc) ** 2 + np.abs(ze) ** 2  # (mode, eigenvector)
+    # two eigenvectors per mode, one to one, the total share largest: at a crossing the two
+    # vectors of the double frequency are any mix of the two branches, and the largest
+    # share alone may name one mode twice (and lose the other)
+    slots, cols = linear_sum_assignment(np.vstack([share, share]), maximize=True)
+    mode = np.empty(lam.size, dtype=np.int64)
+    mode[cols] = slots % n + 1
     k = mode - 1
     cols = np.arange(lam.size)
-    # e = -i c: the deflection c + i e turns forward (with the hub) in the rotating frame
+    # e = -i c: the deflection c + i e turns forward (with the hub) in the rotating frame;
+    # a mixed vector's part in its own mode is that branch's (the other branch is another
+    # mode's), so the turn is read there
     turn = -np.sign(np.imag(np.conj(zc[k, cols]) * ze[k, cols]))
     mu = np.abs(lam.imag)
     whirl = np.where(turn * mu + gamma > 0, FORWARD, BACKWARD)
@@ -103,8 +120,37 @@ def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...
             # the lower frequency is the forward one, |omega_k - gamma| <= omega_k + gamma
             lo, hi = pair[np.argsort(mu[pair], kind="stable")]
             whirl[lo], whirl[hi] = FORWARD, BACKWARD
+    mu = np.abs(lam.imag)
     order = np.argsort(mu, kind="stable")
     return mu[order], mode[order], whirl[order]
+
+
+def _split_double_frequencies(S: np.ndarray, lam: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """``vec`` with the eigenvectors of each repeated eigenvalue replaced by an orthonormal
+    basis of its eigenspace (the null space of S - lam I, by SVD).
+
+    Where two branches cross, LAPACK's eigenvectors of the double eigenvalue can come out
+    nearly parallel (measured: both 97-99.8 % in one mode, the other branch's mode all but
+    absent), so no labelling could find both branches in them.
+    """
+    scale = np.linalg.norm(S, 1)
+    order = np.argsort(lam.imag)
+    vec = vec.copy()
+    start = 0
+    while start < order.size:
+        stop = start + 1
+        while (
+            stop < order.size
+            and lam[order[stop]].imag - lam[order[stop - 1]].imag <= DOUBLE_RTOL * scale
+        ):
+            stop += 1
+        if stop - start > 1:
+            cluster = order[start:stop]
+            shift = lam[cluster].mean()
+            _, _, vh = np.linalg.svd(S - shift * np.eye(S.shape[0]))
+            vec[:, cluster] = vh[-cluster.size :].conj().T
+        start = stop
+    return vec
 
 
 def rest_frequencies(model: RodModel) -> np.ndarray:

@@ -134,16 +134,21 @@ def test_shortcut_labels_at_and_past_the_rest_frequencies():
     np.testing.assert_array_equal(whirl, [1, -1, 1, -1])
 
 
-def test_exact_crossings_keep_every_branch():
-    # Exactly at a crossing the direct eigenvectors of the double frequency may mix the two
-    # branches and name one of them twice (one branch_frequency NaN); the shortcut cannot.
-    m = modal.galerkin(0.1, 1.0, 4)
+@pytest.mark.parametrize("shortcuts", [True, False])
+@pytest.mark.parametrize("alpha, beta, n", [(0.1, 1.0, 4), (1.0, 0.5, 8)])
+def test_exact_crossings_keep_every_branch(shortcuts, alpha, beta, n):
+    # Exactly at a crossing the direct eigenvectors of the double frequency are any mix of
+    # the two branches: naming each by its largest share could name one branch twice (one
+    # branch_frequency NaN); the direct path assigns the modes one to one.
+    m = modal.galerkin(alpha, beta, n)
     omega = modes.rest_frequencies(m)
     for gamma in crossings(omega):
-        out = scenes.simulate("modes", inputs_of("galerkin", 0.1, 1.0, 4, gamma, True))
-        assert np.isfinite(out["branch_frequency"][:4]).all(), gamma
-        np.testing.assert_allclose(out["branch_frequency"][:4, 0], np.abs(omega - gamma))
-        np.testing.assert_allclose(out["branch_frequency"][:4, 1], omega + gamma)
+        inputs = inputs_of("galerkin", alpha, beta, n, gamma, shortcuts)
+        out = scenes.simulate("modes", inputs)
+        branch = out["branch_frequency"][:n]
+        assert np.isfinite(branch).all(), gamma
+        np.testing.assert_allclose(branch[:, 0], np.abs(omega - gamma), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(branch[:, 1], omega + gamma, rtol=1e-9)
 
 
 @pytest.mark.parametrize("spec", ROD_MODELS, ids=lambda s: "-".join(map(str, s)))
