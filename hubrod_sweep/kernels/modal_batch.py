@@ -12,6 +12,13 @@ oscillator, Hermite-quintic forcing integrated Filon-style). What a case needs s
 ``modal_batch_solve`` runs a list of cases, each naming its table and basis, in one call
 without the GIL, so a chunk of a sweep costs one kernel call instead of one per case.
 
+A case's modes are independent oscillators driven by the same step data, so a step is one
+flat loop over *lanes* (``_propagate``): the modes, padded with zero modes to a vector
+block (``lanes_of``: VECTOR_LANES, PAD_FROM, PAD_TAIL_FROM), which LLVM turns into SIMD
+code; a zero lane stays exactly zero. The outputs are then sums over the lanes, once per
+step for both the peaks and the samples (``_solve_one``, compiled with SUM_OPTIONS so that
+the sums split into SIMD partial sums).
+
 Peaks are those of the continuous solution: besides the values at the steps' ends, each
 step's cubic Hermite interpolant of the output (values and exact derivatives at both ends)
 is maximised where its derivative vanishes inside the step. A peak between two steps is
@@ -38,7 +45,7 @@ from hubrod_sweep.kernels.output import substeps
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Lanes of one vector loop: LLVM vectorises a loop of doubles 4 wide and 4 interleaved, so
-# it takes the vector path only from 16 iterations; cases run in a multiple of this.
+# it takes the vector path only from 16 iterations (see lanes_of).
 VECTOR_LANES = 16
 # From this many modes, VECTOR_LANES lanes (zeros after the modes) cost less than the scalar
 # loop over the modes alone (Fig. 5, 1200 steps, whole kernel: 6 modes 68 us scalar, 65 us
