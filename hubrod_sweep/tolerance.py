@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import fixed_axes, modal, scenes
+from hubrod_sweep import modal
 from hubrod_sweep.config import TOLERANCE_METHODS
 from hubrod_sweep.error_model import (
     error_shapes,
@@ -68,6 +68,7 @@ from hubrod_sweep.error_model import (
     space_errors,
 )
 from hubrod_sweep.kernels import status as status_codes
+from hubrod_sweep.tolerance_runs import MAX_SUBSTEPS, Run, RunLadder
 
 #: Order of the time error of each method.
 METHOD_ORDER = {"rk4": 4, "newmark": 2, "modal": 6}
@@ -129,33 +130,10 @@ PROBE_SAMPLES = 150
 GUESS_G = 50.0
 GUESS_H = 3.3
 GUESS_N_MAX = 24
-# Steps per sample spacing are capped here (a guard against absurd time estimates).
-MAX_SUBSTEPS = 1 << 16
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
-# Outputs kept of the first rungs run together (``_Chooser.run_probes``).
-PROBE_FIELDS = ("tip_v", "tip_w", "status")
-# Inputs of a probe run besides N, dt and save_dt (a Galerkin rod, the speed profile).
-PROBE_INPUTS = ("alpha", "beta", "delta", "gamma0", "T", "t_end")
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
 FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
-
-
-@dataclass(frozen=True)
-class Run:
-    """One run made while choosing: its N, dt, sample spacing and outputs.
-
-    ``tip`` is tip_v + i tip_w on the ladder's samples (every ``stride``-th stored sample
-    of a run on the study's grid); ``final`` marks a run on the study's grid.
-    """
-
-    n: int
-    dt: float
-    save_dt: float
-    out: dict
-    tip: np.ndarray
-    final: bool
-    returnable: bool = True  # False for a probe run (``run_probes``: tips and status only)
 
 
 @dataclass(frozen=True)
@@ -170,67 +148,21 @@ class Choice:
     misfit: float = 0.0
 
 
-def _n_samples(t_end: float, save_dt: float) -> int:
-    """Number of stored samples k save_dt in [0, t_end] (as ``scenes.time_grid``)."""
-    return int(np.floor(t_end / save_dt + 1e-9)) + 1
-
-
-class _Models:
-    """Rod models of one case by N, truncated from one built model (bit-identical)."""
-
-    def __init__(self, inputs: Mapping, size: int = N_MAX) -> None:
-        self.inputs = inputs
-        self.size = size  # N of the one model built (the others are truncated from it)
-        self.kind = inputs.get("model", "galerkin")
-        self.big: modal.RodModel | None = None
-        self.cache: dict[int, modal.RodModel] = {}
-
-    def get(self, n: int) -> modal.RodModel:
-        if n not in self.cache:
-            if self.kind != "galerkin":
-                self.cache[n] = scenes.build_model({**self.inputs, "N": n})
-            else:
-                if self.big is None or self.big.n < n:
-                    # one build at N_MAX costs about what one at N = 4 does
-                    self.big = scenes.build_model({**self.inputs, "N": max(n, self.size)})
-                b = self.big
-                self.cache[n] = modal.RodModel(
-                    M=b.M[:n, :n].copy(),
-                    K0=b.K0[:n, :n].copy(),
-                    a=b.a[:n].copy(),
-                    m_t=b.m_t,
-                    tip=b.tip[:n].copy(),
-                    root_moment=b.root_moment[:n].copy(),
-                )
-        return self.cache[n]
-
-
-class _Chooser:
-    """The state of one case's choice: its runs, the time-error model, the fit."""
+class _Chooser(RunLadder):
+    """The state of one case's choice: its runs (``RunLadder``), the time-error model, the
+    fit."""
 
     def __init__(self, scene: str, inputs: Mapping) -> None:
-        self.scene = scene
-        self.inputs = dict(inputs)
-        self.tol = float(inputs["tolerance"])
-        self.method = method_of(scene, inputs)
-        self.p = METHOD_ORDER[self.method]
+        method = method_of(scene, inputs)
         # the modal method builds only the first rungs' models (its final runs build their
         # own bases); the stepped methods truncate every run's model from one
-        self.models = _Models(
-            self.inputs, max(N_FIRST) if self.method == "modal" else N_MAX_OF[self.method]
-        )
+        size = max(N_FIRST) if method == "modal" else N_MAX_OF[method]
+        super().__init__(scene, inputs, method, size, PROBE_SAMPLES)
+        self.tol = float(inputs["tolerance"])
+        self.p = METHOD_ORDER[self.method]
         self.fixed_n = 1 if self.models.kind == "liu" else None
-        self.save_dt = float(inputs["save_dt"])
-        t_end = float(inputs["t_end"])
-        n_save = _n_samples(t_end, self.save_dt)
-        # the modal method's cost is in its samples: its first rungs store every k-th one
-        self.stride = max(1, n_save // PROBE_SAMPLES) if self.method == "modal" else 1
-        # the ladder's samples as rows of the study's samples
-        self.rows = np.arange(_n_samples(t_end, self.stride * self.save_dt)) * self.stride
-        self.runs: list[Run] = []
         self.d_time = 0.0  # time error = d_time * dt^p (relative) ...
         self.k_time: np.ndarray | float = 0.0  # ... = dt^p * k_time (series on the ladder)
-        self.stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
         self.misfit = 0.0  # of the last fit of G, H
         self.n_max = N_MAX_OF[self.method]
         hub = 0.0
@@ -244,112 +176,7 @@ class _Chooser:
             else error_shapes(float(inputs["alpha"]), float(inputs["beta"]), self.n_max, hub)
         )
 
-    # ------------------------------------------------------------------ runs
-
-    def case(self, n: int, dt: float, spacing: float) -> dict:
-        """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
-        return {
-            **self.inputs,
-            "N": n,
-            "dt": dt,
-            "save_dt": spacing,
-            "method": self.method,
-            "substep": False,
-            "tolerance": None,
-        }
-
-    def run(self, n: int, dt: float, final: bool) -> Run:
-        """Run the case at N = n, step dt, on the study's (final) or the ladder's grid."""
-        final = final or self.stride == 1
-        spacing = self.save_dt if final else self.stride * self.save_dt
-        for r in self.runs:  # a run already made is reused
-            if r.n == n and r.dt == dt and r.save_dt == spacing and r.returnable:
-                return r
-        if not final:  # a rung on the ladder's grid (the modal method): tips only
-            return self.run_probes([(n, dt)])[0]
-        case = self.case(n, dt, spacing)
-        if self.scene == "prescribed":
-            # the modal method builds its own bases (no model: bit for bit what a study
-            # with this N and dt computes); the stepped methods share the truncated models
-            model = None if self.method == "modal" else self.models.get(n)
-            out = scenes.simulate_prescribed(case, model=model)
-        else:
-            out = scenes.simulate_torque(case, model=self.models.get(n))
-        tip = np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
-        if final and self.stride > 1:
-            tip = tip[self.rows]
-        run = Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final)
-        self.runs.append(run)
-        return run
-
-    def run_probes(
-        self, probes: list[tuple[int, float]], final: tuple[int, float] | None = None
-    ) -> list[Run]:
-        """Runs of the prescribed scene at several (N, dt) on the ladder's grid, in one call.
-
-        The modal method's batch kernel (``fixed_axes.run_batch``) takes cases of any N and
-        sample grid side by side, so the first rungs cost one call, not one each. Only their
-        tips and statuses are kept (not returnable). ``final`` (N, dt), if given, is run in
-        the same call on the study's grid, watched, with every output (returnable, last in
-        the list): bit for bit what ``scenes.simulate`` gives for it alone.
-        """
-        spacing = self.stride * self.save_dt
-        runs_of = [(n, dt, spacing) for n, dt in probes]
-        if final is not None:
-            runs_of.append((*final, self.save_dt))
-        k = len(runs_of)
-        # the cases as columns (what run_batch works on), without a dict per case
-        cases = {name: np.full(k, self.inputs[name]) for name in PROBE_INPUTS}
-        for j, name in enumerate(("N", "dt", "save_dt")):
-            cases[name] = np.array([r[j] for r in runs_of])
-        watch = np.arange(k) == len(probes)  # only the final is watched
-        fields = scenes.CASE_FIELDS if final is not None else PROBE_FIELDS
-        out = fixed_axes.run_batch(cases, fields, monitor=watch)
-        own = _n_samples(float(self.inputs["t_end"]), spacing)  # the ladder's samples
-        runs = [
-            Run(
-                n=n,
-                dt=dt,
-                save_dt=spacing,
-                out={"status": int(out["status"][i])},
-                tip=out["tip_v"][i, :own] + 1j * out["tip_w"][i, :own],
-                final=False,
-                returnable=False,
-            )
-            for i, (n, dt) in enumerate(probes)
-        ]
-        if final is not None:
-            runs.append(self._final_run(final, out, len(probes)))
-        self.runs.extend(runs)
-        return runs
-
-    def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
-        """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""
-        n_save = _n_samples(float(self.inputs["t_end"]), self.save_dt)
-        one = fixed_axes.case_outputs(out, i, n_save)
-        tip = (one["tip_v"] + 1j * one["tip_w"])[self.rows]
-        return Run(n=final[0], dt=final[1], save_dt=self.save_dt, out=one, tip=tip, final=True)
-
-    def stable_substeps(self, n: int, spacing: float) -> int:
-        """Smallest m for which dt = spacing / m is within the method's stability limit."""
-        if self.method != "rk4":
-            return 1
-        if (n, spacing) not in self.stable:
-            self.stable[n, spacing] = self._stable_substeps(n, spacing)
-        return self.stable[n, spacing]
-
-    def _stable_substeps(self, n: int, spacing: float) -> int:
-        model = self.models.get(n)
-        case = {**self.inputs, "N": n, "method": "rk4", "substep": False}
-        rate = scenes.fastest_rate(self.scene, case, model)
-        m = max(1, math.ceil(spacing * rate / scenes.RK4_STABILITY))
-        while m < MAX_SUBSTEPS:
-            try:
-                scenes.step_size(self.scene, {**case, "dt": spacing / m}, model)
-                return m
-            except scenes.StabilityError:
-                m += 1
-        return m
+    # ------------------------------------------------------------------ steps
 
     def time_error(self, dt: float) -> float:
         """Estimated time error of a run with step dt."""

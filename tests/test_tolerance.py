@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import cli, modal, scenes, tolerance
+from hubrod_sweep import cli, fixed_axes, modal, scenes, tolerance
 from tests.test_prescribed import fixed_axes_reference
 
 # Untuned cases: a prescribed spin-up with the mass at 0.7 L, a torque-driven light hub.
@@ -132,13 +132,13 @@ def test_recorded_choice_is_what_ran(scene, inputs):
 def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
     """The modal method's first rungs and its guess of the final N share one batch call."""
     calls = []
-    run_batch = tolerance.fixed_axes.run_batch
+    run_batch = fixed_axes.run_batch
 
     def counted(cases, fields, *args, **kwargs):
         calls.append(len(cases["N"]) if isinstance(cases, dict) else len(cases))
         return run_batch(cases, fields, *args, **kwargs)
 
-    monkeypatch.setattr(tolerance.fixed_axes, "run_batch", counted)
+    monkeypatch.setattr(fixed_axes, "run_batch", counted)
     case = {**PRESCRIBED, "tolerance": 1e-4}
     chooser = tolerance._Chooser("prescribed", case)
     guess = chooser.first_guess()
