@@ -32,8 +32,6 @@ from scipy.integrate import solve_ivp
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import modal_decoupling
-from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve_decoupled
-from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
 
 TWO_PI = 2.0 * math.pi
 # Sample spacing of every case (the paper's figures).
@@ -270,59 +268,34 @@ def kernel_call(case: Case, dt: float):
     """A closure running the scene's RK4 kernel alone on arguments built once.
 
     No per-case set-up is timed. Both scenes' kernels run in modal coordinates, as
-    ``scenes.simulate`` runs them: ``rk4_solve_decoupled`` (prescribed) and
-    ``rk4_torque.rk4_solve_torque_decoupled`` (torque).
+    ``scenes.simulate`` runs them (``scenes.DECOUPLED_RK4``: ``rk4_solve_decoupled`` for the
+    prescribed scene, ``rk4_torque.rk4_solve_torque_decoupled`` for the torque scene).
     """
     inputs = engine_inputs(case, "rk4", dt)
     model = scenes.build_model(inputs)
-    if case.scene == "prescribed":
-        return _decoupled_call(inputs, model, dt)
-    return _torque_call(inputs, model, dt)
-
-
-def _torque_call(inputs: dict, model, dt: float):
-    """``kernel_call`` of the torque scene: rk4_solve_torque_decoupled on a prepared basis."""
-    w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
-    n = model.n
-    prm = np.zeros(layout.N_PARAMS)
-    prm[layout.P_AMP], prm[layout.P_T] = inputs["E0"], inputs["T"]
-    prm[layout.P_DELTA] = inputs["delta"]
-    prm[layout.P_JEFF] = scenes.torque_j_eff(
-        model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
-    )
-    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, (inputs["T"],))
-    probe = torque_modal_probe(scenes.probes(model, 1, 2 * n + 1, False), phi)
-    n_mon = len(scenes.MONITORED)
-    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(n_mon)
-    y0 = np.zeros(probe.shape[1])
-
-    def call():
-        rk4_solve_torque_decoupled(
-            prm, w2, phi_a, y0, grid.nodes, grid.save_rows, dt, probe, n_mon,
-            scenes.DIVERGENCE_BOUND, samples, peaks,
-        )  # fmt: skip
-        return samples
-
-    return call
-
-
-def _decoupled_call(inputs: dict, model, dt: float):
-    """``kernel_call`` of the prescribed scene: rk4_solve_decoupled on a prepared basis."""
+    solve, to_modal = scenes.DECOUPLED_RK4[case.scene]
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     prm = np.zeros(layout.N_PARAMS)
-    prm[layout.P_AMP], prm[layout.P_T] = inputs["gamma0"], inputs["T"]
-    prm[layout.P_DELTA] = inputs["delta"]
+    prm[layout.P_T], prm[layout.P_DELTA] = inputs["T"], inputs["delta"]
     T = inputs["T"]
-    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, (T, 2 * T, 3 * T))
-    probe = modal_probe(scenes.probes(model, 0, 2 * model.n, False), phi)
+    if case.scene == "prescribed":
+        prm[layout.P_AMP] = inputs["gamma0"]
+        breaks, offset, nq = (T, 2 * T, 3 * T), 0, 2 * model.n
+    else:
+        prm[layout.P_AMP] = inputs["E0"]
+        prm[layout.P_JEFF] = scenes.torque_j_eff(
+            model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
+        )
+        breaks, offset, nq = (T,), 1, 2 * model.n + 1
+    grid = scenes.time_grid(inputs["t_end"], inputs["save_dt"], dt, breaks)
+    probe = to_modal(scenes.probes(model, offset, nq, False), phi)
     n_mon = len(scenes.MONITORED)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(n_mon)
     y0 = np.zeros(probe.shape[1])
 
     def call():
-        rk4_solve_decoupled(
+        solve(
             prm, w2, phi_a, y0, grid.nodes, grid.save_rows, dt, probe, n_mon,
             scenes.DIVERGENCE_BOUND, samples, peaks,
         )  # fmt: skip

@@ -232,8 +232,10 @@ class ForcingTables:
     theta: np.ndarray  # (n_prof, n_save) hub angle at the samples
 
 
-def forcing_tables(profiles: Sequence[tuple], with_theta: bool = True) -> ForcingTables:
-    """Build the forcing tables of ``profiles``, each a tuple of PROFILE_KEYS values.
+def forcing_tables(
+    profiles: Sequence[tuple] | np.ndarray, with_theta: bool = True
+) -> ForcingTables:
+    """Build the forcing tables of ``profiles``, each a row of PROFILE_KEYS values.
 
     One kernel call for the whole list (``kernels.profile_tables``). ``theta`` at the
     samples (only the modal coordinates and the state need it) is left zero unless
@@ -286,7 +288,7 @@ def run_batch(
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
     want_samples = any(f in fields for f in scenes.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
-    tables = forcing_tables(list(zip(*values, strict=True)), with_theta=want_states)
+    tables = forcing_tables(np.column_stack(values), with_theta=want_states)
     m = columns.length(cases)
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]

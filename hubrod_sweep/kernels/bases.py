@@ -192,8 +192,10 @@ def _secular_root(k, w, alpha, lo, hi):
         step = x - g / dg
         if not (a < step < b):
             step = 0.5 * (a + b)
-        if abs(step - x) <= 2.0 * EPS * abs(step) or not (a < step < b):
-            return base, step if a < step < b else x
+            if not (a < step < b):  # the bracket has closed to neighbouring floats
+                return base, x
+        if abs(step - x) <= 2.0 * EPS * abs(step):
+            return base, step
         x = step
     return base, x
 
