@@ -16,7 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import modal
-from hubrod_sweep.kernels.error_shapes import error_shape_series, fit_series, model_errors
+from hubrod_sweep.kernels.error_shapes import (
+    difference_and_scale,
+    error_shape_series,
+    fit_series,
+    fit_with_misfit,
+    model_errors,
+)
 
 # Modes of the "converged" model behind the error shapes w(N), s(N).
 N_SHAPES = 400
@@ -53,10 +59,12 @@ class ErrorShapes:
 
 def relative_difference(tip: np.ndarray, ref: np.ndarray) -> float:
     """max |tip - ref| / max |ref| (0 when both vanish, inf when only ref does)."""
-    diff = float(np.max(np.abs(tip - ref)))
+    tip, ref = np.asarray(tip), np.asarray(ref)
+    if tip.shape != ref.shape:
+        tip, ref = np.broadcast_arrays(tip, ref)
+    diff, scale = difference_and_scale(tip.ravel(), ref.ravel())
     if diff == 0.0:
         return 0.0
-    scale = float(np.max(np.abs(ref)))
     return diff / scale if scale > 0.0 else math.inf
 
 
@@ -128,6 +136,38 @@ def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
     return out[0], list(out[1 : 1 + n_others])
 
 
+def fit_model(shapes: ErrorShapes, ns, tips, dt_p, k_time) -> tuple[np.ndarray, float, float]:
+    """G, H fitted to runs less their time errors, the fit's misfit and the tips' scale.
+
+    Parameters
+    ----------
+    shapes : ErrorShapes
+    ns : sequence of int, shape (k,)
+        N of each run, increasing (the last is the anchor of ``fit_errors``).
+    tips : sequence of complex ndarray, each of shape (n_samples,)
+    dt_p : sequence of float, shape (k,)
+        dt^p of each run: its time error dt^p K is taken off its tip.
+    k_time : complex ndarray, shape (n_samples,)
+        The time error's series K.
+
+    Returns
+    -------
+    GH : ndarray, shape (2, n_samples)
+    misfit : float
+        How far the anchor's estimate moves, relatively, when any one run below it is left
+        out of the fit (0 with fewer than three equations).
+    scale : float
+        max |tip| of the anchor run.
+    """
+    tips = np.array(tips, dtype=complex)
+    out = np.empty((tips.shape[0], 2, tips.shape[1]), dtype=complex)
+    misfit, scale = fit_with_misfit(
+        shapes.w, shapes.s, shapes.s_env, np.asarray(ns, dtype=np.int64), tips,
+        np.asarray(dt_p, dtype=float), np.ascontiguousarray(k_time), FIT_RCOND, out,
+    )  # fmt: skip
+    return out[0], float(misfit), float(scale)
+
+
 def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> np.ndarray:
     """The model's error max_t |w(N) G + s(N) H| / scale of the N in ``ns`` (default all).
 
@@ -137,10 +177,8 @@ def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> 
     ns = np.arange(shapes.w.size) if ns is None else np.asarray(ns, dtype=np.int64)
     if scale <= 0.0:
         return np.zeros(ns.size)
-    w = shapes.w[ns]
-    s = np.where(shapes.s[ns] < 0.0, -shapes.s_env[ns], shapes.s_env[ns])
     out = np.empty(ns.size)
-    model_errors(w, s, np.ascontiguousarray(gh[0]), np.ascontiguousarray(gh[1]), out)
+    model_errors(shapes.w, shapes.s, shapes.s_env, ns, gh[None], 0, out)
     return out / scale
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -34,6 +35,8 @@ PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
 MODEL_KEYS = ("model", "alpha", "beta", "N")
 # Outputs built from the stored modal states.
 STATE_FIELDS = ("c", "e", "state")
+# Outputs taken from a case's speed profile.
+PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
 
 
 @dataclass(frozen=True)
@@ -168,8 +171,8 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
     n_max = int(n_modes.max())
     u = np.empty((m, n_max))
     shape_values(beta, *modal.mode_constants(n_max), u)
-    k0, integrals, tip, root_moment = modal.bare_rod(n_max)
-    rows = np.vstack([tip, root_moment])
+    k0, integrals, _, _ = modal.bare_rod(n_max)
+    rows = _bare_rows(n_max)
     padded = bool((n_modes < n_max).any())
     empty = np.zeros if padded else np.empty
     out = Bases(
@@ -183,6 +186,15 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
         alpha, n_modes, u, k0, integrals, rows, out.omega, out.phi, out.phi_a, out.out_rows
     )
     return out
+
+
+@cache
+def _bare_rows(n: int) -> np.ndarray:
+    """The output rows (tip, root moment) of the bare rod's N modes, shape (2, N)."""
+    _, _, tip, root_moment = modal.bare_rod(n)
+    rows = np.vstack([tip, root_moment])
+    rows.setflags(write=False)
+    return rows
 
 
 def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.ndarray]:
@@ -279,17 +291,55 @@ def run_batch(
         Cases may differ in t_end and save_dt: the sample axis is then that of the case
         with the most samples, and the others' rows after their own last are NaN.
     """
-    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
-        raise ValueError("the *_max summaries need monitor=True")
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
     bases, basis_of = _bases(cases, models)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
+    delta = np.asarray(cases["delta"], dtype=float)
+    return solve_batch(bases, basis_of, np.column_stack(values), profile_of, delta, fields, monitor)
+
+
+def solve_batch(
+    bases: Bases,
+    basis_of: np.ndarray,
+    profiles: np.ndarray,
+    profile_of: np.ndarray,
+    delta: np.ndarray,
+    fields: Sequence[str],
+    monitor: bool | np.ndarray = True,
+) -> dict[str, np.ndarray]:
+    """Run cases whose bases and profiles are already known (``run_batch`` after grouping).
+
+    Tolerance mode calls it directly: its runs are of one rod at a few N and grids it
+    knows, so ``run_batch``'s grouping of the cases (tens of microseconds) is not needed.
+
+    Parameters
+    ----------
+    bases : Bases
+        The distinct rods (``galerkin_bases``), of length n_basis.
+    basis_of : ndarray of int, shape (n_cases,)
+        Basis of each case.
+    profiles : ndarray, shape (n_prof, len(PROFILE_KEYS))
+        The distinct speed profiles and time grids, rows of PROFILE_KEYS values.
+    profile_of : ndarray of int, shape (n_cases,)
+        Profile of each case.
+    delta : ndarray, shape (n_cases,)
+        Eccentricity of each case.
+    fields, monitor
+        As ``run_batch``.
+
+    Returns
+    -------
+    dict of str to ndarray
+        As ``run_batch``.
+    """
+    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
+        raise ValueError("the *_max summaries need monitor=True")
     want_samples = any(f in fields for f in scenes.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
-    tables = forcing_tables(np.column_stack(values), with_theta=want_states)
-    m = columns.length(cases)
+    tables = forcing_tables(profiles, with_theta=want_states)
+    m = basis_of.shape[0]
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
     samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
@@ -307,7 +357,7 @@ def run_batch(
         bases.out_rows,
         basis_of,
         profile_of,
-        np.asarray(cases["delta"], dtype=float),
+        delta,
         tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
         tables.data, tables.rot, tables.gam,
         n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
@@ -320,9 +370,9 @@ def run_batch(
     # the linear-range flag of the other methods (scenes.flag_linear_limit), vectorised
     beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > scenes.LINEAR_BOUND
     out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
-    out["gamma"] = tables.gamma[profile_of]
-    out["gamma_dot"] = tables.gamma_dot[profile_of]
-    out["tau"] = tables.tau[profile_of]
+    for name in PROFILE_FIELDS:
+        if name in fields:
+            out[name] = getattr(tables, name)[profile_of]
     if want_states:
         out.update(_state_fields(states, bases, basis_of, tables, profile_of))
     return {f: out[f] for f in fields}

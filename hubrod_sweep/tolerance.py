@@ -62,7 +62,7 @@ from hubrod_sweep import modal
 from hubrod_sweep.config import TOLERANCE_METHODS
 from hubrod_sweep.error_model import (
     error_shapes,
-    fit_errors,
+    fit_model,
     relative_difference,
     space_bounds,
     space_errors,
@@ -162,8 +162,10 @@ class _Chooser(RunLadder):
         self.p = METHOD_ORDER[self.method]
         self.fixed_n = 1 if self.models.kind == "liu" else None
         self.d_time = 0.0  # time error = d_time * dt^p (relative) ...
-        self.k_time: np.ndarray | float = 0.0  # ... = dt^p * k_time (series on the ladder)
+        # ... = dt^p * k_time (series on the ladder's samples)
+        self.k_time = np.zeros(self.rows.size, dtype=complex)
         self.misfit = 0.0  # of the last fit of G, H
+        self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
         self.n_max = N_MAX_OF[self.method]
         hub = 0.0
         if scene == "torque":
@@ -262,40 +264,39 @@ class _Chooser(RunLadder):
 
     def ladder(self) -> list[Run]:
         """One run per N, by increasing N: the final one if any, else the finest step."""
+        if self._ladder[0] == len(self.runs):  # (runs are only ever added)
+            return self._ladder[1]
         best: dict[int, Run] = {}
         for r in self.runs:
             old = best.get(r.n)
             if old is None or (r.final, -r.dt) > (old.final, -old.dt):
                 best[r.n] = r
-        return [best[n] for n in sorted(best)]
+        self._ladder = (len(self.runs), [best[n] for n in sorted(best)])
+        return self._ladder[1]
 
     def space_errors(self):
         """The spatial error model fitted to the runs so far: a function of an array of N.
 
-        Also returns the cheap bound of every N (``space_bounds``), both widened by the
-        fit's misfit.
+        Also returns a function giving the cheap bound of every N (``space_bounds``), both
+        widened by the fit's misfit.
         """
         rungs = self.ladder()
-        ns = [r.n for r in rungs]
-        tips = [r.tip - r.dt**self.p * self.k_time for r in rungs]
-        gh, others = fit_errors(self.shapes, ns, tips, leave_out=True)
-        scale = float(np.max(np.abs(rungs[-1].tip)))
-        # the fit's misfit: how far the anchor's estimate moves when any one run below it
-        # is left out (only with enough runs left to fix G and H)
-        self.misfit = 0.0
-        if others:
-            anchor = [ns[-1]]
-            est = float(space_errors(self.shapes, gh, scale, anchor)[0])
-            for part in others:
-                other = float(space_errors(self.shapes, part, scale, anchor)[0])
-                if est > 0.0:
-                    self.misfit = max(self.misfit, abs(other - est) / est)
+        gh, self.misfit, scale = fit_model(
+            self.shapes,
+            [r.n for r in rungs],
+            [r.tip for r in rungs],
+            [r.dt**self.p for r in rungs],
+            self.k_time,
+        )
         widen = 1.0 + MISFIT_FACTOR * self.misfit
 
         def errors(ns) -> np.ndarray:
             return space_errors(self.shapes, gh, scale, ns) * widen
 
-        return errors, space_bounds(self.shapes, gh, scale) * widen
+        def bounds() -> np.ndarray:
+            return space_bounds(self.shapes, gh, scale) * widen
+
+        return errors, bounds
 
     def free_estimate(self, run: Run) -> float:
         """The guard of FREE_GUARD: the difference to the nearest run below, scaled."""
@@ -336,7 +337,8 @@ class _Chooser(RunLadder):
                     e_best = max(float(errors([top])[0]), self.free_estimate(best))
                 return self.finish(best, e_best, self.time_error(best.dt))
             # the model's errors up to the first N that the (non-increasing) bound clears
-            clear = np.flatnonzero((bounds <= AIM * self.tol) & (np.arange(bounds.size) >= 2))
+            bound = bounds()
+            clear = np.flatnonzero((bound <= AIM * self.tol) & (np.arange(bound.size) >= 2))
             last = int(clear[0]) if clear.size else self.n_max
             ns = np.arange(2, last + 1)
             target = self.n_max

@@ -164,22 +164,28 @@ class RunLadder:
         runs_of = [(n, dt, spacing) for n, dt in probes]
         if final is not None:
             runs_of.append((*final, self.save_dt))
-        k = len(runs_of)
-        # the cases as columns (what run_batch works on), without a dict per case
-        cases = {name: np.full(k, self.inputs[name]) for name in PROBE_INPUTS}
-        for j, name in enumerate(("N", "dt", "save_dt")):
-            cases[name] = np.array([r[j] for r in runs_of])
-        watch = np.arange(k) == len(probes)  # only the final is watched
+        watch = np.arange(len(runs_of)) == len(probes)  # only the final is watched
         fields = scenes.CASE_FIELDS if final is not None else PROBE_FIELDS
-        out = fixed_axes.run_batch(cases, fields, monitor=watch)
-        own = n_samples(float(self.inputs["t_end"]), spacing)  # the ladder's samples
+        if self.models.kind == "galerkin":
+            out = self._solve_galerkin(runs_of, fields, watch)
+        else:  # (Liu's model: one mode, run through the general batch entry)
+            k = len(runs_of)
+            cases = {name: np.full(k, self.inputs[name]) for name in PROBE_INPUTS}
+            cases["model"] = np.full(k, self.models.kind)
+            for j, name in enumerate(("N", "dt", "save_dt")):
+                cases[name] = np.array([r[j] for r in runs_of])
+            out = fixed_axes.run_batch(cases, fields, monitor=watch)
+        own = self.rows.size  # the ladder's samples
+        k = len(probes)
+        tips = out["tip_v"][:k, :own] + 1j * out["tip_w"][:k, :own]
+        status = out["status"].tolist()
         runs = [
             Run(
                 n=n,
                 dt=dt,
                 save_dt=spacing,
-                out={"status": int(out["status"][i])},
-                tip=out["tip_v"][i, :own] + 1j * out["tip_w"][i, :own],
+                out={"status": status[i]},
+                tip=tips[i],
                 final=False,
                 returnable=False,
             )
@@ -189,6 +195,32 @@ class RunLadder:
             runs.append(self._final_run(final, out, len(probes)))
         self.runs.extend(runs)
         return runs
+
+    def _solve_galerkin(self, runs_of: list[tuple[int, float, float]], fields, watch) -> dict:
+        """Runs (N, dt, spacing) of the case's Galerkin rod in one batch call.
+
+        The bases of the distinct N and the tables of the distinct (dt, spacing) are built
+        here directly (``fixed_axes.solve_batch``): the general entry's grouping of the
+        cases would cost more than the runs' own Python.
+        """
+        ns = sorted({r[0] for r in runs_of})
+        grids = sorted({r[1:] for r in runs_of})
+        inputs = self.inputs
+        bases = fixed_axes.galerkin_bases(
+            np.full(len(ns), float(inputs["alpha"])), np.full(len(ns), float(inputs["beta"])),
+            np.array(ns),
+        )  # fmt: skip
+        profile = (float(inputs["gamma0"]), float(inputs["T"]), float(inputs["t_end"]))
+        profiles = np.array([(*profile, spacing, dt) for dt, spacing in grids])
+        return fixed_axes.solve_batch(
+            bases,
+            np.array([ns.index(r[0]) for r in runs_of]),
+            profiles,
+            np.array([grids.index(r[1:]) for r in runs_of]),
+            np.full(len(runs_of), float(inputs["delta"])),
+            fields,
+            monitor=watch,
+        )
 
     def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
         """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""

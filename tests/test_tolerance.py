@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import cli, fixed_axes, modal, scenes, tolerance
+from hubrod_sweep import cli, error_model, fixed_axes, modal, scenes, tolerance
 from tests.test_prescribed import fixed_axes_reference
 
 # Untuned cases: a prescribed spin-up with the mass at 0.7 L, a torque-driven light hub.
@@ -132,13 +132,13 @@ def test_recorded_choice_is_what_ran(scene, inputs):
 def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
     """The modal method's first rungs and its guess of the final N share one batch call."""
     calls = []
-    run_batch = fixed_axes.run_batch
+    solve_batch = fixed_axes.solve_batch
 
-    def counted(cases, fields, *args, **kwargs):
-        calls.append(len(cases["N"]) if isinstance(cases, dict) else len(cases))
-        return run_batch(cases, fields, *args, **kwargs)
+    def counted(bases, basis_of, *args, **kwargs):
+        calls.append(len(basis_of))
+        return solve_batch(bases, basis_of, *args, **kwargs)
 
-    monkeypatch.setattr(fixed_axes, "run_batch", counted)
+    monkeypatch.setattr(fixed_axes, "solve_batch", counted)
     case = {**PRESCRIBED, "tolerance": 1e-4}
     chooser = tolerance._Chooser("prescribed", case)
     guess = chooser.first_guess()
@@ -188,11 +188,28 @@ def test_fit_recovers_the_series_of_exact_model_data():
     y, g, h = (rng.normal(size=(3, 80)) + 1j * rng.normal(size=(3, 80))) * [[1.0], [1e-2], [1e-3]]
     ns = [2, 3, 5, 9, 17]
     tips = [y + shapes.w[n] * g + shapes.s[n] * h for n in ns]
-    gh, others = tolerance.fit_errors(shapes, ns, tips, leave_out=True)
+    gh, others = error_model.fit_errors(shapes, ns, tips, leave_out=True)
     assert len(others) == len(ns) - 1
     for fit in [gh, *others]:
         assert np.max(np.abs(fit[0] - g)) < 1e-4 * np.max(np.abs(g))
         assert np.max(np.abs(fit[1] - h)) < 1e-4 * np.max(np.abs(h))
+    # the chooser's fit: the same from tips that also carry time errors dt^p K, which it
+    # takes off; exact data leave a misfit of the ridge's bias only
+    k_time = rng.normal(size=80) + 1j * rng.normal(size=80)
+    dt_p = [1e-3, 2e-3, 5e-4, 1e-4, 3e-4]
+    timed = [tip + d * k_time for tip, d in zip(tips, dt_p, strict=True)]
+    fit, exact_misfit, scale = error_model.fit_model(shapes, ns, timed, dt_p, k_time)
+    assert np.max(np.abs(fit - gh)) < 1e-9 * np.max(np.abs(gh))
+    assert exact_misfit < 1e-5 and scale == pytest.approx(np.max(np.abs(timed[-1])), rel=1e-15)
+    # on data the two shapes do not fit (noise on one run), the misfit is as defined: the
+    # largest relative move of the anchor's estimate when one run is left out of the fit
+    timed[2] = timed[2] + 0.5 * np.max(np.abs(timed[2] - timed[-1])) * rng.normal(size=80)
+    fit, misfit, scale = error_model.fit_model(shapes, ns, timed, dt_p, k_time)
+    plain = [tip - d * k_time for tip, d in zip(timed, dt_p, strict=True)]
+    gh, others = error_model.fit_errors(shapes, ns, plain, leave_out=True)
+    est = error_model.space_errors(shapes, gh, scale, [ns[-1]])[0]
+    moves = [abs(error_model.space_errors(shapes, o, scale, [ns[-1]])[0] - est) for o in others]
+    assert misfit == pytest.approx(max(moves) / est, rel=1e-9) and misfit > 10 * exact_misfit
 
 
 def test_error_shapes_are_the_models_own():

@@ -101,25 +101,48 @@ def error_shape_series(alpha, beta, lam, sigma, growth, n_max, k4, a, u, w, s, s
 
 
 @kernel
-def model_errors(w, s, g, h, out):
-    """out[a] = max_t |w[a] G(t) + s[a] H(t)|: the error model at several N, no temporaries.
+def model_errors(w, s, s_env, ns, gh, j, out):
+    """out[a] = max_t |w(N) G(t) + s~(N) H(t)| at N = ns[a], s~ = sign(s) s_env (fit j).
+
+    The error model at several N, no temporaries; |s| is replaced by its envelope
+    (``error_model.space_errors``).
 
     Parameters
     ----------
-    w, s : ndarray, shape (n_a,)
-        The shapes at each N (s already signed as the caller wants it).
-    g, h : ndarray of complex, shape (n_samples,)
-        The fitted series G and H.
+    w, s, s_env : ndarray, shape (n_max + 1,)
+        The error shapes.
+    ns : ndarray of int, shape (n_a,)
+    gh : ndarray of complex, shape (n_fits, 2, n_samples)
+        Fitted series G and H; fit j is used.
+    j : int
     out : ndarray, shape (n_a,)
         Filled.
     """
-    for a in range(w.shape[0]):
+    for a in range(ns.shape[0]):
+        n = ns[a]
+        wa = w[n]
+        sa = -s_env[n] if s[n] < 0.0 else s_env[n]
         best = 0.0
-        for t in range(g.shape[0]):
-            zr = w[a] * g[t].real + s[a] * h[t].real
-            zi = w[a] * g[t].imag + s[a] * h[t].imag
+        for t in range(gh.shape[2]):
+            zr = wa * gh[j, 0, t].real + sa * gh[j, 1, t].real
+            zi = wa * gh[j, 0, t].imag + sa * gh[j, 1, t].imag
             best = max(best, zr * zr + zi * zi)
         out[a] = math.sqrt(best)
+
+
+@kernel
+def difference_and_scale(tip, ref):
+    """max |tip - ref| and max |ref| of two 1-D series (NaN if either has a NaN)."""
+    diff = 0.0
+    scale = 0.0
+    for i in range(tip.shape[0]):
+        d = abs(tip[i] - ref[i])
+        r = abs(ref[i])
+        if d > diff or d != d:
+            diff = d if diff == diff else diff
+        if r > scale or r != r:
+            scale = r if scale == scale else scale
+    return diff, scale
 
 
 @kernel
@@ -203,3 +226,62 @@ def fit_series(w, s, tips, ridge, leave_out, out):
             b0 - d0 * rhs[r], b1 - d1 * rhs[r], n0, n1, out, 1 + r,
         )  # fmt: skip
     return n_rows, n_rows
+
+
+@kernel
+def fit_with_misfit(w, s, s_env, ns, tips, dt_p, k_time, ridge, out):
+    """The fit of ``fit_series`` on time-corrected tips, its misfit and the tips' scale.
+
+    ``tolerance._Chooser.space_errors`` in one call: each run's tip less its time error
+    dt^p K (``k_time``), the fit with each equation left out in turn, and how far the
+    anchor's (the last run's) estimate moves when one is.
+
+    Parameters
+    ----------
+    w, s, s_env : ndarray, shape (n_max + 1,)
+        The error shapes (``error_model.ErrorShapes``).
+    ns : ndarray of int, shape (k,)
+        N of each run, increasing; the last is the anchor.
+    tips : ndarray of complex, shape (k, n_samples)
+        Each run's tip series.
+    dt_p : ndarray, shape (k,)
+        Each run's dt^p.
+    k_time : ndarray of complex, shape (n_samples,)
+        The time error's series (time error = dt^p K).
+    ridge : float
+        As ``fit_series``.
+    out : ndarray of complex, shape (k, 2, n_samples)
+        Filled as ``fit_series``: out[0] is the fit.
+
+    Returns
+    -------
+    misfit : float
+        max over the leave-one-out fits of |e_other - e| / e at the anchor (0 without
+        them, or when e = 0).
+    scale : float
+        max |tip| of the anchor run (uncorrected).
+    """
+    k, n_t = tips.shape
+    corrected = np.empty((k, n_t), dtype=np.complex128)
+    for i in range(k):
+        for t in range(n_t):
+            corrected[i, t] = tips[i, t] - dt_p[i] * k_time[t]
+    w_ns = np.empty(k)
+    s_ns = np.empty(k)
+    for i in range(k):
+        w_ns[i] = w[ns[i]]
+        s_ns[i] = s[ns[i]]
+    _, n_others = fit_series(w_ns, s_ns, corrected, ridge, True, out)
+    scale = 0.0
+    for t in range(n_t):
+        scale = max(scale, abs(tips[k - 1, t]))
+    misfit = 0.0
+    anchor = ns[k - 1 :]
+    est = np.empty(1)
+    other = np.empty(1)
+    model_errors(w, s, s_env, anchor, out, 0, est)
+    if est[0] > 0.0:
+        for j in range(1, 1 + n_others):
+            model_errors(w, s, s_env, anchor, out, j, other)
+            misfit = max(misfit, abs(other[0] - est[0]) / est[0])
+    return misfit, scale
