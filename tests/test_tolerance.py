@@ -164,6 +164,22 @@ def test_liu_model_only_chooses_dt():
     assert out["N_chosen"] == 1 and out["error_estimate"] <= 1e-4
 
 
+@pytest.mark.parametrize("model", ["liu", "galerkin"])
+def test_probe_runs_are_the_cases_own_model(model):
+    """The modal method's probe runs (the ladder's grid, one batch call) are the runs of the
+    case's own rod model at that N, dt and sample spacing (Liu's model's once ran the
+    Galerkin rod)."""
+    case = {**PRESCRIBED, "model": model, "tolerance": 1e-4}
+    chooser = tolerance._Chooser("prescribed", case)
+    spacing = chooser.stride * chooser.save_dt
+    probe = chooser.run_probes([(1, spacing / 2)])[0]
+    alone = scenes.simulate(
+        "prescribed",
+        {**case, "tolerance": None, "N": 1, "dt": spacing / 2, "save_dt": spacing, "method": "modal"},
+    )
+    assert np.array_equal(probe.tip, alone["tip_v"] + 1j * alone["tip_w"])
+
+
 def test_modal_coordinates_are_refused():
     with pytest.raises(ValueError, match="modal coordinates"):
         scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, with_modal=True)
