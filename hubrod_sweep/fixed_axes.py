@@ -23,6 +23,7 @@ import numpy as np
 from hubrod_sweep import columns, modal, scenes
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
 from hubrod_sweep.kernels.bases import modal_decoupling, shape_values
+from hubrod_sweep.kernels.galerkin_runs import galerkin_runs
 from hubrod_sweep.kernels.modal_batch import modal_batch_solve
 from hubrod_sweep.kernels.profile_tables import profile_tables
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
@@ -362,20 +363,85 @@ def solve_batch(
         tables.data, tables.rot, tables.gam,
         n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
     )  # fmt: skip
+    out = _batch_outputs(samples, peaks, status, tables, profile_of, fields)
+    if want_states:
+        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
+    return {f: out[f] for f in fields}
+
+
+def solve_galerkin(
+    alpha: float,
+    beta: float,
+    n_modes: np.ndarray,
+    basis_of: np.ndarray,
+    profiles: np.ndarray,
+    profile_of: np.ndarray,
+    delta: float,
+    fields: Sequence[str],
+    monitor: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Runs of one Galerkin rod at several N and time grids, in one kernel call.
+
+    What ``run_batch`` computes for such cases, bit for bit (``kernels.galerkin_runs``: the
+    same kernels in one call), without its grouping and numpy glue: tolerance mode makes
+    several such calls per case, where that glue cost as much as the kernels.
+
+    Parameters
+    ----------
+    alpha, beta, delta : float
+        The case's rod and eccentricity.
+    n_modes : ndarray of int, shape (n_basis,)
+        The distinct N.
+    basis_of : ndarray of int, shape (n_cases,)
+        Index into ``n_modes`` of each run.
+    profiles : ndarray, shape (n_prof, len(PROFILE_KEYS))
+        The distinct profiles and time grids.
+    profile_of : ndarray of int, shape (n_cases,)
+        Profile of each run.
+    fields : sequence of str
+        Outputs: any of the monitored samples, their ``*_max``, status, gamma, gamma_dot,
+        tau (not the modal coordinates or the state).
+    monitor : ndarray of bool, shape (n_cases,)
+        Runs whose outputs are watched at every step (as ``run_batch``).
+
+    Returns
+    -------
+    dict of str to ndarray
+        As ``run_batch``.
+    """
+    n_max = int(max(n_modes))
+    nb = len(n_modes)
+    gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
+    samples, peaks, status, tau, gamma, gamma_dot = galerkin_runs(
+        np.full(nb, alpha), np.full(nb, beta), np.asarray(n_modes, dtype=np.int64),
+        *modal.mode_constants(n_max), *modal.bare_rod(n_max)[:2], _bare_rows(n_max),
+        gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE,
+        basis_of, profile_of, np.full(basis_of.size, delta),
+        np.where(monitor, N_ROWS, 0), scenes.DIVERGENCE_BOUND,
+        any(f in fields for f in scenes.MONITORED),
+    )  # fmt: skip
+    speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
+    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    return {f: out[f] for f in fields}
+
+
+def _batch_outputs(samples, peaks, status, profiles, profile_of, fields) -> dict:
+    """The kernel's arrays as outputs: samples and peaks by name, the status with the
+    linear-range flag, the profile samples asked for (``profiles``: a ForcingTables or a
+    dict with tau, gamma, gamma_dot)."""
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(scenes.MONITORED):
         out[f"{name}_max"] = peaks[:, i]
-        if want_samples:
+        if samples.shape[1]:
             out[name] = samples[:, :, i]
     # the linear-range flag of the other methods (scenes.flag_linear_limit), vectorised
     beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > scenes.LINEAR_BOUND
     out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     for name in PROFILE_FIELDS:
         if name in fields:
-            out[name] = getattr(tables, name)[profile_of]
-    if want_states:
-        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
-    return {f: out[f] for f in fields}
+            values = profiles[name] if isinstance(profiles, dict) else getattr(profiles, name)
+            out[name] = values[profile_of]
+    return out
 
 
 def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:

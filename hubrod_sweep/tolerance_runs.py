@@ -199,25 +199,22 @@ class RunLadder:
     def _solve_galerkin(self, runs_of: list[tuple[int, float, float]], fields, watch) -> dict:
         """Runs (N, dt, spacing) of the case's Galerkin rod in one batch call.
 
-        The bases of the distinct N and the tables of the distinct (dt, spacing) are built
-        here directly (``fixed_axes.solve_batch``): the general entry's grouping of the
-        cases would cost more than the runs' own Python.
+        The distinct N and the distinct (dt, spacing) are known here, so the runs go
+        straight to ``fixed_axes.solve_galerkin`` (one kernel call), without the general
+        entry's grouping of the cases.
         """
         ns = sorted({r[0] for r in runs_of})
         grids = sorted({r[1:] for r in runs_of})
         inputs = self.inputs
-        bases = fixed_axes.galerkin_bases(
-            np.full(len(ns), float(inputs["alpha"])), np.full(len(ns), float(inputs["beta"])),
-            np.array(ns),
-        )  # fmt: skip
         profile = (float(inputs["gamma0"]), float(inputs["T"]), float(inputs["t_end"]))
-        profiles = np.array([(*profile, spacing, dt) for dt, spacing in grids])
-        return fixed_axes.solve_batch(
-            bases,
+        return fixed_axes.solve_galerkin(
+            float(inputs["alpha"]),
+            float(inputs["beta"]),
+            np.array(ns),
             np.array([ns.index(r[0]) for r in runs_of]),
-            profiles,
+            np.array([(*profile, spacing, dt) for dt, spacing in grids]),
             np.array([grids.index(r[1:]) for r in runs_of]),
-            np.full(len(runs_of), float(inputs["delta"])),
+            float(inputs["delta"]),
             fields,
             monitor=watch,
         )

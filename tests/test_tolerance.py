@@ -132,13 +132,13 @@ def test_recorded_choice_is_what_ran(scene, inputs):
 def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
     """The modal method's first rungs and its guess of the final N share one batch call."""
     calls = []
-    solve_batch = fixed_axes.solve_batch
+    solve_galerkin = fixed_axes.solve_galerkin
 
-    def counted(bases, basis_of, *args, **kwargs):
+    def counted(alpha, beta, n_modes, basis_of, *args, **kwargs):
         calls.append(len(basis_of))
-        return solve_batch(bases, basis_of, *args, **kwargs)
+        return solve_galerkin(alpha, beta, n_modes, basis_of, *args, **kwargs)
 
-    monkeypatch.setattr(fixed_axes, "solve_batch", counted)
+    monkeypatch.setattr(fixed_axes, "solve_galerkin", counted)
     case = {**PRESCRIBED, "tolerance": 1e-4}
     chooser = tolerance._Chooser("prescribed", case)
     guess = chooser.first_guess()
@@ -173,10 +173,8 @@ def test_probe_runs_are_the_cases_own_model(model):
     chooser = tolerance._Chooser("prescribed", case)
     spacing = chooser.stride * chooser.save_dt
     probe = chooser.run_probes([(1, spacing / 2)])[0]
-    alone = scenes.simulate(
-        "prescribed",
-        {**case, "tolerance": None, "N": 1, "dt": spacing / 2, "save_dt": spacing, "method": "modal"},
-    )
+    ordinary = {"tolerance": None, "N": 1, "dt": spacing / 2, "save_dt": spacing}
+    alone = scenes.simulate("prescribed", {**case, **ordinary, "method": "modal"})
     assert np.array_equal(probe.tip, alone["tip_v"] + 1j * alone["tip_w"])
 
 

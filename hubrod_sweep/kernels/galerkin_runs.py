@@ -1,0 +1,91 @@
+"""Runs of Galerkin rods by the modal method in one call: bases, tables and the solve.
+
+``fixed_axes.run_batch`` groups a chunk's cases (distinct rods, distinct profiles) and
+then makes three kernel calls (``bases.galerkin_bases``, ``profile_tables``,
+``modal_batch_solve``) with their arrays allocated in numpy; for a chunk of a sweep that
+Python is shared by many cases. Tolerance mode's runs of one case (a few N, three time
+grids, several calls a case) know their rods and grids already, and for them the Python
+around the three kernels cost as much as the kernels themselves. Here the three are one
+call: the same kernels, in the same order, on the same inputs, so every number is the
+one ``run_batch`` computes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hubrod_sweep.kernels.bases import galerkin_bases, shape_values
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.modal_batch import modal_batch_solve
+from hubrod_sweep.kernels.profile_tables import profile_tables
+
+# Output rows of a basis (tip, root moment) and the (Re, Im) columns of their samples.
+N_ROWS = 2
+
+
+@kernel
+def galerkin_runs(
+    alpha, beta, n_modes, lam, sigma, growth, k0, integrals, rows,
+    gamma0, T, t_end, save_dt, dt, node_merge,
+    basis_of, profile_of, delta, n_peak, bound, want_samples,
+):  # fmt: skip
+    """Run cases of Galerkin rods from rest by the modal method.
+
+    Parameters
+    ----------
+    alpha, beta : ndarray, shape (n_basis,)
+        The distinct rods' mass ratio and mass position.
+    n_modes : ndarray of int, shape (n_basis,)
+        Their numbers of modes, at most N.
+    lam, sigma, growth : ndarray, shape (N,)
+        ``modal.mode_constants(N)``.
+    k0, integrals : ndarray, shape (N,)
+        lambda_i^4 and int phi_i (``modal.bare_rod(N)``).
+    rows : ndarray, shape (N_ROWS, N)
+        The bare rod's output rows (tip, root moment).
+    gamma0, T, t_end, save_dt, dt : ndarray, shape (n_prof,)
+        The distinct profiles and time grids (``fixed_axes.PROFILE_KEYS``).
+    node_merge : float
+        ``scenes.NODE_MERGE``.
+    basis_of, profile_of : ndarray of int, shape (n_cases,)
+        Rod and profile of each case.
+    delta : ndarray, shape (n_cases,)
+        Eccentricity of each case.
+    n_peak : ndarray of int, shape (n_cases,)
+        Monitored output rows of each case (``modal_batch_solve``).
+    bound : float
+        Divergence bound.
+    want_samples : bool
+        Store the outputs at the samples.
+
+    Returns
+    -------
+    samples : ndarray, shape (n_cases, n_save or 0, 2 N_ROWS)
+        (Re, Im) of tip and root moment at the samples (NaN after a case's own).
+    peaks : ndarray, shape (n_cases, 2 N_ROWS)
+    status : ndarray of int, shape (n_cases,)
+    tau, gamma, gamma_dot : ndarray, shape (n_prof, n_save)
+        Each profile's sample times and speed there.
+    """
+    n = lam.shape[0]
+    n_basis = alpha.shape[0]
+    u = np.empty((n_basis, n))
+    shape_values(beta, lam, sigma, growth, u)
+    omega = np.zeros((n_basis, n))
+    phi = np.zeros((n_basis, n, n))
+    phi_a = np.zeros((n_basis, n))
+    out_rows = np.zeros((n_basis, N_ROWS, n))
+    galerkin_bases(alpha, n_modes, u, k0, integrals, rows, omega, phi, phi_a, out_rows)
+    tables = profile_tables(gamma0, T, t_end, save_dt, dt, node_merge, False)
+    n_steps, n_h, h_unique, hid, save, data, rot, gam, tau, gamma, gamma_dot, _ = tables
+    m = basis_of.shape[0]
+    samples = np.full((m, tau.shape[1] if want_samples else 0, 2 * N_ROWS), np.nan)
+    peaks = np.zeros((m, 2 * N_ROWS))
+    status = np.zeros(m, dtype=np.int64)
+    states = np.empty((m, 0, 4, n))
+    modal_batch_solve(
+        n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta,
+        n_steps, n_h, h_unique, hid, save, data, rot, gam,
+        n_peak, bound, samples, peaks, status, states,
+    )  # fmt: skip
+    return samples, peaks, status, tau, gamma, gamma_dot
