@@ -410,25 +410,30 @@ def solve_galerkin(
         As ``run_batch``.
     """
     n_max = int(max(n_modes))
-    nb = len(n_modes)
     gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
     samples, peaks, status, tau, gamma, gamma_dot = galerkin_runs(
-        np.full(nb, alpha), np.full(nb, beta), np.asarray(n_modes, dtype=np.int64),
+        alpha, beta, np.asarray(n_modes, dtype=np.int64),
         *modal.mode_constants(n_max), *modal.bare_rod(n_max)[:2], _bare_rows(n_max),
         gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE,
-        basis_of, profile_of, np.full(basis_of.size, delta),
-        np.where(monitor, N_ROWS, 0), scenes.DIVERGENCE_BOUND,
+        basis_of, profile_of, delta, np.asarray(monitor, dtype=np.bool_),
+        scenes.DIVERGENCE_BOUND, scenes.LINEAR_BOUND,
         any(f in fields for f in scenes.MONITORED),
     )  # fmt: skip
+    out = {"status": status}
+    for i, name in enumerate(scenes.MONITORED):
+        out[f"{name}_max"] = peaks[:, i]
+        if samples.shape[1]:
+            out[name] = samples[:, :, i]
     speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
-    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    for name in PROFILE_FIELDS:
+        if name in fields:
+            out[name] = speeds[name][profile_of]
     return {f: out[f] for f in fields}
 
 
-def _batch_outputs(samples, peaks, status, profiles, profile_of, fields) -> dict:
+def _batch_outputs(samples, peaks, status, tables, profile_of, fields) -> dict:
     """The kernel's arrays as outputs: samples and peaks by name, the status with the
-    linear-range flag, the profile samples asked for (``profiles``: a ForcingTables or a
-    dict with tau, gamma, gamma_dot)."""
+    linear-range flag, the profile samples asked for (from the ForcingTables)."""
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(scenes.MONITORED):
         out[f"{name}_max"] = peaks[:, i]
@@ -439,8 +444,7 @@ def _batch_outputs(samples, peaks, status, profiles, profile_of, fields) -> dict
     out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     for name in PROFILE_FIELDS:
         if name in fields:
-            values = profiles[name] if isinstance(profiles, dict) else getattr(profiles, name)
-            out[name] = values[profile_of]
+            out[name] = getattr(tables, name)[profile_of]
     return out
 
 

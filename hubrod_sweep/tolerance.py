@@ -211,10 +211,13 @@ class _Chooser(RunLadder):
         confirms is the answer, and the case costs one call; one that it does not is a
         rung of the ladder like any other.
         """
-        ns = np.arange(max(N_FIRST), min(GUESS_N_MAX, self.n_max) + 1)
-        model = self.shapes.w[ns] * GUESS_G + self.shapes.s_env[ns] * GUESS_H
-        fits = np.flatnonzero(model <= AIM * self.tol)
-        return int(ns[fits[0]]) if fits.size else None
+        top = min(GUESS_N_MAX, self.n_max)
+        w = self.shapes.w[: top + 1].tolist()  # (plain floats: a short loop, no arrays)
+        s_env = self.shapes.s_env[: top + 1].tolist()
+        for n in range(max(N_FIRST), top + 1):
+            if w[n] * GUESS_G + s_env[n] * GUESS_H <= AIM * self.tol:
+                return n
+        return None
 
     def first_runs(self) -> Run | None:
         """The time estimate (step halving at N_TIME) and the first rungs N_FIRST.
@@ -341,12 +344,12 @@ class _Chooser(RunLadder):
             clear = np.flatnonzero((bound <= AIM * self.tol) & (np.arange(bound.size) >= 2))
             last = int(clear[0]) if clear.size else self.n_max
             ns = np.arange(2, last + 1)
+            e_ns = errors(ns)
+            within = e_ns <= AIM * self.tol
             target = self.n_max
-            for n, e in zip(ns, errors(ns), strict=True):
-                if e <= AIM * self.tol and e + self.time_error(self.step(n, final=True)) <= (
-                    AIM * self.tol
-                ):
-                    target = int(n)
+            for n, e in zip(ns[within].tolist(), e_ns[within], strict=True):
+                if e + self.time_error(self.step(n, final=True)) <= AIM * self.tol:
+                    target = n
                     break
             # an N already run on the study's grid missed: go beyond it
             tried = [r.n for r in finals if r.n >= target]

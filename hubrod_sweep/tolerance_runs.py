@@ -134,6 +134,13 @@ class RunLadder:
                 return r
         if not final:  # a rung on the ladder's grid (the modal method): tips only
             return self.run_probes([(n, dt)])[0]
+        if self.method == "modal" and self.models.kind == "galerkin":
+            # straight to the kernel, as the first rungs (bit for bit what a study with
+            # this N and dt computes: the same kernels on the same inputs)
+            out = self._solve_galerkin([(n, dt, spacing)], scenes.CASE_FIELDS, np.array([True]))
+            run = self._final_run((n, dt), out, 0)
+            self.runs.append(run)
+            return run
         case = self.case(n, dt, spacing)
         if self.scene == "prescribed":
             # the modal method builds its own bases (no model: bit for bit what a study

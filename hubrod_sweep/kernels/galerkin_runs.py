@@ -18,6 +18,7 @@ from hubrod_sweep.kernels.bases import galerkin_bases, shape_values
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal_batch import modal_batch_solve
 from hubrod_sweep.kernels.profile_tables import profile_tables
+from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 
 # Output rows of a basis (tip, root moment) and the (Re, Im) columns of their samples.
 N_ROWS = 2
@@ -27,16 +28,16 @@ N_ROWS = 2
 def galerkin_runs(
     alpha, beta, n_modes, lam, sigma, growth, k0, integrals, rows,
     gamma0, T, t_end, save_dt, dt, node_merge,
-    basis_of, profile_of, delta, n_peak, bound, want_samples,
+    basis_of, profile_of, delta, monitor, bound, linear_bound, want_samples,
 ):  # fmt: skip
-    """Run cases of Galerkin rods from rest by the modal method.
+    """Run cases of one Galerkin rod (at several N) from rest by the modal method.
 
     Parameters
     ----------
-    alpha, beta : ndarray, shape (n_basis,)
-        The distinct rods' mass ratio and mass position.
+    alpha, beta : float
+        The rod's mass ratio and mass position.
     n_modes : ndarray of int, shape (n_basis,)
-        Their numbers of modes, at most N.
+        The distinct numbers of modes, at most N.
     lam, sigma, growth : ndarray, shape (N,)
         ``modal.mode_constants(N)``.
     k0, integrals : ndarray, shape (N,)
@@ -49,12 +50,15 @@ def galerkin_runs(
         ``scenes.NODE_MERGE``.
     basis_of, profile_of : ndarray of int, shape (n_cases,)
         Rod and profile of each case.
-    delta : ndarray, shape (n_cases,)
-        Eccentricity of each case.
-    n_peak : ndarray of int, shape (n_cases,)
-        Monitored output rows of each case (``modal_batch_solve``).
+    delta : float
+        Eccentricity.
+    monitor : ndarray of bool, shape (n_cases,)
+        Cases whose outputs are watched at every step (``modal_batch_solve``'s n_peak).
     bound : float
         Divergence bound.
+    linear_bound : float
+        A case whose tip deflection (a peak of either part) exceeds it, and that is
+        otherwise OK, gets the status LINEAR_LIMIT (``scenes.flag_linear_limit``).
     want_samples : bool
         Store the outputs at the samples.
 
@@ -64,18 +68,21 @@ def galerkin_runs(
         (Re, Im) of tip and root moment at the samples (NaN after a case's own).
     peaks : ndarray, shape (n_cases, 2 N_ROWS)
     status : ndarray of int, shape (n_cases,)
+        With the linear-range flag.
     tau, gamma, gamma_dot : ndarray, shape (n_prof, n_save)
         Each profile's sample times and speed there.
     """
     n = lam.shape[0]
-    n_basis = alpha.shape[0]
+    n_basis = n_modes.shape[0]
     u = np.empty((n_basis, n))
-    shape_values(beta, lam, sigma, growth, u)
+    shape_values(np.full(n_basis, beta), lam, sigma, growth, u)
     omega = np.zeros((n_basis, n))
     phi = np.zeros((n_basis, n, n))
     phi_a = np.zeros((n_basis, n))
     out_rows = np.zeros((n_basis, N_ROWS, n))
-    galerkin_bases(alpha, n_modes, u, k0, integrals, rows, omega, phi, phi_a, out_rows)
+    galerkin_bases(
+        np.full(n_basis, alpha), n_modes, u, k0, integrals, rows, omega, phi, phi_a, out_rows
+    )
     tables = profile_tables(gamma0, T, t_end, save_dt, dt, node_merge, False)
     n_steps, n_h, h_unique, hid, save, data, rot, gam, tau, gamma, gamma_dot, _ = tables
     m = basis_of.shape[0]
@@ -83,9 +90,15 @@ def galerkin_runs(
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
     states = np.empty((m, 0, 4, n))
+    n_peak = np.zeros(m, dtype=np.int64)
+    for c in range(m):
+        n_peak[c] = N_ROWS if monitor[c] else 0
     modal_batch_solve(
-        n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta,
+        n_modes, omega, phi_a, out_rows, basis_of, profile_of, np.full(m, delta),
         n_steps, n_h, h_unique, hid, save, data, rot, gam,
         n_peak, bound, samples, peaks, status, states,
     )  # fmt: skip
+    for c in range(m):
+        if status[c] == OK and max(peaks[c, 0], peaks[c, 1]) > linear_bound:
+            status[c] = LINEAR_LIMIT
     return samples, peaks, status, tau, gamma, gamma_dot
