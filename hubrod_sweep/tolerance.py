@@ -130,6 +130,16 @@ PROBE_SAMPLES = 150
 GUESS_G = 50.0
 GUESS_H = 3.3
 GUESS_N_MAX = 24
+# Beyond GUESS_N_MAX, a case whose model with a typical case's |G|, |H| (TYPICAL_G,
+# TYPICAL_H: the medians of the same 80 pairs) needs at most REACH_N modes still gets a
+# final run in the first call, at REACH_N: a run's cost is nearly flat within its block of
+# lanes (``modal_batch.lanes_of``: 28 to 32 modes run in 32; Fig.-5-like case, 800 steps:
+# 152 us at N 23, 159 us at N 32, 187 us at N 40), and a second call costs more than the
+# modes. On 180 random case/tolerance pairs (seed 7) 41 were so guessed: 37 needed no more
+# than REACH_N; for 4 the guessed run was a rung of the ladder like any other.
+TYPICAL_G = 8.6
+TYPICAL_H = 0.9
+REACH_N = 32
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
 # Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
@@ -207,16 +217,21 @@ class _Chooser(RunLadder):
 
         The smallest N (at least the highest first rung) whose error from the model with
         G and H as large as a case's get (``GUESS_G``, ``GUESS_H``) is within AIM *
-        tolerance; None if that is beyond ``GUESS_N_MAX``. A guess that the fit then
-        confirms is the answer, and the case costs one call; one that it does not is a
-        rung of the ladder like any other.
+        tolerance, if that is at most ``GUESS_N_MAX``; else REACH_N if the model with a
+        typical case's G and H needs at most REACH_N; else None. A guess that the fit
+        then confirms is the answer, and the case costs one call; one that it does not is
+        a rung of the ladder like any other.
         """
         top = min(GUESS_N_MAX, self.n_max)
-        w = self.shapes.w[: top + 1].tolist()  # (plain floats: a short loop, no arrays)
-        s_env = self.shapes.s_env[: top + 1].tolist()
+        reach = min(REACH_N, self.n_max)
+        w = self.shapes.w[: reach + 1].tolist()  # (plain floats: a short loop, no arrays)
+        s_env = self.shapes.s_env[: reach + 1].tolist()
         for n in range(max(N_FIRST), top + 1):
             if w[n] * GUESS_G + s_env[n] * GUESS_H <= AIM * self.tol:
                 return n
+        for n in range(max(N_FIRST), reach + 1):
+            if w[n] * TYPICAL_G + s_env[n] * TYPICAL_H <= AIM * self.tol:
+                return reach
         return None
 
     def first_runs(self) -> Run | None:
