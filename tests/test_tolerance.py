@@ -16,6 +16,8 @@ import pytest
 import xarray as xr
 
 from hubrod_sweep import cli, error_model, fixed_axes, modal, scenes, tolerance
+from hubrod_sweep.kernels import error_shapes as error_shapes_kernels
+from hubrod_sweep.kernels.bases import shape_values
 from tests.test_prescribed import fixed_axes_reference
 
 # Untuned cases: a prescribed spin-up with the mass at 0.7 L, a torque-driven light hub.
@@ -224,6 +226,18 @@ def test_fit_recovers_the_series_of_exact_model_data():
     est = error_model.space_errors(shapes, gh, scale, [ns[-1]])[0]
     moves = [abs(error_model.space_errors(shapes, o, scale, [ns[-1]])[0] - est) for o in others]
     assert misfit == pytest.approx(max(moves) / est, rel=1e-9) and misfit > 10 * exact_misfit
+
+
+def test_error_shapes_mode_values_are_the_direct_ones():
+    """The shapes' phi_i(beta) over 400 modes (cos, sin by rotation from RECUR_FROM on, the
+    vanishing exponentials left out) are the direct formula's, to round-off."""
+    lam, sigma, growth = modal.mode_constants(error_model.N_SHAPES)
+    for beta in np.linspace(0.0, 1.0, 41):
+        fast = np.empty(lam.size)
+        error_shapes_kernels._mode_values(beta, lam, sigma, growth, fast)
+        direct = np.empty((1, lam.size))
+        shape_values(np.array([beta]), lam, sigma, growth, direct)
+        assert np.max(np.abs(fast - direct[0])) < 1e-11
 
 
 def test_error_shapes_are_the_models_own():

@@ -18,6 +18,12 @@ from hubrod_sweep.kernels.jit import kernel
 SECULAR_MAX_ITER = 50
 # Relative size of the last Newton step at which the root counts as converged.
 SECULAR_RTOL = 1e-15
+# Modes from which lambda_i = (2 i - 1) pi / 2 to the last bit (the mode shapes' cos and sin
+# then follow by rotation), and how often the rotation is re-seeded.
+RECUR_FROM = 16
+RESEED = 32
+# Exponential terms of a mode shape below e^-EXP_CUTOFF (4e-18) are left out.
+EXP_CUTOFF = 40.0
 
 
 @kernel
@@ -34,6 +40,36 @@ def _secular_sums(alpha, u, k4, mu):
         r_sum += r
         r2_sum += r / (k4[i] - mu)
     return r_sum, r2_sum
+
+
+@kernel
+def _mode_values(beta, lam, sigma, growth, u):
+    """u[i] = phi_i(beta) of every mode (``bases.shape_values``), the high modes cheaply.
+
+    From RECUR_FROM on, lambda_{i+1} - lambda_i = pi to the last bit, so cos and sin of
+    lambda_i beta follow by rotating through pi beta (re-seeded every RESEED modes: within
+    1e-12 of the direct values, whose own argument lambda_i beta is rounded to ~1e-13 at
+    400 modes), and the two exponentials are left out where they are below
+    e^-EXP_CUTOFF (sigma = 1 and |g| = 1 there). A third of the cost of the direct form.
+    """
+    n = lam.shape[0]
+    cd = math.cos(math.pi * beta)
+    sd = math.sin(math.pi * beta)
+    c = 0.0
+    sn = 0.0
+    for i in range(n):
+        x = lam[i] * beta
+        if i < RECUR_FROM or (i - RECUR_FROM) % RESEED == 0:
+            c = math.cos(x)
+            sn = math.sin(x)
+        else:
+            c, sn = c * cd - sn * sd, sn * cd + c * sd
+        value = c - sigma[i] * sn
+        if x - lam[i] > -EXP_CUTOFF or i < RECUR_FROM:
+            value -= growth[i] * math.exp(x - lam[i])
+        if x < EXP_CUTOFF or i < RECUR_FROM:
+            value -= 0.5 * (1.0 + sigma[i]) * math.exp(-x)
+        u[i] = value
 
 
 @kernel
@@ -55,14 +91,8 @@ def error_shape_series(alpha, beta, lam, sigma, growth, n_max, k4, a, u, w, s, s
     """
     n = lam.shape[0]
     total = 0.0
+    _mode_values(beta, lam, sigma, growth, u)
     for i in range(n):
-        x = lam[i] * beta
-        u[i] = (
-            math.cos(x)
-            - sigma[i] * math.sin(x)
-            - growth[i] * math.exp(x - lam[i])
-            - 0.5 * (1.0 + sigma[i]) * math.exp(-x)
-        )
         k4[i] = lam[i] ** 4
         a[i] = -2.0 * sigma[i] / lam[i] + alpha * u[i]
         tip = 2.0 if i % 2 == 1 else -2.0  # phi_i(1) = 2 (-1)^i, i counted from 1
