@@ -176,12 +176,20 @@ def difference_and_scale(tip, ref):
 
 
 @kernel
-def _solve_2x2(g00, g01, g10, g11, b0, b1, n0, n1, out, j):
-    """out[j] = (G, H) of the 2x2 normal equations, unscaled by the column norms n0, n1."""
+def _solve_2x2(g00, g01, g10, g11, b0, b1, d0, d1, rhs, n0, n1, out, j):
+    """out[j] = (G, H) of the 2x2 normal equations, unscaled by the column norms n0, n1.
+
+    The right-hand sides are b0 - d0 rhs and b1 - d1 rhs (an equation left out: d0, d1 its
+    row, rhs its data; zeros to leave none out), formed per sample without temporaries.
+    """
     det = g00 * g11 - g01 * g10
+    s0 = 1.0 / (det * n0)
+    s1 = 1.0 / (det * n1)
     for t in range(b0.shape[0]):
-        out[j, 0, t] = (g11 * b0[t] - g01 * b1[t]) / det / n0
-        out[j, 1, t] = (g00 * b1[t] - g10 * b0[t]) / det / n1
+        c0 = b0[t] - d0 * rhs[t]
+        c1 = b1[t] - d1 * rhs[t]
+        out[j, 0, t] = (g11 * c0 - g01 * c1) * s0
+        out[j, 1, t] = (g00 * c1 - g10 * c0) * s1
 
 
 @kernel
@@ -214,13 +222,16 @@ def fit_series(w, s, tips, ridge, leave_out, out):
     for i in range(k - 1):
         size = 0.0
         for t in range(n_t):
-            size = max(size, abs(tips[i, t] - tips[a, t]))
+            d = tips[i, t] - tips[a, t]
+            size = max(size, d.real * d.real + d.imag * d.imag)
+        size = math.sqrt(size)
         if size == 0.0:
             continue
         rows[n_rows, 0] = (w[i] - w[a]) / size
         rows[n_rows, 1] = (s[i] - s[a]) / size
+        inv = 1.0 / size  # (a complex divided by a float is a complex division in numba)
         for t in range(n_t):
-            rhs[n_rows, t] = (tips[i, t] - tips[a, t]) / size
+            rhs[n_rows, t] = (tips[i, t] - tips[a, t]) * inv
         n_rows += 1
     if n_rows == 0:
         out[0, :, :] = 0.0
@@ -245,7 +256,7 @@ def fit_series(w, s, tips, ridge, leave_out, out):
         for t in range(n_t):
             b0[t] += rows[r, 0] * rhs[r, t]
             b1[t] += rows[r, 1] * rhs[r, t]
-    _solve_2x2(g00, g01, g01, g11, b0, b1, n0, n1, out, 0)
+    _solve_2x2(g00, g01, g01, g11, b0, b1, 0.0, 0.0, rhs[0], n0, n1, out, 0)
     if not leave_out or n_rows < 3:
         return n_rows, 0
     for r in range(n_rows):
@@ -253,7 +264,7 @@ def fit_series(w, s, tips, ridge, leave_out, out):
         d1 = rows[r, 1]
         _solve_2x2(
             g00 - d0 * d0, g01 - d0 * d1, g01 - d1 * d0, g11 - d1 * d1,
-            b0 - d0 * rhs[r], b1 - d1 * rhs[r], n0, n1, out, 1 + r,
+            b0, b1, d0, d1, rhs[r], n0, n1, out, 1 + r,
         )  # fmt: skip
     return n_rows, n_rows
 
