@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import pty
@@ -193,7 +194,7 @@ def run(cases: int, workers: int, scheduler: str | None, text: str, check: int) 
         if proc.returncode != 0:
             raise SystemExit(f"the sweep failed ({proc.returncode}): {stdout}{lines[-3:]}")
         size = output.stat().st_size
-        accuracy = check_accuracy(output, check)
+        accuracy = check_accuracy(output, check) if check > 0 else {"checked_cases": 0}
     largest = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # Linux: kB
     return {
         "cases": cases,
@@ -304,7 +305,8 @@ def main() -> None:
     print(
         f"{args.cases} cases in {figures['wall_seconds']:.1f} s, "
         f"{figures['cases_per_second']:.0f} cases/s, peak RSS (process tree) {gib:.2f} GiB, "
-        f"max relative error of the summaries {figures['max_relative_error_of_summaries']:.2g}"
+        f"max relative error of the summaries "
+        f"{figures.get('max_relative_error_of_summaries', math.nan):.2g}"
         f" ({figures['checked_cases']} cases) -> {args.output}"
     )
 
