@@ -149,17 +149,24 @@ class Grid:
 
 
 def case_table(grid: Grid, indices: np.ndarray) -> CaseTable:
-    """The compact inputs of the cases ``indices`` (flat case numbers) of ``grid``."""
+    """The compact inputs of the cases ``indices`` (flat case numbers) of ``grid``.
+
+    Each axis carries only the updates its cases use (positions renumbered to them): a
+    chunk of a 10,000-value axis uses a few dozen, and copying, shipping and reading all of
+    them for every chunk cost the main process and the workers seconds on a million-case
+    sweep.
+    """
     indices = np.asarray(indices, dtype=np.int64)
     if grid.axes:
         positions = np.array(np.unravel_index(indices, grid.shape), dtype=np.int64)
     else:
         positions = np.zeros((0, indices.size), dtype=np.int64)
-    return CaseTable(
-        base=dict(grid.base),
-        updates=tuple(tuple(dict(u) for u in axis) for axis in grid.updates),
-        positions=positions.reshape(len(grid.axes), indices.size),
-    )
+    positions = positions.reshape(len(grid.axes), indices.size)
+    updates = []
+    for axis, where in zip(grid.updates, positions, strict=True):
+        used, where[:] = np.unique(where, return_inverse=True)
+        updates.append(tuple(dict(axis[i]) for i in used.tolist()))
+    return CaseTable(base=dict(grid.base), updates=tuple(updates), positions=positions)
 
 
 def make_grid(study: Study) -> Grid:

@@ -11,10 +11,12 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
 import uuid
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import dask
 from distributed import Client, LocalCluster, as_completed
 
 from hubrod_sweep.dataset import Layout
@@ -32,6 +34,12 @@ SCHEDULER_HTTP_ADDRESS = "127.0.0.1:0"
 # Estimated one-core work [s] from which local workers are processes rather than threads:
 # processes cost ~2 s to start but do not share the GIL with the Python work around kernels.
 AUTO_PROCESSES_SECONDS = 20.0
+# How local worker processes start. A forked worker inherits the imported modules instead of
+# importing numpy, numba, dask and the package again (a million-case sweep on 2 workers:
+# 18.7-19.8 s wall forked, 22.0-23.8 s spawned, dask's default); spawn where there is no
+# fork. The workers only run dask's worker code and the kernels, none of this process's
+# other threads' state.
+WORKER_START = "fork" if sys.platform.startswith("linux") else "spawn"
 
 
 def choose_processes(grid: Grid, workers: int | None = None) -> bool:
@@ -65,15 +73,16 @@ def connect(
             yield client
         return
     k = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=k if processes else 1,
-        threads_per_worker=1 if processes else k,
-        processes=processes,
-        dashboard_address=None,
-        # the scheduler's HTTP endpoints on a free local port (not 8787, maybe taken)
-        scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS},
-        silence_logs=CLUSTER_LOG_LEVEL,
-    )
+    with dask.config.set({"distributed.worker.multiprocessing-method": WORKER_START}):
+        cluster = LocalCluster(
+            n_workers=k if processes else 1,
+            threads_per_worker=1 if processes else k,
+            processes=processes,
+            dashboard_address=None,
+            # the scheduler's HTTP endpoints on a free local port (not 8787, maybe taken)
+            scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS},
+            silence_logs=CLUSTER_LOG_LEVEL,
+        )
     with cluster, Client(cluster) as client:
         yield client
 

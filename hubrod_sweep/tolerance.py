@@ -36,10 +36,12 @@ estimate holds, else the next N is tried. A run not far above a run below it
 (``FREE_GUARD``, by scene) is also held to their difference (``free_estimate``): at low N
 the few rungs below can mislead the fit.
 
-**Reuse.** The modal method's cost is mostly per run (any step is stable), so its first
+**Reuse.** The modal method's cost is mostly per call (any step is stable), so its first
 rungs run on a coarser grid of samples (``PROBE_SAMPLES``, a subset of the stored ones),
-all in one call of the batch kernel and without watching peaks (``run_probes``), and its
-final run on the study's grid enters the fit on those samples.
+all in one kernel call (``run_probes``, ``fixed_axes.solve_galerkin``: bases, tables and
+runs together) and without watching peaks, together with a guess of the final run
+(``first_guess``), so that a confirmed guess answers the case in one call; a final run on
+the study's grid enters the fit on the ladder's samples.
 RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
 accepted rung is itself the answer; their rod matrices are built once and truncated (the
 modes of N are the first N of any larger set, bit for bit).
