@@ -36,3 +36,13 @@ def test_case_table_columns_and_inputs_equal_the_grid_cases():
     assert all(
         type(v) is type(expected[0][k]) for k, v in columns.to_inputs(table.columns())[0].items()
     )
+
+
+def test_case_table_carries_only_the_updates_its_cases_use():
+    """A chunk of a long axis ships the few updates it uses, renumbered, not the axis."""
+    alphas = np.linspace(0.0, 2.0, 300).tolist()
+    grid = api.prepare(study(PRESCRIBED, {"alpha": alphas, "delta": [0.1, 0.2, 0.3]})).grid
+    picks = np.array([5, 6, 7, 401, 899])
+    table = case_table(grid, picks)
+    assert sorted(len(axis) for axis in table.updates) == [3, 4]
+    assert table.inputs() == [grid.case_inputs(int(i)) for i in picks]
