@@ -105,9 +105,9 @@ class RunLadder:
         self.models = TruncatedModels(self.inputs, model_size)
         self.save_dt = float(inputs["save_dt"])
         t_end = float(inputs["t_end"])
-        n_save = n_samples(t_end, self.save_dt)
+        self.n_save = n_samples(t_end, self.save_dt)  # the study's samples
         # the modal method's cost is in its samples: its first rungs store every k-th one
-        self.stride = max(1, n_save // probe_samples) if method == "modal" else 1
+        self.stride = max(1, self.n_save // probe_samples) if method == "modal" else 1
         # the ladder's samples as rows of the study's samples
         self.rows = np.arange(n_samples(t_end, self.stride * self.save_dt)) * self.stride
         self.runs: list[Run] = []
@@ -228,9 +228,8 @@ class RunLadder:
 
     def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
         """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""
-        n_save = n_samples(float(self.inputs["t_end"]), self.save_dt)
-        one = fixed_axes.case_outputs(out, i, n_save)
-        tip = (one["tip_v"] + 1j * one["tip_w"])[self.rows]
+        one = fixed_axes.case_outputs(out, i, self.n_save)
+        tip = one["tip_v"][self.rows] + 1j * one["tip_w"][self.rows]
         return Run(n=final[0], dt=final[1], save_dt=self.save_dt, out=one, tip=tip, final=True)
 
     def stable_substeps(self, n: int, spacing: float) -> int:
