@@ -354,7 +354,7 @@ def modal_batch_solve(
         Modes of each basis; basis b uses the first n_modes[b] entries along N (bases of
         fewer modes are padded, and the padding is not computed).
     omega, phi_a : ndarray, shape (n_basis, N)
-        Natural frequencies and Phi^T a of each basis (``fixed_axes.ModalBasis``).
+        Natural frequencies and Phi^T a of each basis (``modal_bases.ModalBasis``).
     out_rows : ndarray, shape (n_basis, n_rows, N)
         Output rows R Phi of each basis (rows: tip, root moment).
     basis_of, profile_of : ndarray of int, shape (n_cases,)
