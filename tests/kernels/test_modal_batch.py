@@ -101,6 +101,34 @@ def test_a_batch_equals_its_cases_run_one_by_one():
     assert np.array_equal(batch["tip_v"][0], batch["tip_v"][4])
 
 
+def test_one_rods_runs_in_one_call_equal_the_general_batch():
+    """solve_galerkin (one rod at several N and time grids, one kernel call: what tolerance
+    mode uses) gives run_batch's outputs bit for bit, the linear-range flag included."""
+    rod = {**MODAL, "alpha": 0.7, "beta": 0.55, "delta": 0.3, "gamma0": 2.5}
+    runs = [(2, 0.25, 0.25), (3, 0.25, 0.25), (2, 0.125, 0.25), (5, 0.125, 0.25), (13, 0.05, 0.05)]
+    cases = [{**rod, "N": n, "dt": dt, "save_dt": spacing} for n, dt, spacing in runs]
+    watch = np.array([False, True, False, False, True])
+    fields = [*scenes.MONITORED, *SUMMARIES, "gamma", "gamma_dot", "tau", "status"]
+    general = fixed_axes.run_batch(cases, fields, monitor=watch)
+    ns = sorted({n for n, _, _ in runs})
+    grids = sorted({(dt, spacing) for _, dt, spacing in runs})
+    profile = (rod["gamma0"], rod["T"], rod["t_end"])
+    one_call = fixed_axes.solve_galerkin(
+        rod["alpha"],
+        rod["beta"],
+        np.array(ns),
+        np.array([ns.index(n) for n, _, _ in runs]),
+        np.array([(*profile, spacing, dt) for dt, spacing in grids]),
+        np.array([grids.index((dt, spacing)) for _, dt, spacing in runs]),
+        rod["delta"],
+        fields,
+        monitor=watch,
+    )
+    for f in fields:
+        assert np.array_equal(one_call[f], general[f], equal_nan=True), f
+    assert scenes.status.LINEAR_LIMIT in general["status"]  # the flag is exercised
+
+
 def test_cases_of_different_n_run_side_by_side_as_if_alone():
     """Bases of fewer modes are padded, and the padding never enters the results."""
     cases = [
