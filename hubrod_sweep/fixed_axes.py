@@ -20,14 +20,12 @@ import numpy as np
 # scenes is imported as a module (names looked up at call time) so that scenes itself may
 # import this module at its top for its method table without a circular-import failure
 from hubrod_sweep import columns, modal, scenes
-from hubrod_sweep.kernels.galerkin_runs import galerkin_runs
+from hubrod_sweep.kernels.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.modal_batch import modal_batch_solve
 from hubrod_sweep.kernels.profile_tables import profile_tables
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.modal_bases import Bases, bare_rows, galerkin_bases, modal_basis
 
-# Output rows of a basis: tip and root moment (both monitored), in MONITORED order.
-N_ROWS = 2
 # Inputs that fix a speed profile's forcing table.
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
 # Inputs that fix a rod model.
@@ -132,54 +130,17 @@ def run_batch(
         Cases may differ in t_end and save_dt: the sample axis is then that of the case
         with the most samples, and the others' rows after their own last are NaN.
     """
+    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
+        raise ValueError("the *_max summaries need monitor=True")
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
     bases, basis_of = _bases(cases, models)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
-    return solve_batch(bases, basis_of, np.column_stack(values), profile_of, delta, fields, monitor)
-
-
-def solve_batch(
-    bases: Bases,
-    basis_of: np.ndarray,
-    profiles: np.ndarray,
-    profile_of: np.ndarray,
-    delta: np.ndarray,
-    fields: Sequence[str],
-    monitor: bool | np.ndarray = True,
-) -> dict[str, np.ndarray]:
-    """Run cases whose bases and profiles are already known (``run_batch`` after grouping).
-
-    Tolerance mode calls it directly: its runs are of one rod at a few N and grids it
-    knows, so ``run_batch``'s grouping of the cases (tens of microseconds) is not needed.
-
-    Parameters
-    ----------
-    bases : Bases
-        The distinct rods (``galerkin_bases``), of length n_basis.
-    basis_of : ndarray of int, shape (n_cases,)
-        Basis of each case.
-    profiles : ndarray, shape (n_prof, len(PROFILE_KEYS))
-        The distinct speed profiles and time grids, rows of PROFILE_KEYS values.
-    profile_of : ndarray of int, shape (n_cases,)
-        Profile of each case.
-    delta : ndarray, shape (n_cases,)
-        Eccentricity of each case.
-    fields, monitor
-        As ``run_batch``.
-
-    Returns
-    -------
-    dict of str to ndarray
-        As ``run_batch``.
-    """
-    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
-        raise ValueError("the *_max summaries need monitor=True")
     want_samples = any(f in fields for f in scenes.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
-    tables = forcing_tables(profiles, with_theta=want_states)
+    tables = forcing_tables(np.column_stack(values), with_theta=want_states)
     m = basis_of.shape[0]
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
@@ -203,7 +164,8 @@ def solve_batch(
         tables.data, tables.rot, tables.gam,
         n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
     )  # fmt: skip
-    out = _batch_outputs(samples, peaks, status, tables, profile_of, fields)
+    speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
+    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
     if want_states:
         out.update(_state_fields(states, bases, basis_of, tables, profile_of))
     return {f: out[f] for f in fields}
@@ -223,8 +185,9 @@ def solve_galerkin(
     """Runs of one Galerkin rod at several N and time grids, in one kernel call.
 
     What ``run_batch`` computes for such cases, bit for bit (``kernels.galerkin_runs``: the
-    same kernels in one call), without its grouping and numpy glue: tolerance mode makes
-    several such calls per case, where that glue cost as much as the kernels.
+    same kernels in one call), without its grouping of the cases and its allocations in
+    numpy: tolerance mode makes several such calls per case, where that glue cost as much
+    as the kernels.
 
     Parameters
     ----------
@@ -256,24 +219,17 @@ def solve_galerkin(
         *modal.mode_constants(n_max), *modal.bare_rod(n_max)[:2], bare_rows(n_max),
         gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE,
         basis_of, profile_of, delta, np.asarray(monitor, dtype=np.bool_),
-        scenes.DIVERGENCE_BOUND, scenes.LINEAR_BOUND,
-        any(f in fields for f in scenes.MONITORED),
+        scenes.DIVERGENCE_BOUND, any(f in fields for f in scenes.MONITORED),
     )  # fmt: skip
-    out = {"status": status}
-    for i, name in enumerate(scenes.MONITORED):
-        out[f"{name}_max"] = peaks[:, i]
-        if samples.shape[1]:
-            out[name] = samples[:, :, i]
     speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
-    for name in PROFILE_FIELDS:
-        if name in fields:
-            out[name] = speeds[name][profile_of]
+    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
     return {f: out[f] for f in fields}
 
 
-def _batch_outputs(samples, peaks, status, tables, profile_of, fields) -> dict:
-    """The kernel's arrays as outputs: samples and peaks by name, the status with the
-    linear-range flag, the profile samples asked for (from the ForcingTables)."""
+def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
+    """The kernels' arrays as outputs: samples and peaks by name, the status with the
+    linear-range flag, the profile samples asked for (``speeds``: tau, gamma, gamma_dot by
+    profile)."""
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(scenes.MONITORED):
         out[f"{name}_max"] = peaks[:, i]
@@ -284,7 +240,7 @@ def _batch_outputs(samples, peaks, status, tables, profile_of, fields) -> dict:
     out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     for name in PROFILE_FIELDS:
         if name in fields:
-            out[name] = getattr(tables, name)[profile_of]
+            out[name] = speeds[name][profile_of]
     return out
 
 

@@ -18,9 +18,9 @@ from hubrod_sweep.kernels.bases import galerkin_bases, shape_values
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal_batch import modal_batch_solve
 from hubrod_sweep.kernels.profile_tables import profile_tables
-from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 
-# Output rows of a basis (tip, root moment) and the (Re, Im) columns of their samples.
+# Output rows of a basis: tip and root moment (both monitored), in ``scenes.MONITORED``
+# order; their samples and peaks have a (Re, Im) column each.
 N_ROWS = 2
 
 
@@ -28,7 +28,7 @@ N_ROWS = 2
 def galerkin_runs(
     alpha, beta, n_modes, lam, sigma, growth, k0, integrals, rows,
     gamma0, T, t_end, save_dt, dt, node_merge,
-    basis_of, profile_of, delta, monitor, bound, linear_bound, want_samples,
+    basis_of, profile_of, delta, monitor, bound, want_samples,
 ):  # fmt: skip
     """Run cases of one Galerkin rod (at several N) from rest by the modal method.
 
@@ -56,9 +56,6 @@ def galerkin_runs(
         Cases whose outputs are watched at every step (``modal_batch_solve``'s n_peak).
     bound : float
         Divergence bound.
-    linear_bound : float
-        A case whose tip deflection (a peak of either part) exceeds it, and that is
-        otherwise OK, gets the status LINEAR_LIMIT (``scenes.flag_linear_limit``).
     want_samples : bool
         Store the outputs at the samples.
 
@@ -68,7 +65,6 @@ def galerkin_runs(
         (Re, Im) of tip and root moment at the samples (NaN after a case's own).
     peaks : ndarray, shape (n_cases, 2 N_ROWS)
     status : ndarray of int, shape (n_cases,)
-        With the linear-range flag.
     tau, gamma, gamma_dot : ndarray, shape (n_prof, n_save)
         Each profile's sample times and speed there.
     """
@@ -98,7 +94,4 @@ def galerkin_runs(
         n_steps, n_h, h_unique, hid, save, data, rot, gam,
         n_peak, bound, samples, peaks, status, states,
     )  # fmt: skip
-    for c in range(m):
-        if status[c] == OK and max(peaks[c, 0], peaks[c, 1]) > linear_bound:
-            status[c] = LINEAR_LIMIT
     return samples, peaks, status, tau, gamma, gamma_dot
