@@ -6,7 +6,8 @@ Run on demand from the repository root:
     python benchmarks/work_precision.py --confirm-only      (re-measure the ratios only)
     python benchmarks/work_precision.py --quick --out DIR   (seconds: tiny ladders)
 
-Writes, per case (fig05_N4, fig05_N12, fig08_N4; see ``precision_common``):
+Writes, per case (fig05_N4, fig05_N12, fig08_N4 and, with ``--cases``, fig08_N12; see
+``precision_common``):
 ``work_precision_<case>.csv`` (one row per run) and ``work_precision_<case>.png`` (log-log,
 error on x, time per case on y, one curve per method); and ``work_precision_summary.json``
 with the time each method needs at a relative error of 1e-6 (log-log interpolation on its
@@ -17,7 +18,8 @@ figures are in the summary. The results directory is ``results/benchmarks`` unle
 ``--out`` says otherwise.
 
 Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, for the
-prescribed scene, modal (ladders of dt), all through ``scenes.simulate``; scipy's RK45,
+prescribed scene, modal, for the torque scene, exponential (ladders of dt; the latter only
+the steps its check accepts), all through ``scenes.simulate``; scipy's RK45,
 DOP853 and LSODA on a plain numpy right-hand side at a ladder of rtol (atol = rtol times
 the case's largest |tip|). The engine's steps land on every sample, so its dt is
 save_dt / m for whole m.
@@ -49,6 +51,7 @@ TARGET_MODAL_VS_RK4 = {"fig05_N12": 10.0}
 RK4_FACTORS = (1.0, 1.25, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0)
 NEWMARK_M = (1, 2, 4, 8, 16, 32, 64, 128)
 MODAL_M = (1, 2, 4, 8)
+EXPONENTIAL_M = (1, 2, 4, 8)
 # scipy: rtol ladders (half decades around the target error).
 RTOLS = (1e-3, 1e-4, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 1e-9, 1e-10)
 # RK45 (fifth order) gets slow at tight tolerances; its ladder stops here.
@@ -62,6 +65,7 @@ QUICK_T_END = 1.0
 QUICK_RK4_FACTORS = (1.0, 2.0)
 QUICK_NEWMARK_M = (4, 8)
 QUICK_MODAL_M = (1, 2)
+QUICK_EXPONENTIAL_M = (1, 2)
 QUICK_RTOLS = (1e-5, 1e-7)
 QUICK_REPEATS = 1
 # Marker and colour per method in the diagrams.
@@ -69,6 +73,7 @@ STYLE = {
     "rk4": ("o", "C0"),
     "newmark": ("s", "C1"),
     "modal": ("D", "C2"),
+    "exponential": ("P", "C6"),
     "RK45": ("v", "C3"),
     "DOP853": ("^", "C4"),
     "LSODA": ("x", "C5"),
@@ -97,7 +102,13 @@ def engine_ladder(case: pc.Case, method: str, quick: bool) -> list[int]:
         return sorted({math.ceil(m_min * f) for f in factors})
     if method == "newmark":
         return list(QUICK_NEWMARK_M if quick else NEWMARK_M)
+    if method == "exponential":
+        return list(QUICK_EXPONENTIAL_M if quick else EXPONENTIAL_M)
     return list(QUICK_MODAL_M if quick else MODAL_M)
+
+
+# Methods beyond rk4 and newmark, by scene.
+SCENE_EXTRA = {"prescribed": "modal", "torque": "exponential"}
 
 
 def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]:
@@ -133,7 +144,7 @@ def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]
             flush=True,
         )
 
-    methods = ["rk4", "newmark"] + (["modal"] if case.scene == "prescribed" else [])
+    methods = ["rk4", "newmark", SCENE_EXTRA[case.scene]]
     for method in methods:
         for m in engine_ladder(case, method, quick):
             dt = case.inputs["save_dt"] / m
@@ -266,7 +277,7 @@ def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
     kernel alone (``precision_common.kernel_call``: the scene's RK4 kernel on arguments
     built once).
     """
-    methods = ["rk4", "DOP853"] + (["modal"] if case.scene == "prescribed" else [])
+    methods = ["rk4", "DOP853", SCENE_EXTRA[case.scene]]
     at = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
     jobs = []  # (row, key, closure)
     for m in methods:
@@ -313,8 +324,9 @@ def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict
     ratios, ladder_ratios = {}, {}
     for name in all_rows:
         pairs = [("DOP853", "rk4"), ("DOP853", "rk4 kernel alone")]
-        if "modal" in confirmed[name]:
-            pairs.append(("rk4", "modal"))
+        for extra in ("modal", "exponential"):
+            if extra in confirmed[name]:
+                pairs.append(("rk4", extra))
         for slow, fast in pairs:
             ratios[f"{name}: {slow} / {fast}"] = conf(name, slow, fast)
             if fast in times[name]:
@@ -373,6 +385,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     all_cases = pc.cases(QUICK_T_END if args.quick else None)
     names = args.cases or list(all_cases)
+    # on request only: the torque case where RK4's step limit (omega_12) sets its cost
+    all_cases["fig08_N12"] = pc.with_n(all_cases["fig08_N4"], 12)
     args.out.mkdir(parents=True, exist_ok=True)
     all_rows, infos = {}, {}
     if args.confirm_only:

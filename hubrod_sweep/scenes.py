@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import exact, fixed_axes, modal, modes
+from hubrod_sweep import exact, fixed_axes, modal, modes, torque_exponential
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.newmark import (
@@ -193,7 +193,9 @@ def step_size(
 
 def preflight(scene: str, inputs: Mapping) -> None:
     """Check a case before running it (stability of the time step); raises StabilityError."""
-    if scene in ("prescribed", "torque"):
+    if scene == "torque" and inputs.get("method") == "exponential":
+        torque_exponential.preflight(inputs)
+    elif scene in ("prescribed", "torque"):
         step_size(scene, inputs, build_model(inputs))
 
 
@@ -350,6 +352,8 @@ def simulate_torque(
     ``state`` is y = (theta, c, e, gamma, c', e'), shape (n_save, 4N + 2). RK4 runs in modal
     coordinates (``_integrate_decoupled``), Newmark on the coupled form.
     """
+    if inputs.get("method", "rk4") == "exponential":  # fixed axes, no step limit from N
+        return torque_exponential.simulate_torque_exponential(inputs, with_modal, full_state, model)
     model = model or build_model(inputs)
     n = model.n
     T = float(inputs["T"])

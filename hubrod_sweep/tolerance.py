@@ -73,7 +73,7 @@ from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.tolerance_runs import MAX_SUBSTEPS, Run, RunLadder
 
 #: Order of the time error of each method.
-METHOD_ORDER = {"rk4": 4, "newmark": 2, "modal": 6}
+METHOD_ORDER = {"rk4": 4, "newmark": 2, "modal": 6, "exponential": 4}
 #: Method of each scene in tolerance mode unless the study names one.
 DEFAULT_METHOD = TOLERANCE_METHODS
 #: Outputs tolerance mode adds to a case (its choice and its error estimate).
@@ -88,9 +88,9 @@ MAX_TOLERANCE = 0.1
 N_FIRST = (2, 3, 5)
 N_TIME = 2
 # Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
-# RK4's and Newmark's grow like N^4 at the stability limit); a case needing more is
-# returned at that N with its larger estimate.
-N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64}
+# the exponential one's like N, RK4's and Newmark's like N^4 at the stability limit); a
+# case needing more is returned at that N with its larger estimate.
+N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64, "exponential": 96}
 N_MAX = max(N_MAX_OF.values())
 # Accept a run when its estimated error is at most ACCEPT * tolerance ... (on 530 random
 # prescribed and 75 torque case/tolerance pairs the estimates were 0.73 of the true error

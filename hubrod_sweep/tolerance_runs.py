@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep import fixed_axes, modal, scenes
+from hubrod_sweep import fixed_axes, modal, scenes, torque_exponential
 
 # Steps per sample spacing are capped here (a guard against absurd time estimates).
 MAX_SUBSTEPS = 1 << 16
@@ -234,11 +234,25 @@ class RunLadder:
 
     def stable_substeps(self, n: int, spacing: float) -> int:
         """Smallest m for which dt = spacing / m is within the method's stability limit."""
-        if self.method != "rk4":
+        if self.method not in STEP_LIMITED:
             return 1
         if (n, spacing) not in self.stable:
-            self.stable[n, spacing] = self._stable_substeps(n, spacing)
+            find = STEP_LIMITED[self.method]
+            self.stable[n, spacing] = find(self, n, spacing)
         return self.stable[n, spacing]
+
+    def _exponential_substeps(self, n: int, spacing: float) -> int:
+        # the coupling's limit is rarely met (a light hub): the first m is nearly always it
+        model = self.models.get(n)
+        m = 1
+        while m < MAX_SUBSTEPS:
+            case = {**self.inputs, "N": n, "dt": spacing / m, "save_dt": self.save_dt}
+            try:
+                torque_exponential.preflight(case, model)
+                return m
+            except scenes.StabilityError:
+                m *= 2
+        return MAX_SUBSTEPS
 
     def _stable_substeps(self, n: int, spacing: float) -> int:
         model = self.models.get(n)
@@ -252,3 +266,10 @@ class RunLadder:
             except scenes.StabilityError:
                 m += 1
         return m
+
+
+# Methods whose step has a stability limit, and how the smallest stable m is found.
+STEP_LIMITED = {
+    "rk4": RunLadder._stable_substeps,
+    "exponential": RunLadder._exponential_substeps,
+}

@@ -27,12 +27,13 @@ SCENE_MODELS: dict[str, tuple[str, ...]] = {
     "modes": ("galerkin", "liu", "exact"),
 }
 STORES = ("full", "summary")
-METHODS = ("rk4", "newmark", "modal")
+METHODS = ("rk4", "newmark", "modal", "exponential")
 #: Time integration methods each time-stepped scene can use ("modal": exact propagation of
-#: the fixed-axes oscillators, prescribed scene only).
+#: the fixed-axes oscillators, prescribed scene only; "exponential": Krogstad's exponential
+#: RK4 in fixed axes, torque scene only).
 SCENE_METHODS: dict[str, tuple[str, ...]] = {
     "prescribed": ("rk4", "newmark", "modal"),
-    "torque": ("rk4", "newmark"),
+    "torque": ("rk4", "newmark", "exponential"),
     "modes": METHODS,
 }
 

@@ -46,12 +46,14 @@ def test_work_precision_quick_writes_tables_figures_and_summary(tmp_path):
         methods = {r["method"] for r in rows}
         assert {"rk4", "newmark", "RK45", "DOP853", "LSODA"} <= methods
         assert ("modal" in methods) == case.startswith("fig05")
+        assert ("exponential" in methods) == case.startswith("fig08")
         assert all(float(r["seconds"]) > 0 for r in rows)
         assert (tmp_path / f"work_precision_{case}.png").stat().st_size > 0
     summary = json.loads((tmp_path / "work_precision_summary.json").read_text())
     assert summary["quick"] is True
     assert set(summary["times_at_target_seconds"]) == set(WP_CASES)
     assert "fig05_N12: rk4 / modal" in summary["ratios"]
+    assert "fig08_N4: rk4 / exponential" in summary["ratios"]
 
 
 def test_spatial_error_quick_writes_tables(tmp_path):

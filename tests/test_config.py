@@ -90,7 +90,11 @@ def test_defaults_match_contract(tmp_path):
     assert s.sweep == () and s.n_cases == 1
     assert s.source == str(write(tmp_path, "")) and s.text.startswith("[study]")
     assert SCENES == ("prescribed", "torque", "modes")
-    assert METHODS == ("rk4", "newmark", "modal") and MODELS == ("galerkin", "liu", "exact")
+    assert METHODS == ("rk4", "newmark", "modal", "exponential") and MODELS == (
+        "galerkin",
+        "liu",
+        "exact",
+    )
     assert STORES == ("full", "summary")
 
 

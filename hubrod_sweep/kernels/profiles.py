@@ -48,3 +48,15 @@ def speed_samples(tau, gamma0, T, gamma, gamma_dot):
     """gamma and gamma' of eq. (27) at the times ``tau`` (shape (n,)), written in place."""
     for i in range(tau.shape[0]):
         gamma[i], gamma_dot[i] = speed_profile(tau[i], gamma0, T)
+
+
+@kernel
+def torque_momentum(t, E0, T):
+    """Angular momentum p(t) = integral of E over [0, t] for the torque of eq. (28).
+
+    E0 T / (2 pi) (1 - cos(2 pi t / T)) on [0, T]; the pulse is a whole period of the sine,
+    so p is zero again from T on (the hub and rod end with no net angular momentum).
+    """
+    if t <= 0.0 or t >= T:
+        return 0.0
+    return E0 * T / TWO_PI * (1.0 - math.cos(TWO_PI * t / T))

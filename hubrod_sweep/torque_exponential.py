@@ -1,0 +1,141 @@
+"""The torque scene by the "exponential" method: Krogstad's ETDRK4 in fixed axes.
+
+Numpy side of ``kernels.torque_exponential``: the rod's M-orthonormal modes, the stability
+check of the step, and the packing of the kernel's samples into the outputs of
+``scenes.simulate_torque`` (same keys and shapes), so that the method sits next to rk4 and
+newmark in the scene's method table.
+
+The step has no limit from the highest mode (the oscillators are propagated exactly). It
+has one from the hub-rod coupling, which the stages treat explicitly: the map of one step
+linearised at rest (``kernels.torque_exponential.linear_step_map``) must not grow over the
+run, checked before the run (``check_step``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+# scenes is imported as a module (names looked up at call time): scenes imports this module
+from hubrod_sweep import modal, scenes
+from hubrod_sweep.kernels import layout
+from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.torque_exponential import (
+    N_SAMPLE_HEAD,
+    linear_step_map,
+    torque_exponential_solve,
+)
+
+# Growth the linearised step may have over a whole run (|largest eigenvalue|^n_steps): the
+# coupled modes of a stable step are neutral to round-off (about 1e-12 per step), those of
+# an unstable one grow by 1e-3 or more per step.
+GROWTH_MAX = 2.0
+# Size of the perturbation that linearises the step: its quadratic terms, O(eps^2), vanish
+# against it to round-off (and stay far above the smallest normal float).
+LINEARISE_EPS = 1e-100
+
+
+# The eigenvalues need not be computed when the coupling is weak: with
+# G = sum_k delta^2 phi_a,k^2 / J_eff min(1, (omega_k h / 2)^2) (the rod's inertia that
+# follows the hub within a step, against the hub's) at most COUPLING_SKIP, the growth per
+# step was at most 1.5e-8 on 74 random cases (alpha 0-20, beta 0.1-1, delta 0-0.5, eta_h
+# 0.01-20, N 2-24, h 0.0125-1; 2e-6 up to G = 1e-2, 0.28 up to 1); RATE_BELOW_SKIP is taken
+# as the growth per step there. Heavy hubs are far below it (Fig. 8: G = 3e-5 at h = 0.05).
+COUPLING_SKIP = 1e-3
+RATE_BELOW_SKIP = 1e-7
+
+
+def coupling_strength(h: float, omega, pa, delta: float, j_eff: float) -> float:
+    """G of COUPLING_SKIP: how much of the rod's inertia a step couples to the hub's."""
+    share = np.minimum(1.0, (np.asarray(omega) * (0.5 * h)) ** 2)
+    return float(delta**2 * np.sum(np.asarray(pa) ** 2 * share) / j_eff)
+
+
+def spectral_radius(h: float, omega, pa, prm, j0: float) -> float:
+    """Largest |eigenvalue| of one step's map linearised at rest (tangential part)."""
+    step_map = linear_step_map(float(h), omega, pa, prm, float(j0), LINEARISE_EPS)
+    return float(np.abs(np.linalg.eigvals(step_map)).max())
+
+
+def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
+    """Raise ``scenes.StabilityError`` if the step h would grow over n_steps steps."""
+    weak = coupling_strength(h, omega, pa, prm[layout.P_DELTA], prm[layout.P_JEFF])
+    if weak <= COUPLING_SKIP and n_steps * RATE_BELOW_SKIP <= math.log(GROWTH_MAX):
+        return
+    rho = spectral_radius(h, omega, pa, prm, j0)
+    if n_steps * math.log(max(rho, 1.0)) <= math.log(GROWTH_MAX):
+        return
+    problem = (
+        f"the exponential method's step grows by {rho:.6g} per step here (a light hub "
+        f"against the rod's inertia: eta_h + eta_1 + delta^2 m_t = {j0:.4g}, J_eff = "
+        f"{prm[layout.P_JEFF]:.4g}); use a smaller dt or method = 'rk4'"
+    )
+    raise scenes.StabilityError("time.dt", h, problem)
+
+
+def _setup(inputs: Mapping, model: modal.RodModel):
+    """Time grid, modes, parameters, J0 and the number of steps of a case."""
+    T, delta, dt = float(inputs["T"]), float(inputs["delta"]), float(inputs["dt"])
+    grid = scenes.time_grid(float(inputs["t_end"]), float(inputs["save_dt"]), dt, (T,))
+    w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
+    omega = np.sqrt(np.maximum(w2, 0.0))
+    prm = np.zeros(layout.N_PARAMS)
+    prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = float(inputs["E0"]), T, delta
+    eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
+    prm[layout.P_JEFF] = scenes.torque_j_eff(model, eta, 0.0, delta)
+    j0 = eta + delta**2 * model.m_t
+    spans = np.diff(grid.nodes)
+    n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
+    check_step(min(dt, float(spans.max())), n_steps, omega, pa, prm, j0)
+    return grid, omega, phi, pa, prm, j0
+
+
+def preflight(inputs: Mapping, model: modal.RodModel | None = None) -> None:
+    """Check a case's step before running it (``check_step``); raises StabilityError."""
+    _setup(inputs, model or scenes.build_model(inputs))
+
+
+def simulate_torque_exponential(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """One case of the torque scene by the exponential method (module docstring).
+
+    Same inputs and outputs as ``scenes.simulate_torque``; ``inputs['dt']`` is the largest
+    step (steps also land on every sample time and on T).
+
+    Raises
+    ------
+    scenes.StabilityError
+        If the step would grow (``check_step``).
+    """
+    model = model or scenes.build_model(inputs)
+    n = model.n
+    grid, omega, phi, pa, prm, j0 = _setup(inputs, model)
+    dt = float(inputs["dt"])
+    width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
+    samples = np.full((grid.tau.size, width), np.nan)
+    peaks = np.zeros(len(scenes.MONITORED))
+    status = torque_exponential_solve(
+        prm, j0, omega, pa, model.tip @ phi, model.root_moment @ phi, grid.nodes,
+        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    out = {name: samples[:, i] for i, name in enumerate(scenes.MONITORED)}
+    out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(scenes.MONITORED)})
+    out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
+    if with_modal or full_state:
+        modal_state = samples[:, N_SAMPLE_HEAD:].reshape(grid.tau.size, 4, n)
+        c, e, c_dot, e_dot = (modal_state[:, j] @ phi.T for j in range(4))
+        if with_modal:
+            out["c"], out["e"] = c, e
+        if full_state:  # y = (theta, c, e, gamma, c', e')
+            out["state"] = np.hstack(
+                [out["theta"][:, None], c, e, out["gamma"][:, None], c_dot, e_dot]
+            )
+    out["status"] = int(status)
+    out["tau"] = grid.tau
+    return scenes.flag_linear_limit(out)

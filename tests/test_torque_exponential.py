@@ -1,0 +1,143 @@
+"""Torque scene by the exponential method: an independent solver, invariants, order, and
+steps where RK4 is unstable; the stability check of the step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hubrod_sweep import modal, scenes, torque_exponential
+from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
+from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
+from tests.test_torque import momentum_and_energy, reference, rel_errors  # noqa: F401
+
+# A case of ``benchmarks/tolerance_cost.py`` (a heavy hub, a mid-span mass).
+MID = {
+    "alpha": 0.4,
+    "beta": 0.75,
+    "delta": 0.08,
+    "eta_h": 8.0,
+    "eta_1": 0.01**2 / 8.0,
+    "E0": 1.5,
+    "T": 25.0,
+    "t_end": 40.0,
+    "save_dt": 0.05,
+    "model": "galerkin",
+}
+# A light hub far from the axis: the rod's inertia is 13x the hub's J_eff.
+LIGHT_HUB = {**MID, "alpha": 5.0, "beta": 0.3, "delta": 0.33, "eta_h": 0.05, "E0": 0.02}
+
+
+def tip(out):
+    return out["tip_v"] + 1j * out["tip_w"]
+
+
+def rk4_reference(case):
+    """RK4 at 0.9 of its stability limit (its error there is below 1e-9 for these cases)."""
+    return scenes.simulate_torque({**case, "method": "rk4", "dt": 1.0, "substep": True})
+
+
+def test_matches_independent_solver(fig08, reference):  # noqa: F811
+    fig08.update(method="exponential", dt=0.05)  # RK4's limit at this N is 0.023
+    out = scenes.simulate("torque", fig08)
+    assert out["status"] == 0
+    assert max(rel_errors(out, reference, fig08["N"])) < 1e-7
+
+
+def test_fourth_order(fig08):
+    fig08.update(method="exponential", t_end=30.0)
+    ref = tip(scenes.simulate("torque", {**fig08, "dt": 0.05 / 64}))
+    errs = [
+        np.abs(tip(scenes.simulate("torque", {**fig08, "dt": dt})) - ref).max()
+        for dt in (0.05, 0.025, 0.0125)
+    ]
+    order = np.polyfit(np.log([0.05, 0.025, 0.0125]), np.log(errs), 1)[0]
+    assert 3.7 < order < 5.5, errs
+
+
+def test_accurate_where_rk4_is_unstable():
+    """N = 24 at dt = 0.05: RK4 refuses the step (its limit is ~5e-4); this method is within
+    1e-7 of RK4 at its limit on the tip (measured 5.7e-8), within 5e-7 of each output's
+    largest value on each output (the tip's and the hub's, the root moments)."""
+    case = {**MID, "N": 24, "dt": 0.05}
+    with pytest.raises(scenes.StabilityError):
+        scenes.simulate_torque({**case, "method": "rk4"})
+    out = scenes.simulate_torque({**case, "method": "exponential"})
+    ref = rk4_reference(case)
+    assert out["status"] == 0
+    for name in ("tip_v", "tip_w", "root_mv", "root_mw", "theta", "gamma"):
+        assert np.abs(out[name] - ref[name]).max() < 5e-7 * np.abs(ref[name]).max(), name
+    assert np.abs(tip(out) - tip(ref)).max() / np.abs(tip(ref)).max() < 1e-7
+    # peaks over the steps, here the samples; RK4's 100x finer steps see a little more
+    for name in ("tip_v", "root_mw"):
+        assert out[f"{name}_max"] == np.abs(out[name]).max()
+        assert out[f"{name}_max"] <= ref[f"{name}_max"] * (1 + 1e-7)
+
+
+def test_invariants_from_the_full_state():
+    """p = int E from the stored state (MODEL.md's rotating-frame formula, not the
+    kernel's), T + U constant once the torque is off, and c, e consistent with the tip."""
+    case = {**MID, "N": 8, "dt": 0.05, "method": "exponential", "t_end": 60.0}
+    out = scenes.simulate_torque(case, with_modal=True, full_state=True)
+    m = modal.galerkin(case["alpha"], case["beta"], case["N"])
+    p, energy = momentum_and_energy(out["state"], m, case)
+    tau, T, E0 = out["tau"], case["T"], case["E0"]
+    impulse = np.where(tau < T, E0 * T / (2 * math.pi) * (1 - np.cos(2 * math.pi * tau / T)), 0.0)
+    assert np.abs(p - impulse).max() / np.abs(impulse).max() < 1e-10
+    off = tau >= T
+    assert np.ptp(energy[off]) / energy[off].mean() < 1e-6
+    assert np.abs(out["c"] @ m.tip - out["tip_v"]).max() < 1e-12
+    assert np.abs(out["e"] @ m.root_moment - out["root_mw"]).max() < 1e-12
+    assert out["state"].shape == (tau.size, 4 * case["N"] + 2)
+
+
+def _bare_run(case, dt):
+    """The kernel without the step check: largest |tip| and status."""
+    m = scenes.build_model({**case, "N": case["N"]})
+    w2, phi, pa = modal_decoupling(m.M, m.K0, m.a)
+    prm = np.zeros(N_PARAMS)
+    prm[P_AMP], prm[P_T], prm[P_DELTA] = case["E0"], case["T"], case["delta"]
+    eta = case["eta_h"] + case["eta_1"]
+    prm[P_JEFF] = scenes.torque_j_eff(m, eta, 0.0, case["delta"])
+    grid = scenes.time_grid(case["t_end"], case["save_dt"], dt, (case["T"],))
+    samples = np.full((grid.tau.size, 6), np.nan)
+    peaks = np.zeros(4)
+    status = torque_exponential_solve(
+        prm, eta + case["delta"] ** 2 * m.m_t, np.sqrt(w2), pa, m.tip @ phi,
+        m.root_moment @ phi, grid.nodes, grid.save_rows, dt, scenes.DIVERGENCE_BOUND,
+        samples, peaks,
+    )  # fmt: skip
+    return int(status), peaks[0]
+
+
+def test_step_check_refuses_exactly_the_growing_steps():
+    """Light hub: the step check refuses dt = 0.25 and that run does blow up; it accepts
+    0.05, where the strong coupling costs accuracy (measured 2.7e-4 against RK4 at dt =
+    5e-4), which falls at fourth order (1.3e-6 at 0.0125)."""
+    case = {**LIGHT_HUB, "N": 4, "save_dt": 0.25, "t_end": 100.0}
+    with pytest.raises(scenes.StabilityError, match="light hub"):
+        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.25})
+    status, _ = _bare_run(case, 0.25)
+    assert status != 0
+    ref = tip(scenes.simulate_torque({**case, "method": "rk4", "dt": 0.0005}))
+    errors = []
+    for dt in (0.05, 0.0125):
+        ok = scenes.simulate_torque({**case, "method": "exponential", "dt": dt})
+        assert ok["status"] == 0
+        errors.append(np.abs(tip(ok) - ref).max() / np.abs(ref).max())
+    assert errors[0] < 5e-4
+    assert errors[1] < 4e-6
+
+
+def test_heavy_hub_has_a_neutral_step():
+    m = modal.galerkin(MID["alpha"], MID["beta"], 12)
+    w2, _, pa = modal_decoupling(m.M, m.K0, m.a)
+    prm = np.zeros(N_PARAMS)
+    prm[P_DELTA] = MID["delta"]
+    prm[P_JEFF] = scenes.torque_j_eff(m, MID["eta_h"], MID["eta_1"], MID["delta"])
+    j0 = MID["eta_h"] + MID["eta_1"] + MID["delta"] ** 2 * m.m_t
+    rho = torque_exponential.spectral_radius(0.05, np.sqrt(w2), pa, prm, j0)
+    assert abs(rho - 1.0) < 1e-6
