@@ -20,7 +20,8 @@ paper's Fig. 5 and Fig. 8 cases and on random validation sets) and the tolerance
   dt_chosen);
 - the best hand-picked (N, dt): the cheapest pair of a grid (every N from 2, steps
   save_dt / m) that meets the tolerance against the reference, with the same method
-  (modal for the prescribed scene, RK4 for the torque scene). For each N the coarsest
+  (modal for the prescribed scene, RK4 for the torque scene unless ``--torque-method
+  exponential``; the reference is RK4's either way). For each N the coarsest
   admissible step is tried first (RK4: the largest stable one), finer ones only if it
   misses; the N are walked up until one meets the tolerance, and the few cheapest
   candidates are timed;
@@ -98,6 +99,8 @@ CASES = {
 }
 COMMON = {"save_dt": pc.SAVE_DT, "model": "galerkin"}
 METHOD = {"prescribed": "modal", "torque": "rk4"}
+# Method of the references, whatever METHOD says.
+REFERENCE_METHOD = {"prescribed": "modal", "torque": "rk4"}
 # References (N, steps per sample or None for RK4 at its stability limit) and their checks.
 REFERENCE = {"prescribed": ((160, 4), (128, 2)), "torque": ((96, None), (64, None))}
 # Hand-picked grid: steps per sample tried when the coarsest admissible one misses, as
@@ -160,22 +163,41 @@ def stable_m(scene: str, inputs: dict, n: int) -> int:
 
 
 def first_m(scene: str, inputs: dict, n: int) -> int:
-    """Coarsest admissible steps per sample: 1 for the modal method, RK4's stability limit."""
-    return 1 if METHOD[scene] == "modal" else stable_m(scene, inputs, n)
+    """Coarsest admissible steps per sample: 1 for the modal method, RK4's stability limit,
+    the exponential method's coupling limit (``torque_exponential.check_step``)."""
+    if METHOD[scene] == "modal":
+        return 1
+    if METHOD[scene] == "exponential":
+        m = 1
+        while True:
+            case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": "exponential"}
+            try:
+                scenes.preflight(scene, case)
+                return m
+            except scenes.StabilityError:
+                m += 1
+    return stable_m(scene, inputs, n)
 
 
-def run(scene: str, inputs: dict, n: int, m: int) -> dict:
-    """One ordinary run at N = n, dt = save_dt / m, the scene's method."""
-    case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": METHOD[scene]}
+def run(scene: str, inputs: dict, n: int, m: int, method: str | None = None) -> dict:
+    """One ordinary run at N = n, dt = save_dt / m, the scene's method (or ``method``)."""
+    method = method or METHOD[scene]
+    case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": method}
     return scenes.simulate(scene, case)
+
+
+def reference_m(scene: str, inputs: dict, n: int) -> int:
+    """Steps per sample of a reference run: 1 (modal), RK4's stability limit."""
+    return 1 if REFERENCE_METHOD[scene] == "modal" else stable_m(scene, inputs, n)
 
 
 def reference(scene: str, inputs: dict, quick: bool) -> tuple[np.ndarray, dict]:
     """The converged tip series and how it was made and checked."""
     (n_ref, m_ref), (n_chk, m_chk) = (QUICK_REFERENCE if quick else REFERENCE)[scene]
     t0 = time.perf_counter()
-    ref = tip(run(scene, inputs, n_ref, m_ref or first_m(scene, inputs, n_ref)))
-    chk = tip(run(scene, inputs, n_chk, m_chk or first_m(scene, inputs, n_chk)))
+    how = REFERENCE_METHOD[scene]
+    ref = tip(run(scene, inputs, n_ref, m_ref or reference_m(scene, inputs, n_ref), how))
+    chk = tip(run(scene, inputs, n_chk, m_chk or reference_m(scene, inputs, n_chk), how))
     info = {
         "N": n_ref,
         "steps_per_sample": m_ref or "RK4 stability limit",
@@ -266,7 +288,7 @@ def study(name, scene, inputs, tols, quick, wait) -> list[dict]:
     rows = []
     for tol in tols:
         pc.wait_for_idle(wait)
-        case = {**inputs, "tolerance": tol}
+        case = {**inputs, "tolerance": tol, "method": METHOD[scene]}
         out = scenes.simulate(scene, case)
         achieved = tolerance.relative_difference(tip(out), ref)
         t_tol, _, load_tol = timed(lambda case=case: scenes.simulate(scene, case))
@@ -374,7 +396,14 @@ def main(argv=None) -> int:
         default=0.0,
         help="before each tolerance, wait up to this many seconds for an idle CPU",
     )
+    parser.add_argument(
+        "--torque-method",
+        default=METHOD["torque"],
+        choices=("rk4", "exponential"),
+        help="method of the torque cases, on both sides of the ratio (default rk4)",
+    )
     args = parser.parse_args(argv)
+    METHOD["torque"] = args.torque_method
     args.out.mkdir(parents=True, exist_ok=True)
     tols = QUICK_TOLERANCES if args.quick else TOLERANCES
     rows = []

@@ -19,6 +19,8 @@ import numpy as np
 
 from hubrod_sweep import fixed_axes, modal, scenes, torque_exponential
 
+# Methods whose first rungs run on a coarser grid of samples (every stride-th one).
+COARSE_PROBES = ("modal", "exponential")
 # Steps per sample spacing are capped here (a guard against absurd time estimates).
 MAX_SUBSTEPS = 1 << 16
 # Outputs kept of the first rungs run together (``RunLadder.run_probes``).
@@ -106,8 +108,10 @@ class RunLadder:
         self.save_dt = float(inputs["save_dt"])
         t_end = float(inputs["t_end"])
         self.n_save = n_samples(t_end, self.save_dt)  # the study's samples
-        # the modal method's cost is in its samples: its first rungs store every k-th one
-        self.stride = max(1, self.n_save // probe_samples) if method == "modal" else 1
+        # the modal and exponential methods' cost is in their samples (steps of any size
+        # are stable): their first rungs store every k-th one, a step per sample or so
+        coarse = method in COARSE_PROBES
+        self.stride = max(1, self.n_save // probe_samples) if coarse else 1
         # the ladder's samples as rows of the study's samples
         self.rows = np.arange(n_samples(t_end, self.stride * self.save_dt)) * self.stride
         self.runs: list[Run] = []
@@ -132,7 +136,7 @@ class RunLadder:
         for r in self.runs:  # a run already made is reused
             if r.n == n and r.dt == dt and r.save_dt == spacing and r.returnable:
                 return r
-        if not final:  # a rung on the ladder's grid (the modal method): tips only
+        if not final and self.method == "modal":  # a rung on the ladder's grid: tips only
             return self.run_probes([(n, dt)])[0]
         if self.method == "modal" and self.models.kind == "galerkin":
             # straight to the kernel, as the first rungs (bit for bit what a study with
@@ -246,7 +250,7 @@ class RunLadder:
         model = self.models.get(n)
         m = 1
         while m < MAX_SUBSTEPS:
-            case = {**self.inputs, "N": n, "dt": spacing / m, "save_dt": self.save_dt}
+            case = {**self.inputs, "N": n, "dt": spacing / m, "save_dt": spacing}
             try:
                 torque_exponential.preflight(case, model)
                 return m

@@ -14,6 +14,7 @@ run, checked before the run (``check_step``).
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Mapping
 
 import numpy as np
@@ -32,19 +33,25 @@ from hubrod_sweep.kernels.torque_exponential import (
 # coupled modes of a stable step are neutral to round-off (about 1e-12 per step), those of
 # an unstable one grow by 1e-3 or more per step.
 GROWTH_MAX = 2.0
+# Largest turn of the hub per step (rad) at the largest speed the torque can give it. The
+# check at rest does not see the coupling at speed: a light hub driven past the rod's
+# first frequency (``studies/hard/light_hub.toml``, eta_h = 0.01, speed up to 17) diverged
+# at dt = 0.01 (a bound of 0.58 rad per step, 0.17 turned) and ran at 0.005 (0.29).
+MAX_TURN = 0.5
 # Size of the perturbation that linearises the step: its quadratic terms, O(eps^2), vanish
 # against it to round-off (and stay far above the smallest normal float).
 LINEARISE_EPS = 1e-100
 
 
-# The eigenvalues need not be computed when the coupling is weak: with
+# The eigenvalues need not be computed when the coupling is weak. With
 # G = sum_k delta^2 phi_a,k^2 / J_eff min(1, (omega_k h / 2)^2) (the rod's inertia that
-# follows the hub within a step, against the hub's) at most COUPLING_SKIP, the growth per
-# step was at most 1.5e-8 on 74 random cases (alpha 0-20, beta 0.1-1, delta 0-0.5, eta_h
-# 0.01-20, N 2-24, h 0.0125-1; 2e-6 up to G = 1e-2, 0.28 up to 1); RATE_BELOW_SKIP is taken
-# as the growth per step there. Heavy hubs are far below it (Fig. 8: G = 3e-5 at h = 0.05).
-COUPLING_SKIP = 1e-3
-RATE_BELOW_SKIP = 1e-7
+# follows the hub within a step, against the hub's), the growth per step rho - 1 was at
+# most 0.037 G^2 for G <= 3e-3 and 0.13 G^2 for G <= 1e-2, on 1000 random cases (alpha
+# 0-20, beta 0.05-1, delta 0-0.5, eta_h 0.1-30, N 2-32, h 0.003-1), and up to 0.008 (a step
+# that blows up) just above; so up to COUPLING_SKIP the growth is taken as RATE_FACTOR G^2
+# (4x the worst seen). Heavy hubs are far below it (Fig. 8: G = 3e-5 at h = 0.05).
+COUPLING_SKIP = 1e-2
+RATE_FACTOR = 0.5
 
 
 def coupling_strength(h: float, omega, pa, delta: float, j_eff: float) -> float:
@@ -55,14 +62,62 @@ def coupling_strength(h: float, omega, pa, delta: float, j_eff: float) -> float:
 
 def spectral_radius(h: float, omega, pa, prm, j0: float) -> float:
     """Largest |eigenvalue| of one step's map linearised at rest (tangential part)."""
-    step_map = linear_step_map(float(h), omega, pa, prm, float(j0), LINEARISE_EPS)
-    return float(np.abs(np.linalg.eigvals(step_map)).max())
+    key = (float(h), omega.tobytes(), pa.tobytes(), prm.tobytes(), float(j0))
+    if key not in _RADII:
+        step_map = linear_step_map(float(h), omega, pa, prm, float(j0), LINEARISE_EPS)
+        _RADII.put(key, float(np.abs(np.linalg.eigvals(step_map)).max()))
+    return _RADII.get(key)
+
+
+class _Recent:
+    """The last few values computed, by key (a run's step check is often a repeat: tolerance
+    mode checks a step, then runs it; the rod's modes serve every run of one model)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.items: OrderedDict = OrderedDict()
+
+    def __contains__(self, key) -> bool:
+        return key in self.items
+
+    def get(self, key):
+        self.items.move_to_end(key)
+        return self.items[key]
+
+    def put(self, key, value) -> None:
+        self.items[key] = value
+        if len(self.items) > self.size:
+            self.items.popitem(last=False)
+
+
+# Recent spectral radii and modal decompositions (by model; the model is kept with them,
+# so that its id is not reused while they are).
+_RADII = _Recent(64)
+_MODES = _Recent(16)
+
+
+def _modes(model: modal.RodModel):
+    """(omega, phi, phi_a) of the model's M-orthonormal modes, reused for a recent model."""
+    if id(model) not in _MODES or _MODES.get(id(model))[0] is not model:
+        w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
+        _MODES.put(id(model), (model, (np.sqrt(np.maximum(w2, 0.0)), phi, pa)))
+    return _MODES.get(id(model))[1]
 
 
 def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
-    """Raise ``scenes.StabilityError`` if the step h would grow over n_steps steps."""
+    """Raise ``scenes.StabilityError`` if the step h would grow over n_steps steps, or if
+    it would turn the hub by more than MAX_TURN per step at the largest speed the torque
+    can give it (|E0| T / pi over J_eff, as ``scenes.fastest_rate``)."""
+    speed = abs(prm[layout.P_AMP]) * prm[layout.P_T] / (math.pi * prm[layout.P_JEFF])
+    if h * speed > MAX_TURN:
+        problem = (
+            f"the hub may turn by up to {h * speed:.3g} rad per step (speed ratio up to "
+            f"{speed:.4g}), more than the exponential method's {MAX_TURN} rad; the largest "
+            f"dt is {MAX_TURN / speed:.6g}"
+        )
+        raise scenes.StabilityError("time.dt", h, problem)
     weak = coupling_strength(h, omega, pa, prm[layout.P_DELTA], prm[layout.P_JEFF])
-    if weak <= COUPLING_SKIP and n_steps * RATE_BELOW_SKIP <= math.log(GROWTH_MAX):
+    if weak <= COUPLING_SKIP and n_steps * RATE_FACTOR * weak**2 <= math.log(GROWTH_MAX):
         return
     rho = spectral_radius(h, omega, pa, prm, j0)
     if n_steps * math.log(max(rho, 1.0)) <= math.log(GROWTH_MAX):
@@ -79,8 +134,7 @@ def _setup(inputs: Mapping, model: modal.RodModel):
     """Time grid, modes, parameters, J0 and the number of steps of a case."""
     T, delta, dt = float(inputs["T"]), float(inputs["delta"]), float(inputs["dt"])
     grid = scenes.time_grid(float(inputs["t_end"]), float(inputs["save_dt"]), dt, (T,))
-    w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
-    omega = np.sqrt(np.maximum(w2, 0.0))
+    omega, phi, pa = _modes(model)
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = float(inputs["E0"]), T, delta
     eta = float(inputs["eta_h"]) + float(inputs["eta_1"])

@@ -106,6 +106,18 @@ def test_torque_case_meets_its_tolerance(tol, torque_reference):
     assert achieved / 3 <= out["error_estimate"] <= 3 * achieved
 
 
+@pytest.mark.parametrize("tol", TOLERANCES)
+def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_reference):
+    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol, "method": "exponential"})
+    achieved = tolerance.relative_difference(tip(out), torque_reference)
+    assert out["status"] == 0 and out["method_chosen"] == "exponential"
+    assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
+    assert out["error_estimate"] <= tol
+    assert achieved / 3 <= out["error_estimate"] <= 3 * achieved
+    # no step limit from the modes: one step per sample (RK4's step at such N is far less)
+    assert out["dt_chosen"] == TORQUE["save_dt"]
+
+
 def test_tighter_tolerance_takes_more_modes():
     loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
     tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})

@@ -114,13 +114,13 @@ def _bare_run(case, dt):
 
 
 def test_step_check_refuses_exactly_the_growing_steps():
-    """Light hub: the step check refuses dt = 0.25 and that run does blow up; it accepts
+    """Light hub: the step check refuses dt = 0.125 and that run does blow up; it accepts
     0.05, where the strong coupling costs accuracy (measured 2.7e-4 against RK4 at dt =
     5e-4), which falls at fourth order (1.3e-6 at 0.0125)."""
-    case = {**LIGHT_HUB, "N": 4, "save_dt": 0.25, "t_end": 100.0}
+    case = {**LIGHT_HUB, "N": 4, "save_dt": 0.125, "t_end": 100.0}
     with pytest.raises(scenes.StabilityError, match="light hub"):
-        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.25})
-    status, _ = _bare_run(case, 0.25)
+        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.125})
+    status, _ = _bare_run(case, 0.125)
     assert status != 0
     ref = tip(scenes.simulate_torque({**case, "method": "rk4", "dt": 0.0005}))
     errors = []
@@ -141,3 +141,43 @@ def test_heavy_hub_has_a_neutral_step():
     j0 = MID["eta_h"] + MID["eta_1"] + MID["delta"] ** 2 * m.m_t
     rho = torque_exponential.spectral_radius(0.05, np.sqrt(w2), pa, prm, j0)
     assert abs(rho - 1.0) < 1e-6
+
+
+def test_weak_coupling_bound_holds_where_it_skips_the_eigenvalues():
+    """Where ``check_step`` trusts the bound RATE_FACTOR G^2 instead of the eigenvalues,
+    the eigenvalues agree: random rods and hubs with G <= COUPLING_SKIP (not those the
+    bound was measured on)."""
+    rng = np.random.default_rng(2027)
+    checked = 0
+    while checked < 40:
+        n = int(rng.choice([2, 4, 8, 16]))
+        alpha, beta = float(rng.choice([0.0, 0.5, 5.0])), float(rng.uniform(0.05, 1.0))
+        delta, eta = float(rng.uniform(0.0, 0.5)), float(10 ** rng.uniform(-1, 1.5))
+        h = float(10 ** rng.uniform(-2.5, 0))
+        m = modal.galerkin(alpha, beta, n)
+        w2, _, pa = modal_decoupling(m.M, m.K0, m.a)
+        omega = np.sqrt(w2)
+        prm = np.zeros(N_PARAMS)
+        prm[P_DELTA], prm[P_JEFF] = delta, scenes.torque_j_eff(m, eta, 0.0, delta)
+        g = torque_exponential.coupling_strength(h, omega, pa, delta, prm[P_JEFF])
+        if g > torque_exponential.COUPLING_SKIP:
+            continue
+        rho = torque_exponential.spectral_radius(h, omega, pa, prm, eta + delta**2 * m.m_t)
+        assert rho - 1.0 <= torque_exponential.RATE_FACTOR * g**2 + 1e-12, (n, alpha, delta, h)
+        checked += 1
+
+
+def test_light_hub_past_the_critical_speed():
+    """``studies/hard/light_hub.toml``: a step that diverges (0.01) is refused before the
+    run; at 0.001 the method is within 5e-4 of RK4 at 5e-4 (RK4 at the study's own 0.002
+    is 1.2e-2 off)."""
+    case = {
+        "alpha": 0.5, "beta": 1.0, "delta": 0.05, "eta_h": 0.01, "eta_1": 0.01**2 / 8,
+        "E0": 0.05, "T": 40.0, "t_end": 60.0, "save_dt": 0.01, "N": 4, "model": "galerkin",
+    }  # fmt: skip
+    with pytest.raises(scenes.StabilityError, match="rad per step"):
+        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.01})
+    ref = tip(scenes.simulate_torque({**case, "method": "rk4", "dt": 0.0005}))
+    out = scenes.simulate_torque({**case, "method": "exponential", "dt": 0.001})
+    assert out["status"] in (0, 4)  # (the tip leaves the linear range near gamma = omega_1)
+    assert np.abs(tip(out) - ref).max() / np.abs(ref).max() < 5e-4
