@@ -85,8 +85,15 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="*", default=list(TOLERANCES))
     parser.add_argument("--quick", action="store_true", help="a few short cases")
     parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
+    parser.add_argument(
+        "--torque-method",
+        choices=("rk4", "exponential"),
+        help="method of the torque cases in tolerance mode (default: the engine's; the "
+        "reference is RK4's either way)",
+    )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    methods = {"torque": args.torque_method} if args.torque_method else {}
     rng = np.random.default_rng(args.seed)
     rows = []
     for scene in args.scenes:
@@ -101,7 +108,10 @@ def main(argv=None) -> int:
             t_ref = time.perf_counter() - t0
             tols = QUICK_TOLERANCES if args.quick else TOLERANCES[scene]
             for tol in tols:
-                out = scenes.simulate(scene, {**inputs, "tolerance": tol})
+                case = {**inputs, "tolerance": tol}
+                if scene in methods:
+                    case["method"] = methods[scene]
+                out = scenes.simulate(scene, case)
                 achieved = tolerance.relative_difference(tc.tip(out), ref)
                 rows.append(
                     {
@@ -132,6 +142,7 @@ def main(argv=None) -> int:
     summary = {
         "quick": args.quick,
         "seed": args.seed,
+        "methods": methods,
         "pairs": len(rows),
         "failures": len(failures),
         "worst_error_over_tolerance": max(ratios),

@@ -42,6 +42,9 @@ all in one kernel call (``run_probes``, ``fixed_axes.solve_galerkin``: bases, ta
 runs together) and without watching peaks, together with a guess of the final run
 (``first_guess``), so that a confirmed guess answers the case in one call; a final run on
 the study's grid enters the fit on the ladder's samples.
+The exponential method (torque scene; any step is stable unless the hub is light) runs its
+first rungs on the same coarser grid, with steps of the coarser spacing where its time
+error allows, one run per call.
 RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
 accepted rung is itself the answer; their rod matrices are built once and truncated (the
 modes of N are the first N of any larger set, bit for bit).
