@@ -90,6 +90,19 @@ MAX_TOLERANCE = 0.1
 # 0.84-0.86 three times, with estimates 1.5x low: (2, 3, 5) had no miss, worst 0.86.
 N_FIRST = (2, 3, 5)
 N_TIME = 2
+# ... except for the exponential method (torque scene), whose time error grows with N where
+# the rod's inertia is not small against the hub's (order reduction from the explicit
+# coupling through the fast modes; on a random case with delta = 0.28, eta_h = 1.05, the
+# step-halving difference at dt = 0.0125 was 2e-6 at N = 2, 3.5e-5 at N = 5, 5.4e-5 at
+# N = 17): it halves at the highest first rung, at little cost (its runs' cost barely
+# grows with N).
+N_TIME_OF = {"exponential": max(N_FIRST)}
+# Methods whose order is measured (a third, finer run at N_TIME) rather than assumed: the
+# exponential method's drops from 4 towards 2.5 in the same cases (N = 48 there: step
+# halving differences 5.8e-4, 1.1e-4, 1.9e-5); the order used is the one seen, at least
+# MIN_ORDER.
+MEASURED_ORDER = ("exponential",)
+MIN_ORDER = 2.0
 # Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
 # the exponential one's like N, RK4's and Newmark's like N^4 at the stability limit); a
 # case needing more is returned at that N with its larger estimate.
@@ -246,7 +259,7 @@ class _Chooser(RunLadder):
         call (``run_probes``): N_TIME and the smaller other first rung at the ladder's
         spacing P, N_TIME and the larger at P / 2.
         """
-        n = self.fixed_n or N_TIME
+        n = self.fixed_n or N_TIME_OF.get(self.method, N_TIME)
         spacing = self.stride * self.save_dt
         paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
         if paired:
@@ -264,9 +277,13 @@ class _Chooser(RunLadder):
             coarse = self.run(n, spacing / m, final=False)
             fine = self.run(n, spacing / (2 * m), final=False)
             firsts = [coarse, fine]
+            if self.method in MEASURED_ORDER:
+                firsts.append(self.run(n, spacing / (4 * m), final=False))
         for r in firsts:
             if r.out["status"] in FAILED:
                 return r
+        if len(firsts) == 3:  # the order from three steps; the estimate from the finer two
+            coarse, fine = self._measure_order(*firsts)
         diff = relative_difference(coarse.tip, fine.tip)
         err = diff / (1.0 - 2.0**-self.p) if math.isfinite(diff) else 0.0
         self.d_time = err / coarse.dt**self.p
@@ -284,6 +301,17 @@ class _Chooser(RunLadder):
                     if rung.out["status"] in FAILED:
                         return rung
         return None
+
+    def _measure_order(self, coarse: Run, fine: Run, finer: Run) -> tuple[Run, Run]:
+        """Set p to the order seen over three halved steps (within [MIN_ORDER, p]).
+
+        Returns the finer pair, from which the time error is then estimated.
+        """
+        d1 = relative_difference(coarse.tip, fine.tip)
+        d2 = relative_difference(fine.tip, finer.tip)
+        if math.isfinite(d1) and d1 > 0.0 and math.isfinite(d2) and d2 > 0.0:
+            self.p = min(self.p, max(MIN_ORDER, math.log2(d1 / d2)))
+        return fine, finer
 
     def ladder(self) -> list[Run]:
         """One run per N, by increasing N: the final one if any, else the finest step."""

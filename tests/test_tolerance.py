@@ -118,6 +118,25 @@ def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_r
     assert out["dt_chosen"] == TORQUE["save_dt"]
 
 
+def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
+    """A random validation case (seed 0, case 11: a fast hub, delta = 0.28) where the
+    exponential method's order drops below 4 as N grows: assuming 4 from N = 2 missed 1e-4
+    by 1.3x and 1e-5 by 4.2x; measured over three steps, the order is lower and met."""
+    case = {
+        "alpha": 0.0612818, "beta": 0.7561136, "delta": 0.2796787, "save_dt": 0.05,
+        "model": "galerkin", "eta_h": 1.0450046, "eta_1": 1e-05, "E0": 2.6318282,
+        "T": 9.7434095, "t_end": 15.0,
+    }  # fmt: skip
+    ref = tip(rk4_at_limit(case, 48))
+    chooser = tolerance._Chooser("torque", {**case, "tolerance": 1e-4, "method": "exponential"})
+    choice = chooser.choose()
+    assert 2.0 <= chooser.p < 4.0
+    achieved = tolerance.relative_difference(choice.run.tip, ref[chooser.rows])
+    full = tip(choice.run.out)
+    assert tolerance.relative_difference(full, ref) <= 1e-4 and achieved <= 1e-4
+    assert choice.error_estimate <= 1e-4
+
+
 def test_tighter_tolerance_takes_more_modes():
     loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
     tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
