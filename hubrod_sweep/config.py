@@ -268,14 +268,15 @@ def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
 # Inputs that time.tolerance chooses per case: giving one explicitly is an error.
 CHOSEN_BY_TOLERANCE = ("N", "dt")
 # Method of each time-stepped scene in tolerance mode unless the study names one.
-TOLERANCE_METHODS = {"prescribed": "modal", "torque": "rk4"}
+TOLERANCE_METHODS = {"prescribed": "modal", "torque": "exponential"}
 
 
 def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
     """Check and apply what time.tolerance implies (``given``: as :func:`_given`).
 
     N and dt must not be given (they are chosen per case); the modes scene has no time
-    steps; the prescribed scene defaults to the modal method; substep is set, so that the
+    steps; the prescribed scene defaults to the modal method, the torque scene to the
+    exponential one; substep is set, so that the
     nominal dt the grid carries never meets RK4's stability check (the chosen steps
     respect it themselves).
     """

@@ -97,8 +97,8 @@ def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
 
 
 @pytest.mark.parametrize("tol", TOLERANCES)
-def test_torque_case_meets_its_tolerance(tol, torque_reference):
-    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol})
+def test_torque_case_meets_its_tolerance_by_rk4(tol, torque_reference):
+    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol, "method": "rk4"})
     achieved = tolerance.relative_difference(tip(out), torque_reference)
     assert out["status"] == 0 and out["method_chosen"] == "rk4"
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
@@ -108,7 +108,7 @@ def test_torque_case_meets_its_tolerance(tol, torque_reference):
 
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_reference):
-    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol, "method": "exponential"})
+    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol})  # (the default method)
     achieved = tolerance.relative_difference(tip(out), torque_reference)
     assert out["status"] == 0 and out["method_chosen"] == "exponential"
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
@@ -354,7 +354,7 @@ def test_torque_study_with_a_tolerance(tmp_path, capsys):
     assert code == 0, err
     with xr.open_dataset(output) as ds:
         assert ds.N_chosen.dims == () and int(ds.N_chosen) >= 2
-        assert float(ds.error_estimate) <= 1e-3 and ds.attrs["method"] == "rk4"
+        assert float(ds.error_estimate) <= 1e-3 and ds.attrs["method"] == "exponential"
 
 
 @pytest.mark.parametrize(
