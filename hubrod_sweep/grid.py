@@ -52,6 +52,10 @@ STABILITY_KEYS = (
 )  # fmt: skip
 
 
+# Methods whose step a study's cases are checked for before anything runs.
+STEP_CHECKED = {"rk4", "exponential"}
+
+
 def base_inputs(study: Study) -> dict[str, Any]:
     """The study's inputs by bare name, as ``scenes.simulate`` takes them (no sweep applied).
 
@@ -249,7 +253,8 @@ def _worst_case(grid: Grid) -> dict[str, Any] | None:
 
 
 def preflight(study: Study, grid: Grid) -> None:
-    """Check every case's time step against RK4's stability limit before anything runs.
+    """Check every case's time step against its method's limit before anything runs
+    (RK4's stability limit, the exponential method's ``torque_exponential.check_step``).
 
     One check of a worst case (:func:`_worst_case`) usually covers the grid; otherwise each
     distinct combination of the inputs the check reads is checked.
@@ -259,9 +264,12 @@ def preflight(study: Study, grid: Grid) -> None:
     ConfigError
         Naming the input, the limit and the case.
     """
-    if grid.scene == "modes" or "rk4" not in _values_of(grid, "method"):
-        return  # only RK4 has a stability limit
-    worst = _worst_case(grid)
+    methods = set(_values_of(grid, "method"))
+    if grid.scene == "modes" or not methods & STEP_CHECKED:
+        return  # only RK4 and the exponential method have a stability limit
+    # (the worst case is RK4's: the exponential method's limit is not monotone in the
+    # inputs, so its cases are checked one combination at a time)
+    worst = _worst_case(grid) if "exponential" not in methods else None
     if worst is not None:
         try:
             scenes.preflight(grid.scene, worst)

@@ -194,7 +194,8 @@ def step_size(
 def preflight(scene: str, inputs: Mapping) -> None:
     """Check a case before running it (stability of the time step); raises StabilityError."""
     if scene == "torque" and inputs.get("method") == "exponential":
-        torque_exponential.preflight(inputs)
+        if inputs.get("tolerance") is None:  # (in tolerance mode the steps are chosen)
+            torque_exponential.preflight(inputs)
     elif scene in ("prescribed", "torque"):
         step_size(scene, inputs, build_model(inputs))
 

@@ -7,8 +7,9 @@ import math
 
 import numpy as np
 import pytest
+import xarray as xr
 
-from hubrod_sweep import modal, scenes, torque_exponential
+from hubrod_sweep import cli, modal, scenes, torque_exponential
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
@@ -181,3 +182,57 @@ def test_light_hub_past_the_critical_speed():
     out = scenes.simulate_torque({**case, "method": "exponential", "dt": 0.001})
     assert out["status"] in (0, 4)  # (the tip leaves the linear range near gamma = omega_1)
     assert np.abs(tip(out) - ref).max() / np.abs(ref).max() < 5e-4
+
+
+STUDY = """\
+[study]
+name = "exp"
+scene = "torque"
+
+[system]
+alpha = 0.5
+beta = 1.0
+delta = 0.05
+eta_h = 20.0
+N = 12
+
+[torque]
+E0 = 1.0
+T = 10.0
+
+[time]
+t_end = 12.0
+dt = 0.05
+method = "exponential"
+save_dt = 0.05
+
+[sweep]
+eta_h = {eta_h}
+"""
+
+
+def test_study_by_the_exponential_method(tmp_path, capsys):
+    """A sweep runs through the CLI; each case is what ``scenes.simulate`` gives alone."""
+    path = tmp_path / "exp.toml"
+    path.write_text(STUDY.format(eta_h="[5.0, 20.0]"))
+    output = tmp_path / "exp.nc"
+    code = cli.main([str(path), "--output", str(output), "--workers", "1", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    with xr.open_dataset(output) as ds:
+        assert ds.attrs["method"] == "exponential" and (ds.status == 0).all()
+        one = scenes.simulate(
+            "torque",
+            {**MID, "alpha": 0.5, "beta": 1.0, "delta": 0.05, "eta_h": 5.0, "N": 12, "E0": 1.0,
+             "T": 10.0, "t_end": 12.0, "eta_1": 0.0, "dt": 0.05, "method": "exponential"},
+        )  # fmt: skip
+        assert np.array_equal(ds.tip_w.sel(eta_h=5.0).values, one["tip_w"])
+
+
+def test_study_with_a_growing_step_is_refused_before_it_runs(tmp_path, capsys):
+    path = tmp_path / "exp.toml"
+    path.write_text(STUDY.format(eta_h="[0.001, 20.0]"))
+    output = tmp_path / "exp.nc"
+    code = cli.main([str(path), "--output", str(output), "--workers", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and not output.exists()
+    assert err.count("\n") == 1 and "time.dt = 0.05" in err and "eta_h = 0.001" in err
