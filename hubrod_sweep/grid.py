@@ -264,9 +264,11 @@ def preflight(study: Study, grid: Grid) -> None:
     ConfigError
         Naming the input, the limit and the case.
     """
+    if grid.scene == "modes":
+        return  # no time steps
     methods = set(_values_of(grid, "method"))
-    if grid.scene == "modes" or not methods & STEP_CHECKED:
-        return  # only RK4 and the exponential method have a stability limit
+    if not methods & STEP_CHECKED:
+        return  # only RK4 and the exponential method have a step limit
     # (the worst case is RK4's: the exponential method's limit is not monotone in the
     # inputs, so its cases are checked one combination at a time)
     worst = _worst_case(grid) if "exponential" not in methods else None
