@@ -51,12 +51,17 @@ def speed_samples(tau, gamma0, T, gamma, gamma_dot):
 
 
 @kernel
-def torque_momentum(t, E0, T):
-    """Angular momentum p(t) = integral of E over [0, t] for the torque of eq. (28).
+def torque_drive(t, E0, T):
+    """Angular momentum p(t) (the integral of E over [0, t]) and torque E(t) of eq. (28).
 
-    E0 T / (2 pi) (1 - cos(2 pi t / T)) on [0, T]; the pulse is a whole period of the sine,
-    so p is zero again from T on (the hub and rod end with no net angular momentum).
+    p = E0 T / (2 pi) (1 - cos(2 pi t / T)) on [0, T]; the pulse is a whole period of the
+    sine, so p is zero again from T on (the hub and rod end with no net angular momentum).
+
+    Returns
+    -------
+    (p, E) : tuple of float
     """
     if t <= 0.0 or t >= T:
-        return 0.0
-    return E0 * T / TWO_PI * (1.0 - math.cos(TWO_PI * t / T))
+        return 0.0, 0.0
+    angle = TWO_PI * t / T
+    return E0 * T / TWO_PI * (1.0 - math.cos(angle)), E0 * math.sin(angle)

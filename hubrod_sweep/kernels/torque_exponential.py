@@ -8,7 +8,7 @@ phi_a = phi^T a) they are N independent oscillators driven by one complex scalar
     q_k'' + omega_k^2 q_k = phi_a,k f,    f = delta (gamma^2 - i gamma') e^{i theta}.
 
 The hub needs no equation of its own: the angular momentum p obeys p' = E, so p(t) is the
-torque's integral (``profiles.torque_momentum``), and p = J0 gamma + Im(q^H q') + delta
+torque's integral (``profiles.torque_drive``), and p = J0 gamma + Im(q^H q') + delta
 Im(e^{-i theta} phi_a.q') + gamma delta Re(e^{-i theta} phi_a.q) (J0 = eta_H + eta_1 +
 delta^2 m_t) gives gamma from the state; gamma' = (E + delta Im(e^{-i theta}
 sum_k phi_a,k omega_k^2 q_k)) / J_eff is the scalar equation of MODEL.md. theta' = gamma.
@@ -38,7 +38,7 @@ import numpy as np
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.output import LARGEST_FLOAT, substeps
-from hubrod_sweep.kernels.profiles import torque_momentum, torque_profile
+from hubrod_sweep.kernels.profiles import torque_drive
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # |z| below which phi_1..phi_3 come from their Taylor series (the recurrence phi_{k+1} =
@@ -46,11 +46,12 @@ from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 # exact to round-off).
 SERIES_BELOW = 0.5
 SERIES_TERMS = 18
-# Columns of the coefficient table (``krogstad_coefficients``): cos, sin of omega h / 2
-# and omega h, then (q, q') pairs of the forcing weights of the stages and the update.
-C_COS_HALF, C_SIN_HALF, C_COS, C_SIN = 0, 1, 2, 3
-C_A, C_B, C_C1, C_C2, C_FU, C_FAB, C_FC = 4, 6, 8, 10, 12, 14, 16
-N_COEF = 18
+# Columns of the coefficient table (``krogstad_coefficients``): the free oscillator's
+# propagator over h / 2 and h (cos, sin / omega, -omega sin of omega h / 2, then of omega h),
+# then (q, q') pairs of the forcing weights of the stages and the update.
+C_HALF, C_FULL = 0, 3
+C_A, C_B, C_C1, C_C2, C_FU, C_FAB, C_FC = 6, 8, 10, 12, 14, 16, 18
+N_COEF = 20
 # Columns of a sample row: the monitored outputs, theta, gamma, then (with the state) the
 # rotating-frame modal coordinates x, s (c = phi x, e = phi s) and their rates.
 N_SAMPLE_HEAD = 6
@@ -102,10 +103,10 @@ def krogstad_coefficients(omega, h, pa, coef):
         zf = 1.0j * w * h
         a1, a2, _ = _phi_functions(zh)
         b1, b2, b3 = _phi_functions(zf)
-        coef[k, C_COS_HALF] = math.cos(0.5 * w * h)
-        coef[k, C_SIN_HALF] = math.sin(0.5 * w * h)
-        coef[k, C_COS] = math.cos(w * h)
-        coef[k, C_SIN] = math.sin(w * h)
+        for col, angle in ((C_HALF, 0.5 * w * h), (C_FULL, w * h)):
+            coef[k, col] = math.cos(angle)
+            coef[k, col + 1] = math.sin(angle) / w
+            coef[k, col + 2] = -w * math.sin(angle)
         weights = (
             0.5 * h * a1,  # stage a: (h/2) phi_1(hL/2)
             h * a2,  # stage b: h phi_2(hL/2) (N_a - N_u)
@@ -121,9 +122,9 @@ def krogstad_coefficients(omega, h, pa, coef):
 
 
 @kernel(inline=True)
-def _rates(theta, q, v, pa, w2pa, prm, j0, p, torque):
-    """theta' (= gamma) and the forcing scalar f at (theta, q, q'), with the angular
-    momentum p and the torque at the stage's time."""
+def _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque):
+    """theta' (= gamma) and the forcing scalar f at (theta, q, q'), given cos and sin of
+    theta, the angular momentum p and the torque at the stage's time."""
     delta = prm[P_DELTA]
     cq = 0.0 + 0.0j  # phi_a.q
     cv = 0.0 + 0.0j  # phi_a.q'
@@ -136,8 +137,6 @@ def _rates(theta, q, v, pa, w2pa, prm, j0, p, torque):
         cv += pa[k] * vk
         qv += qk.real * vk.imag - qk.imag * vk.real
         kq += w2pa[k] * qk
-    cos_t = math.cos(theta)
-    sin_t = math.sin(theta)
     back = complex(cos_t, -sin_t)  # e^{-i theta}
     gamma = (p - qv - delta * (back * cv).imag) / (j0 + delta * (back * cq).real)
     gamma_dot = (torque + delta * (back * kq).imag) / prm[P_JEFF]
@@ -145,57 +144,56 @@ def _rates(theta, q, v, pa, w2pa, prm, j0, p, torque):
     return gamma, f
 
 
-@kernel(inline=True)
-def _drive(t, prm):
-    """Angular momentum p and torque E at time t."""
-    return torque_momentum(t, prm[P_AMP], prm[P_T]), torque_profile(t, prm[P_AMP], prm[P_T])
-
-
 @kernel
-def krogstad_step(t, h, theta, q, v, coef, omega, pa, w2pa, prm, j0, work):
-    """One step of length h from (t, theta, q, q'): q, v updated in place; new theta.
+def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work):
+    """One step of length h from (theta, q, q'): q, v updated in place; new theta.
 
-    ``work`` : complex ndarray, shape (6, N), the stage states (q_a, v_a, q_b, v_b, q_c,
-    v_c). Stage times t, t + h/2, t + h/2, t + h.
+    ``cos_t``, ``sin_t``: of theta. ``drive``: shape (3, 2), the angular momentum and the
+    torque at the stage times t, t + h/2, t + h. ``work``: complex, shape (6, N), the stage
+    states (q_a, v_a, q_b, v_b, q_c, v_c).
     """
     n = q.shape[0]
-    p_u, e_u = _drive(t, prm)
-    p_m, e_m = _drive(t + 0.5 * h, prm)
-    p_e, e_e = _drive(t + h, prm)
-    g_u, f_u = _rates(theta, q, v, pa, w2pa, prm, j0, p_u, e_u)
+    g_u, f_u = _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, drive[0, 0], drive[0, 1])
     for k in range(n):  # stage a
-        qh = coef[k, C_COS_HALF] * q[k] + coef[k, C_SIN_HALF] / omega[k] * v[k]
-        vh = -omega[k] * coef[k, C_SIN_HALF] * q[k] + coef[k, C_COS_HALF] * v[k]
+        qh = coef[k, C_HALF] * q[k] + coef[k, C_HALF + 1] * v[k]
+        vh = coef[k, C_HALF + 2] * q[k] + coef[k, C_HALF] * v[k]
         work[0, k] = qh + coef[k, C_A] * f_u
         work[1, k] = vh + coef[k, C_A + 1] * f_u
-    th_a = theta + 0.5 * h * g_u
-    g_a, f_a = _rates(th_a, work[0], work[1], pa, w2pa, prm, j0, p_m, e_m)
+    th = theta + 0.5 * h * g_u
+    g_a, f_a = _rates(
+        math.cos(th), math.sin(th), work[0], work[1], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1]
+    )
     d = f_a - f_u
     for k in range(n):  # stage b
         work[2, k] = work[0, k] + coef[k, C_B] * d
         work[3, k] = work[1, k] + coef[k, C_B + 1] * d
-    th_b = theta + 0.5 * h * g_a
-    g_b, f_b = _rates(th_b, work[2], work[3], pa, w2pa, prm, j0, p_m, e_m)
+    th = theta + 0.5 * h * g_a
+    g_b, f_b = _rates(
+        math.cos(th), math.sin(th), work[2], work[3], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1]
+    )
     d = f_b - f_u
     for k in range(n):  # stage c
-        q1 = coef[k, C_COS] * q[k] + coef[k, C_SIN] / omega[k] * v[k]
-        v1 = -omega[k] * coef[k, C_SIN] * q[k] + coef[k, C_COS] * v[k]
+        q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
+        v1 = coef[k, C_FULL + 2] * q[k] + coef[k, C_FULL] * v[k]
         work[4, k] = q1 + coef[k, C_C1] * f_u + coef[k, C_C2] * d
         work[5, k] = v1 + coef[k, C_C1 + 1] * f_u + coef[k, C_C2 + 1] * d
-    g_c, f_c = _rates(theta + h * g_b, work[4], work[5], pa, w2pa, prm, j0, p_e, e_e)
+    th = theta + h * g_b
+    g_c, f_c = _rates(
+        math.cos(th), math.sin(th), work[4], work[5], pa, w2pa, prm, j0, drive[2, 0], drive[2, 1]
+    )
     f_ab = f_a + f_b
     for k in range(n):  # the update
-        q1 = coef[k, C_COS] * q[k] + coef[k, C_SIN] / omega[k] * v[k]
-        v1 = -omega[k] * coef[k, C_SIN] * q[k] + coef[k, C_COS] * v[k]
+        q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
+        v1 = coef[k, C_FULL + 2] * q[k] + coef[k, C_FULL] * v[k]
         q[k] = q1 + coef[k, C_FU] * f_u + coef[k, C_FAB] * f_ab + coef[k, C_FC] * f_c
         v[k] = v1 + coef[k, C_FU + 1] * f_u + coef[k, C_FAB + 1] * f_ab + coef[k, C_FC + 1] * f_c
     return theta + h / 6.0 * (g_u + 2.0 * (g_a + g_b) + g_c)
 
 
 @kernel
-def _observe(theta, q, tip_row, root_row, bound, peaks, out):
+def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
     """Monitored outputs of the state into out[0:4]; peaks updated; status."""
-    back = complex(math.cos(theta), -math.sin(theta))
+    back = complex(cos_t, -sin_t)
     tip = 0.0 + 0.0j
     root = 0.0 + 0.0j
     for k in range(q.shape[0]):
@@ -223,8 +221,8 @@ def _store(t, theta, q, v, pa, w2pa, prm, j0, head, row, samples):
     """Sample row ``row``: the monitored outputs (``head``), theta, gamma, and the state if
     ``samples`` has room for it (x + i s = e^{-i theta} q, x' + i s' = e^{-i theta} (q' -
     i gamma q))."""
-    p, torque = _drive(t, prm)
-    gamma, _ = _rates(theta, q, v, pa, w2pa, prm, j0, p, torque)
+    p, torque = torque_drive(t, prm[P_AMP], prm[P_T])
+    gamma, _ = _rates(math.cos(theta), math.sin(theta), q, v, pa, w2pa, prm, j0, p, torque)
     for r in range(4):
         samples[row, r] = head[r]
     samples[row, 4] = theta
@@ -287,6 +285,8 @@ def torque_exponential_solve(
     head = np.zeros(4)
     peaks[:] = 0.0
     theta = 0.0
+    cos_t, sin_t = 1.0, 0.0
+    drive = np.empty((3, 2))
     if save_rows[0] >= 0:
         _store(t_nodes[0], theta, q, v, pa, w2pa, prm, j0, head, save_rows[0], samples)
     h_coef = -1.0  # the step the coefficients were made for
@@ -299,8 +299,15 @@ def torque_exponential_solve(
             krogstad_coefficients(omega, h, pa, coef)
             h_coef = h
         for j in range(nsub):
-            theta = krogstad_step(t0 + j * h, h, theta, q, v, coef, omega, pa, w2pa, prm, j0, work)
-            status = _observe(theta, q, tip_row, root_row, bound, peaks, head)
+            t = t0 + j * h
+            for i, ti in enumerate((t, t + 0.5 * h, t + h)):
+                drive[i, 0], drive[i, 1] = torque_drive(ti, prm[P_AMP], prm[P_T])
+            theta = krogstad_step(
+                h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work
+            )
+            cos_t = math.cos(theta)
+            sin_t = math.sin(theta)
+            status = _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, head)
             if status != OK:
                 return status
         if save_rows[node + 1] >= 0:
@@ -328,6 +335,7 @@ def linear_step_map(h, omega, pa, prm, j0, eps):
     coef = np.empty((n, N_COEF))
     krogstad_coefficients(omega, h, pa, coef)
     work = np.empty((6, n), dtype=np.complex128)
+    drive = np.zeros((3, 2))  # no torque, no momentum
     out = np.empty((2 * n, 2 * n))
     for j in range(2 * n):
         q = np.zeros(n, dtype=np.complex128)
@@ -336,7 +344,7 @@ def linear_step_map(h, omega, pa, prm, j0, eps):
             q[j] = 1j * eps
         else:
             v[j - n] = 1j * eps
-        krogstad_step(0.0, h, 0.0, q, v, coef, omega, pa, w2pa, rest, j0, work)
+        krogstad_step(h, 0.0, 1.0, 0.0, q, v, coef, pa, w2pa, rest, j0, drive, work)
         for k in range(n):
             out[k, j] = q[k].imag / eps
             out[n + k, j] = v[k].imag / eps
