@@ -13,7 +13,8 @@ For the Fig. 5 prescribed case and the Fig. 8 torque case (``precision_common``)
   round-off), RK4 at its stability limit or save_dt / 32 if smaller (torque). The N = 40
   reference is checked against a second solution (RK4 at N = 40 for the prescribed scene,
   RK4 at half the step for the torque scene);
-- the total error (space and time) of every (method, N, dt) of a ladder against the same
+- the total error (space and time) of every (method, N, dt) of a ladder (rk4, newmark, and
+  modal for the prescribed scene, exponential for the torque scene) against the same
   reference, and the cheapest run reaching 1e-2, 1e-4 and 1e-6.
 
 Writes ``spatial_error.csv`` (error against N), ``spatial_error_cheapest.csv`` (the cheapest
@@ -96,6 +97,8 @@ def ladder(case: pc.Case, quick: bool) -> list[tuple[str, float]]:
     runs += [("newmark", save_dt / m) for m in (QUICK_NEWMARK_M if quick else NEWMARK_M)]
     if case.scene == "prescribed":
         runs += [("modal", save_dt / m) for m in (QUICK_MODAL_M if quick else MODAL_M)]
+    else:
+        runs += [("exponential", save_dt / m) for m in (QUICK_MODAL_M if quick else MODAL_M)]
     return runs
 
 
@@ -191,7 +194,12 @@ def plot(path: pathlib.Path, results: dict) -> None:
         ax.set_title(f"{name}: spatial error (converged in time)")
         ax.grid(True, which="both", alpha=0.3)
         ax = axes[row, 1]
-        for method, marker in (("rk4", "o"), ("newmark", "s"), ("modal", "D")):
+        for method, marker in (
+            ("rk4", "o"),
+            ("newmark", "s"),
+            ("modal", "D"),
+            ("exponential", "P"),
+        ):
             pts = [(r["error"], r["seconds"]) for r in res["runs"] if r["method"] == method]
             pts = [(e, s) for e, s in pts if np.isfinite(e) and e > 0]
             if pts:
