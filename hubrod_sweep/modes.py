@@ -8,8 +8,6 @@ Its state-space eigenvalues are +-i mu; for the isotropic rod the mu are exactly
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from collections.abc import Callable, Hashable
 
 import numpy as np
@@ -17,6 +15,7 @@ from scipy.linalg import cho_factor
 from scipy.optimize import linear_sum_assignment
 
 from hubrod_sweep.modal import RodModel
+from hubrod_sweep.recent import RecentValues
 
 
 def orthonormal_stiffness(model: RodModel) -> np.ndarray:
@@ -191,7 +190,7 @@ def shortcut_frequencies(omega: np.ndarray, gamma: float) -> tuple[np.ndarray, .
     return mu[order], mode[order], whirl[order]
 
 
-class RestFrequencyCache:
+class RestFrequencyCache(RecentValues):
     """Rest frequencies of the last ``size`` rod models: one eigen-solve serves a gamma axis.
 
     Entries are looked up by a key that determines the model (the model object's identity,
@@ -199,34 +198,15 @@ class RestFrequencyCache:
     Safe to share between threads; the arrays returned are read-only.
     """
 
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._entries: OrderedDict[Hashable, tuple[RodModel, np.ndarray]] = OrderedDict()
-        self._lock = threading.Lock()
-
     def get(self, key: Hashable, build: Callable[[], RodModel]) -> np.ndarray:
         """omega_k of the model ``key`` names; ``build()`` makes it on a miss. Shape (N,)."""
-        with self._lock:
-            entry = self._entries.get(key)
-            if entry is not None:
-                self._entries.move_to_end(key)
-                return entry[1]
-        model = build()
-        omega = np.array(rest_frequencies(model), dtype=float)
-        omega.setflags(write=False)
-        with self._lock:
-            self._entries[key] = (model, omega)
-            self._entries.move_to_end(key)
-            while len(self._entries) > self.size:
-                self._entries.popitem(last=False)
-        return omega
+        return super().get(key, lambda: _with_frequencies(build()))[1]
 
-    def clear(self) -> None:
-        with self._lock:
-            self._entries.clear()
 
-    def __len__(self) -> int:
-        return len(self._entries)
+def _with_frequencies(model: RodModel) -> tuple[RodModel, np.ndarray]:
+    omega = np.array(rest_frequencies(model), dtype=float)
+    omega.setflags(write=False)
+    return model, omega
 
 
 def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray:

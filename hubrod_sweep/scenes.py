@@ -192,11 +192,15 @@ def step_size(
 
 
 def preflight(scene: str, inputs: Mapping) -> None:
-    """Check a case before running it (stability of the time step); raises StabilityError."""
-    if scene == "torque" and inputs.get("method") == "exponential":
-        if inputs.get("tolerance") is None:  # (in tolerance mode the steps are chosen)
-            torque_exponential.preflight(inputs)
-    elif scene in ("prescribed", "torque"):
+    """Check a case's time step before running it; raises StabilityError.
+
+    Not in tolerance mode, whose steps are chosen per case (``tolerance_runs``).
+    """
+    if scene not in ("prescribed", "torque") or inputs.get("tolerance") is not None:
+        return
+    if inputs.get("method") == "exponential":
+        torque_exponential.preflight(inputs)
+    else:
         step_size(scene, inputs, build_model(inputs))
 
 

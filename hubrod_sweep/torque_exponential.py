@@ -14,7 +14,6 @@ run, checked before the run (``check_step``).
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from collections.abc import Mapping
 
 import numpy as np
@@ -28,6 +27,7 @@ from hubrod_sweep.kernels.torque_exponential import (
     linear_step_map,
     torque_exponential_solve,
 )
+from hubrod_sweep.recent import RecentValues
 
 # Growth the linearised step may have over a whole run (|largest eigenvalue|^n_steps): the
 # coupled modes of a stable step are neutral to round-off (about 1e-12 per step), those of
@@ -62,46 +62,30 @@ def coupling_strength(h: float, omega, pa, delta: float, j_eff: float) -> float:
 
 def spectral_radius(h: float, omega, pa, prm, j0: float) -> float:
     """Largest |eigenvalue| of one step's map linearised at rest (tangential part)."""
-    key = (float(h), omega.tobytes(), pa.tobytes(), prm.tobytes(), float(j0))
-    if key not in _RADII:
+
+    def radius() -> float:
         step_map = linear_step_map(float(h), omega, pa, prm, float(j0), LINEARISE_EPS)
-        _RADII.put(key, float(np.abs(np.linalg.eigvals(step_map)).max()))
-    return _RADII.get(key)
+        return float(np.abs(np.linalg.eigvals(step_map)).max())
+
+    key = (float(h), omega.tobytes(), pa.tobytes(), prm.tobytes(), float(j0))
+    return _RADII.get(key, radius)
 
 
-class _Recent:
-    """The last few values computed, by key (a run's step check is often a repeat: tolerance
-    mode checks a step, then runs it; the rod's modes serve every run of one model)."""
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self.items: OrderedDict = OrderedDict()
-
-    def __contains__(self, key) -> bool:
-        return key in self.items
-
-    def get(self, key):
-        self.items.move_to_end(key)
-        return self.items[key]
-
-    def put(self, key, value) -> None:
-        self.items[key] = value
-        if len(self.items) > self.size:
-            self.items.popitem(last=False)
-
-
-# Recent spectral radii and modal decompositions (by model; the model is kept with them,
-# so that its id is not reused while they are).
-_RADII = _Recent(64)
-_MODES = _Recent(16)
+# Recent spectral radii and modal bases (a run's step check is often a repeat: tolerance
+# mode checks a step, then runs it; a model's modes serve all its runs). A basis is kept
+# with its model, so that the model's id is not reused while it is cached.
+_RADII = RecentValues(64)
+_MODES = RecentValues(16)
 
 
 def _modes(model: modal.RodModel):
     """(omega, phi, phi_a) of the model's M-orthonormal modes, reused for a recent model."""
-    if id(model) not in _MODES or _MODES.get(id(model))[0] is not model:
+
+    def basis():
         w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
-        _MODES.put(id(model), (model, (np.sqrt(np.maximum(w2, 0.0)), phi, pa)))
-    return _MODES.get(id(model))[1]
+        return model, (np.sqrt(np.maximum(w2, 0.0)), phi, pa)
+
+    return _MODES.get(id(model), basis)[1]
 
 
 def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
