@@ -21,6 +21,7 @@ from hubrod_sweep.kernels.error_shapes import (
     error_shape_series,
     fit_series,
     fit_with_misfit,
+    free_hub_tail,
     model_errors,
 )
 
@@ -97,19 +98,13 @@ def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
 
     The mode x of K0 x = mu (I + L) x, L = alpha u u^T - hub a a^T, has components
     x_i = mu (L x)_i / (k_i - mu); Rayleigh-Ritz on the first N modes misses, to first
-    order, mu^2 sum_{i > N} (L x)_i^2 / (k_i - mu) of the Rayleigh quotient's numerator.
+    order, mu^2 sum_{i > N} (L x)_i^2 / (k_i - mu) of the Rayleigh quotient's numerator
+    (``kernels.error_shapes.free_hub_tail``; x from the first N_HUB_EIGEN modes).
     """
-    from scipy.linalg import eigh
-
-    n = N_HUB_EIGEN
-    mass = np.eye(n) + alpha * np.outer(u[:n], u[:n]) - hub * np.outer(a[:n], a[:n])
-    w2, vec = eigh(np.diag(k4[:n]), mass, subset_by_index=[0, 0])
-    mu, x = float(w2[0]), vec[:, 0]
-    lx = alpha * u * (u[:n] @ x) - hub * a * (a[:n] @ x)  # (L x)_i for every mode
-    norm = x @ mass @ x
-    terms = mu * mu * lx * lx / (k4 - mu)
-    tail = np.append(np.cumsum(terms[::-1])[::-1], 0.0)
-    return (tail[: n_max + 1] / (norm * mu)) / 2.0
+    del beta  # (in u already)
+    out = np.empty(n_max + 1)
+    free_hub_tail(float(alpha), float(hub), k4, a, u, N_HUB_EIGEN, n_max, out)
+    return out
 
 
 def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):

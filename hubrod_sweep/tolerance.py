@@ -137,6 +137,13 @@ EXTRAPOLATE = 12.0
 # to 1.9x) with the prescribed scene's (2.5, 4); with (4, 2.5) none did ((4, 3) still
 # missed one at 1.01, (4, 2) costs a case of ``benchmarks/tolerance_cost.py`` N 7 for 6).
 MIN_RATIO = 1.5
+# The next N is aimed where the guard too will accept it, if that is at most PREDICT_SPAN
+# times the N the model alone asks for, by method: where a run's cost barely grows with
+# N (the torque case of ``benchmarks/tolerance_cost.py`` at 1e-4: the model asked for 5,
+# the guard then for 6, then 7; aimed at 7 at once it took one final run, not 3). Not for
+# RK4 and Newmark, whose runs at the stability limit cost like N^4 (a torque case at 1e-5
+# took N 19 for 17), nor (not measured) the modal method.
+PREDICT_SPAN = {"exponential": 2.0}
 FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.5)}  # (FREE_REACH, Q_FREE)
 # The modal method's first rungs store about this many samples (every k-th stored one).
 PROBE_SAMPLES = 150
@@ -347,7 +354,50 @@ class _Chooser(RunLadder):
         def bounds() -> np.ndarray:
             return space_bounds(self.shapes, gh, scale) * widen
 
+        self._fit = (gh, scale, widen)
         return errors, bounds
+
+    def _target(self, ns: list[int], e_ns: list[float]) -> int:
+        """The next N: the first of ``ns`` (model errors ``e_ns`` within AIM * tolerance)
+        whose error, time error included, is within AIM * tolerance, also as the guard
+        will have it (``predicted_free``) if that is at most PREDICT_SPAN times the N of
+        the model alone (beyond, intermediate runs make the guard's reference nearer)."""
+        budget = AIM * self.tol
+        span = PREDICT_SPAN.get(self.method, 1.0)
+        by_model = None
+        for n, e in zip(ns, e_ns, strict=True):
+            e_t = self.time_error(self.step(n, final=True))
+            if by_model is None and e + e_t <= budget:
+                by_model = n
+            if by_model is not None:
+                if n > span * by_model:
+                    return by_model
+                if max(e, self.predicted_free(n)) + e_t <= budget:
+                    return n
+        return self.n_max if by_model is None else by_model
+
+    def predicted_free(self, n: int) -> float:
+        """The guard of FREE_GUARD a run at N = n would get, from the last fit.
+
+        The difference to the nearest run below (``free_estimate``) as the model has it,
+        max |E_below - E_n|, so that the next N is aimed where the guard will not send
+        the ladder one N further (each final run costs about a whole case). Beyond
+        FREE_REACH the guard does not apply, but the prediction goes on falling smoothly
+        there: else the smallest N to clear it would often be the first beyond the reach
+        (a jump from N 11 to 32 in a torque case at 1e-5).
+        """
+        _, q_free = FREE_GUARD[self.scene]
+        below = [r for r in self.ladder() if r.n * MIN_RATIO <= n]
+        if not below:
+            return 0.0
+        gh, scale, widen = self._fit
+        if scale <= 0.0:
+            return 0.0
+        b = below[-1].n
+        w, s = self.shapes.w, self.shapes.s
+        diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
+        rho = n / b
+        return float(np.abs(diff).max()) / scale * widen / (rho**q_free - 1.0)
 
     def free_estimate(self, run: Run) -> float:
         """The guard of FREE_GUARD: the difference to the nearest run below, scaled."""
@@ -394,11 +444,7 @@ class _Chooser(RunLadder):
             ns = np.arange(2, last + 1)
             e_ns = errors(ns)
             within = e_ns <= AIM * self.tol
-            target = self.n_max
-            for n, e in zip(ns[within].tolist(), e_ns[within], strict=True):
-                if e + self.time_error(self.step(n, final=True)) <= AIM * self.tol:
-                    target = n
-                    break
+            target = self._target(ns[within].tolist(), e_ns[within].tolist())
             # an N already run on the study's grid missed: go beyond it
             tried = [r.n for r in finals if r.n >= target]
             if tried:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import fixed_axes, modal, scenes, torque_exponential
+from hubrod_sweep.kernels import layout
 
 # Methods whose first rungs run on a coarser grid of samples (every stride-th one).
 COARSE_PROBES = ("modal", "exponential")
@@ -116,6 +117,8 @@ class RunLadder:
         self.rows = np.arange(n_samples(t_end, self.stride * self.save_dt)) * self.stride
         self.runs: list[Run] = []
         self.stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
+        self.prepared: dict[int, torque_exponential.Prepared] = {}  # exponential, by N
+        self.grids: dict[tuple[float, float], scenes.TimeGrid] = {}  # (spacing, dt) -> grid
 
     def case(self, n: int, dt: float, spacing: float) -> dict:
         """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
@@ -133,11 +136,13 @@ class RunLadder:
         """Run the case at N = n, step dt, on the study's (final) or the ladder's grid."""
         final = final or self.stride == 1
         spacing = self.save_dt if final else self.stride * self.save_dt
-        for r in self.runs:  # a run already made is reused
-            if r.n == n and r.dt == dt and r.save_dt == spacing and r.returnable:
+        for r in self.runs:  # a run already made is reused (tips only will do for a rung)
+            if r.n == n and r.dt == dt and r.save_dt == spacing and (r.returnable or not final):
                 return r
         if not final and self.method == "modal":  # a rung on the ladder's grid: tips only
             return self.run_probes([(n, dt)])[0]
+        if not final and self.method == "exponential":
+            return self._exponential_probe(n, dt, spacing)
         if self.method == "modal" and self.models.kind == "galerkin":
             # straight to the kernel, as the first rungs (bit for bit what a study with
             # this N and dt computes: the same kernels on the same inputs)
@@ -230,6 +235,50 @@ class RunLadder:
             monitor=watch,
         )
 
+    def _exponential_probe(self, n: int, dt: float, spacing: float) -> Run:
+        """A rung of the exponential method on the ladder's grid, straight to the kernel.
+
+        Its tips and status only (not returnable); the rod's kernel inputs are prepared
+        once per N (``torque_exponential.prepare``), and the step is checked as a study's.
+        """
+        prep, grid = self._exponential_grid(n, spacing, dt)
+        samples, _, status = torque_exponential.solve(prep, grid, dt)
+        tip = samples[:, 0] + 1j * samples[:, 1]
+        run = Run(
+            n=n, dt=dt, save_dt=spacing, out={"status": status}, tip=tip, final=False,
+            returnable=False,
+        )  # fmt: skip
+        self.runs.append(run)
+        return run
+
+    def _exponential_grid(self, n: int, spacing: float, dt: float):
+        """The exponential method's prepared rod of N = n and checked time grid of a run
+        (raises ``scenes.StabilityError``); both are made once and reused."""
+        if n not in self.prepared:
+            self.prepared[n] = torque_exponential.prepare(self.inputs, self.models.get(n))
+        if (spacing, dt) not in self.grids:
+            self.grids[spacing, dt] = scenes.time_grid(
+                float(self.inputs["t_end"]), spacing, dt, (float(self.inputs["T"]),)
+            )
+        prep = self.prepared[n]
+        grid = self.grids[spacing, dt]
+        if not self._stable_at_any_n(dt):
+            torque_exponential.checked_grid(prep, 0.0, spacing, dt, grid)
+        return prep, grid
+
+    def _stable_at_any_n(self, dt: float) -> bool:
+        """``torque_exponential.stable_at_any_n`` for a run of this case with step dt."""
+        inputs = self.inputs
+        delta, eta = float(inputs["delta"]), float(inputs["eta_h"]) + float(inputs["eta_1"])
+        prm = np.zeros(layout.N_PARAMS)
+        prm[layout.P_AMP], prm[layout.P_T] = float(inputs["E0"]), float(inputs["T"])
+        prm[layout.P_DELTA] = delta
+        n_steps = math.ceil(float(inputs["t_end"]) / dt) + 2  # (at least the grid's)
+        if self.models.kind != "galerkin" or not eta > 0.0:  # (the bound is the Galerkin rod's)
+            return False
+        m_t = self.models.get(2).m_t
+        return torque_exponential.stable_at_any_n(dt, n_steps, prm, eta, m_t)
+
     def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
         """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""
         one = fixed_axes.case_outputs(out, i, self.n_save)
@@ -247,12 +296,12 @@ class RunLadder:
 
     def _exponential_substeps(self, n: int, spacing: float) -> int:
         # the coupling's limit is rarely met (a light hub): the first m is nearly always it
-        model = self.models.get(n)
+        if self._stable_at_any_n(spacing):  # (the usual case: no modes needed)
+            return 1
         m = 1
         while m < MAX_SUBSTEPS:
-            case = {**self.inputs, "N": n, "dt": spacing / m, "save_dt": spacing}
             try:
-                torque_exponential.preflight(case, model)
+                self._exponential_grid(n, spacing, spacing / m)
                 return m
             except scenes.StabilityError:
                 m *= 2

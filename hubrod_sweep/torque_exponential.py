@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -88,6 +89,21 @@ def _modes(model: modal.RodModel):
     return _MODES.get(id(model), basis)[1]
 
 
+def stable_at_any_n(h: float, n_steps: int, prm, eta: float, m_t: float) -> bool:
+    """Whether ``check_step`` passes the step h at every N, without building any modes.
+
+    The turn limit does not depend on N, and G of COUPLING_SKIP is at most delta^2 m_t /
+    eta: sum_k phi_a,k^2 = a^T M^-1 a, the M-norm of the uniform translation's projection
+    on the N modes, is at most its whole norm m_t (Bessel), and J_eff >= eta = eta_H +
+    eta_1. If that bound is within the weak-coupling skip, no N needs the eigenvalues.
+    """
+    speed = abs(prm[layout.P_AMP]) * prm[layout.P_T] / (math.pi * eta)
+    if h * speed > MAX_TURN:  # (J_eff >= eta: the speed of check_step is at most this)
+        return False
+    weak = prm[layout.P_DELTA] ** 2 * m_t / eta
+    return weak <= COUPLING_SKIP and n_steps * RATE_FACTOR * weak**2 <= math.log(GROWTH_MAX)
+
+
 def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
     """Raise ``scenes.StabilityError`` if the step h would grow over n_steps steps, or if
     it would turn the hub by more than MAX_TURN per step at the largest speed the torque
@@ -114,25 +130,70 @@ def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
     raise scenes.StabilityError("time.dt", h, problem)
 
 
-def _setup(inputs: Mapping, model: modal.RodModel):
-    """Time grid, modes, parameters, J0 and the number of steps of a case."""
-    T, delta, dt = float(inputs["T"]), float(inputs["delta"]), float(inputs["dt"])
-    grid = scenes.time_grid(float(inputs["t_end"]), float(inputs["save_dt"]), dt, (T,))
+@dataclass(frozen=True)
+class Prepared:
+    """What the kernel needs of one case's rod and drive, whatever the step and samples.
+
+    omega, pa : rest frequencies and phi^T a, shape (N,); phi : the modes, shape (N, N);
+    tip_row, root_row : the tip and root-moment rows on the modes, shape (N,); prm : E0,
+    T, delta, J_eff (``layout``); j0 : eta_H + eta_1 + delta^2 m_t.
+    """
+
+    omega: np.ndarray
+    phi: np.ndarray
+    pa: np.ndarray
+    tip_row: np.ndarray
+    root_row: np.ndarray
+    prm: np.ndarray
+    j0: float
+
+
+def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
+    """The kernel's inputs of a case that do not depend on its step or samples."""
+    T, delta = float(inputs["T"]), float(inputs["delta"])
     omega, phi, pa = _modes(model)
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = float(inputs["E0"]), T, delta
     eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
     prm[layout.P_JEFF] = scenes.torque_j_eff(model, eta, 0.0, delta)
     j0 = eta + delta**2 * model.m_t
+    return Prepared(omega, phi, pa, model.tip @ phi, model.root_moment @ phi, prm, j0)
+
+
+def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=None):
+    """The time grid of a run with step dt (``grid`` if given), after its step check
+    (``check_step``; raises ``scenes.StabilityError``)."""
+    if grid is None:
+        grid = scenes.time_grid(t_end, save_dt, dt, (float(prep.prm[layout.P_T]),))
     spans = np.diff(grid.nodes)
     n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
-    check_step(min(dt, float(spans.max())), n_steps, omega, pa, prm, j0)
-    return grid, omega, phi, pa, prm, j0
+    check_step(min(dt, float(spans.max())), n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
+    return grid
+
+
+def solve(prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD):
+    """Run the kernel on a checked grid (``checked_grid``).
+
+    Returns
+    -------
+    samples : ndarray, shape (n_save, width)
+        The kernel's sample rows (``kernels.torque_exponential.torque_exponential_solve``).
+    peaks : ndarray, shape (4,)
+    status : int
+    """
+    samples = np.full((grid.tau.size, width), np.nan)
+    peaks = np.zeros(len(scenes.MONITORED))
+    status = torque_exponential_solve(
+        prep.prm, prep.j0, prep.omega, prep.pa, prep.tip_row, prep.root_row, grid.nodes,
+        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return samples, peaks, int(status)
 
 
 def preflight(inputs: Mapping, model: modal.RodModel | None = None) -> None:
     """Check a case's step before running it (``check_step``); raises StabilityError."""
-    _setup(inputs, model or scenes.build_model(inputs))
+    prep = prepare(inputs, model or scenes.build_model(inputs))
+    checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"]))
 
 
 def simulate_torque_exponential(
@@ -153,27 +214,23 @@ def simulate_torque_exponential(
     """
     model = model or scenes.build_model(inputs)
     n = model.n
-    grid, omega, phi, pa, prm, j0 = _setup(inputs, model)
+    prep = prepare(inputs, model)
     dt = float(inputs["dt"])
+    grid = checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), dt)
     width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
-    samples = np.full((grid.tau.size, width), np.nan)
-    peaks = np.zeros(len(scenes.MONITORED))
-    status = torque_exponential_solve(
-        prm, j0, omega, pa, model.tip @ phi, model.root_moment @ phi, grid.nodes,
-        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks,
-    )  # fmt: skip
+    samples, peaks, status = solve(prep, grid, dt, width)
     out = {name: samples[:, i] for i, name in enumerate(scenes.MONITORED)}
     out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(scenes.MONITORED)})
     out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
     if with_modal or full_state:
         modal_state = samples[:, N_SAMPLE_HEAD:].reshape(grid.tau.size, 4, n)
-        c, e, c_dot, e_dot = (modal_state[:, j] @ phi.T for j in range(4))
+        c, e, c_dot, e_dot = (modal_state[:, j] @ prep.phi.T for j in range(4))
         if with_modal:
             out["c"], out["e"] = c, e
         if full_state:  # y = (theta, c, e, gamma, c', e')
             out["state"] = np.hstack(
                 [out["theta"][:, None], c, e, out["gamma"][:, None], c_dot, e_dot]
             )
-    out["status"] = int(status)
+    out["status"] = status
     out["tau"] = grid.tau
     return scenes.flag_linear_limit(out)

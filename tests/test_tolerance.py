@@ -281,6 +281,29 @@ def test_error_shapes_are_the_models_own():
     assert not tolerance.error_shapes(0.0, 0.7, 24).w.any()  # no mass: modes are exact
 
 
+def test_free_hub_error_is_that_of_the_dense_eigen_solve():
+    """The free hub's frequency error by inverse iteration (``free_hub_tail``) is what the
+    dense generalised eigen-solve of the same 32-mode problem gives, on random rods."""
+    from scipy.linalg import eigh
+
+    rng = np.random.default_rng(11)
+    n = error_model.N_HUB_EIGEN
+    for _ in range(40):
+        alpha, beta = rng.uniform(0.0, 20.0), rng.uniform(0.05, 1.0)
+        delta, eta_h = rng.uniform(0.0, 0.5), rng.uniform(0.05, 30.0)
+        hub = delta**2 / (eta_h + delta**2 * (1.0 + alpha))
+        sh = error_model.error_shapes(alpha, beta, 96)
+        k4, a, u = sh.k4, sh.a, sh.u
+        mass = np.eye(n) + alpha * np.outer(u[:n], u[:n]) - hub * np.outer(a[:n], a[:n])
+        w2, vec = eigh(np.diag(k4[:n]), mass, subset_by_index=[0, 0])
+        mu, x = float(w2[0]), vec[:, 0]
+        lx = alpha * u * (u[:n] @ x) - hub * a * (a[:n] @ x)
+        terms = mu * mu * lx * lx / (k4 - mu)
+        tail = np.cumsum(terms[::-1])[::-1][:97] / (x @ mass @ x * mu) / 2.0
+        fast = error_model._free_hub_error(alpha, beta, hub, k4, a, u, 96)
+        assert np.allclose(fast[1:], tail[1:], rtol=1e-6, atol=0.0)
+
+
 # --------------------------------------------------------------------------- studies
 
 STUDY = """\

@@ -24,6 +24,11 @@ RECUR_FROM = 16
 RESEED = 32
 # Exponential terms of a mode shape below e^-EXP_CUTOFF (4e-18) are left out.
 EXP_CUTOFF = 40.0
+# Inverse iterations for the free hub's first tangential mode at most (each gains the
+# ratio of the first two eigenvalues, 1/10 or less: it converges in 8-20), and the change
+# of the mode (largest entry 1) at which it counts as converged.
+HUB_MAX_ITER = 500
+HUB_RTOL = 1e-14
 
 
 @kernel
@@ -326,3 +331,75 @@ def fit_with_misfit(w, s, s_env, ns, tips, dt_p, k_time, ridge, out):
             model_errors(w, s, s_env, anchor, out, j, other)
             misfit = max(misfit, abs(other[0] - est[0]) / est[0])
     return misfit, scale
+
+
+@kernel
+def free_hub_tail(alpha, hub, k4, a, u, n_eig, n_max, out):
+    """Relative error of the first tangential frequency with a free hub, N = 0..n_max.
+
+    ``error_model.error_shapes`` documents the formula. The first mode of K x = mu M x on
+    the first ``n_eig`` modes (K = diag(k4), M = I + alpha u u^T - hub a a^T: a diagonal
+    plus rank two) comes from inverse iteration x <- K^-1 M x, O(n_eig) per step, instead
+    of a dense generalised eigen-solve (0.13 ms at n_eig = 32).
+
+    Parameters
+    ----------
+    alpha, hub : float
+    k4, a, u : ndarray, shape (n_modes,)
+        lambda_i^4, a_i, phi_i(beta) of the modes behind the shapes.
+    n_eig : int
+        Modes of the eigen-problem.
+    n_max : int
+    out : ndarray, shape (n_max + 1,)
+        Filled with the relative frequency error of N = 0..n_max modes.
+
+    Returns
+    -------
+    iterations : int
+        Inverse iterations made (HUB_MAX_ITER if not converged).
+    """
+    n = n_eig
+    x = np.zeros(n)
+    x[0] = 1.0
+    iterations = HUB_MAX_ITER
+    mu = k4[0]
+    for it in range(HUB_MAX_ITER):
+        ux = 0.0
+        ax = 0.0
+        for i in range(n):
+            ux += u[i] * x[i]
+            ax += a[i] * x[i]
+        # x <- K^-1 M x, scaled to a largest entry of 1, until it no longer moves
+        y = np.empty(n)
+        scale = 0.0
+        for i in range(n):
+            y[i] = (x[i] + alpha * u[i] * ux - hub * a[i] * ax) / k4[i]
+            scale = max(scale, abs(y[i]))
+        change = 0.0
+        for i in range(n):
+            y[i] /= scale
+            change = max(change, abs(y[i] - x[i]))
+            x[i] = y[i]
+        mu = 1.0 / scale  # (|x| = 1 at the largest entry: K^-1 M x = x / mu there)
+        if change <= HUB_RTOL:
+            iterations = it + 1
+            break
+    ux = 0.0
+    ax = 0.0
+    for i in range(n):
+        ux += u[i] * x[i]
+        ax += a[i] * x[i]
+    norm = 0.0  # x M x
+    for i in range(n):
+        norm += x[i] * x[i]
+    norm += alpha * ux * ux - hub * ax * ax
+    # the tail sum_{i >= N} of mu^2 (L x)_i^2 / (k_i - mu), over every mode
+    total = k4.shape[0]
+    out[:] = 0.0  # (N beyond the modes behind the shapes: no tail left)
+    tail = 0.0
+    for i in range(total - 1, -1, -1):
+        lx = alpha * u[i] * ux - hub * a[i] * ax
+        tail += mu * mu * lx * lx / (k4[i] - mu)
+        if i <= n_max:
+            out[i] = tail / (norm * mu) / 2.0
+    return iterations
