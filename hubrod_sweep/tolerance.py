@@ -103,11 +103,24 @@ N_TIME_OF = {"exponential": max(N_FIRST)}
 # MIN_ORDER.
 MEASURED_ORDER = ("exponential",)
 MIN_ORDER = 2.0
+# ... but not where the coupling is weak: the rod's inertia against the hub's, bounded by
+# delta^2 m_t / (eta_h + eta_1) (``torque_exponential.stable_at_any_n``), at most
+# WEAK_COUPLING. The order falls through the coupling (the case above: 0.15); where it is
+# weak the order is taken as 4 from two halved steps (the torque case of
+# ``benchmarks/tolerance_cost.py``, 1.1e-3: differences 3.88e-5, 1.69e-6, 1.28e-7 at dt =
+# 0.25 / 2^k, N 5). Still at N_TIME_OF: the time error grows with N there too (the
+# untuned torque case of tests/test_tolerance.py, 6e-3: 2.7e-7 at N 2 and 3, 5.9e-7 at
+# N 5, 6.5e-7 at N 24, dt = 0.05).
+WEAK_COUPLING = 1e-2
 # Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
 # the exponential one's like N, RK4's and Newmark's like N^4 at the stability limit); a
 # case needing more is returned at that N with its larger estimate.
 N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64, "exponential": 96}
 N_MAX = max(N_MAX_OF.values())
+# N of the one rod model the stepped methods' runs are truncated from (a larger one is
+# built if a run needs it), by method if not N_MAX_OF's: the exponential method rarely
+# needs more than 32 modes (a model of 96 costs 80 us, of 32 57 us).
+N_MODEL_OF = {"exponential": 32}
 # Accept a run when its estimated error is at most ACCEPT * tolerance ... (on 530 random
 # prescribed and 75 torque case/tolerance pairs the estimates were 0.73 of the true error
 # at the lowest: at 0.85 one pair ended 1.01 over its tolerance)
@@ -123,6 +136,13 @@ TIME_SHARE = 0.2
 TIME_SAFETY = 2.0
 # Time error the first rungs may have, relative (their differences are far larger).
 RUNG_TIME_FLOOR = 1e-6
+# ... or, for the methods of SHARED_RUNGS, RUNG_SHARE of the rung's difference to the
+# final runs (its time error moves the fit of G, H by about that share of it): for the
+# rungs below the highest, their difference to the highest; for the highest, its error as
+# the model fitted to them has it. The exponential method's rungs at 1e-6 then take the
+# time probe's step, not a half or a quarter of it.
+RUNG_SHARE = 0.1
+SHARED_RUNGS = ("exponential",)
 # A next N more than EXTRAPOLATE times the largest N run so far gets a rung half-way
 # first (on the ladder's grid), so that no estimate rests on a long extrapolation. (8 made
 # the heavy Fig. 5-like case at 1e-6 run a rung at 27 between 5 and 54; a final run that
@@ -191,7 +211,7 @@ class _Chooser(RunLadder):
         method = method_of(scene, inputs)
         # the modal method builds only the first rungs' models (its final runs build their
         # own bases); the stepped methods truncate every run's model from one
-        size = max(N_FIRST) if method == "modal" else N_MAX_OF[method]
+        size = max(N_FIRST) if method == "modal" else N_MODEL_OF.get(method, N_MAX_OF[method])
         super().__init__(scene, inputs, method, size, PROBE_SAMPLES)
         self.tol = float(inputs["tolerance"])
         self.p = METHOD_ORDER[self.method]
@@ -266,6 +286,7 @@ class _Chooser(RunLadder):
         call (``run_probes``): N_TIME and the smaller other first rung at the ladder's
         spacing P, N_TIME and the larger at P / 2.
         """
+        weak = self._weak_coupling()
         n = self.fixed_n or N_TIME_OF.get(self.method, N_TIME)
         spacing = self.stride * self.save_dt
         paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
@@ -284,13 +305,76 @@ class _Chooser(RunLadder):
             coarse = self.run(n, spacing / m, final=False)
             fine = self.run(n, spacing / (2 * m), final=False)
             firsts = [coarse, fine]
-            if self.method in MEASURED_ORDER:
-                firsts.append(self.run(n, spacing / (4 * m), final=False))
         for r in firsts:
             if r.out["status"] in FAILED:
                 return r
-        if len(firsts) == 3:  # the order from three steps; the estimate from the finer two
-            coarse, fine = self._measure_order(*firsts)
+        self._time_model(coarse, fine)
+        if self.method in MEASURED_ORDER and not weak:
+            # the order from three halved steps, unless the lowest order allowed already
+            # lets the study's step through (the estimate from the finer two)
+            self.p = MIN_ORDER
+            self._time_model(coarse, fine)
+            final_m = self.stable_substeps(n, self.save_dt)
+            if self.step(n, final=True) < self.save_dt / final_m * (1.0 - 1e-12):
+                self.p = METHOD_ORDER[self.method]
+                finer = self.run(n, fine.dt / 2, final=False)
+                if finer.out["status"] in FAILED:
+                    return finer
+                self._time_model(*self._measure_order(coarse, fine, finer))
+        if self.fixed_n is None:
+            return self._first_rungs(fine)
+        return None
+
+    def _first_rungs(self, probe: Run) -> Run | None:
+        """The first rungs N_FIRST at a step within the time share (those made by the
+        time estimate if they are); returns a failed run, if any.
+
+        For the methods of SHARED_RUNGS the rungs may take the time probe's step instead
+        (``_rung_at``): the lower ones if their time error is within RUNG_SHARE of their
+        difference to the highest, the highest (if it is the probe's N) if within
+        RUNG_SHARE of its own error as the model fitted to them has it.
+        """
+        shared = self.method in SHARED_RUNGS
+        top_n = max(N_FIRST)
+        dt_top = self.step(top_n, final=False, first=True)
+        made = [r for r in self.runs if r.n == top_n and r.dt <= dt_top]
+        if made:
+            top = made[-1]
+        elif shared and probe.n == top_n:
+            top = probe  # (for now: checked once the others are made)
+        else:
+            top = self.run(top_n, dt_top, final=False)
+            if top.out["status"] in FAILED:
+                return top
+        for k in sorted(N_FIRST, reverse=True)[1:]:
+            dt = self.step(k, final=False, first=True)
+            if any(r.n == k and r.dt <= dt for r in self.runs):
+                continue
+            if shared and self._rung_at(k, probe, top):
+                continue
+            rung = self.run(k, dt, final=False)
+            if rung.out["status"] in FAILED:
+                return rung
+        if top.dt > dt_top:
+            e_top = float(self.space_errors()[0]([top_n])[0])
+            if not self.time_error(top.dt) <= RUNG_SHARE * e_top:
+                rung = self.run(top_n, dt_top, final=False)
+                if rung.out["status"] in FAILED:
+                    return rung
+        return None
+
+    def _weak_coupling(self) -> bool:
+        """Whether the hub-rod coupling is too weak to lower the exponential method's
+        order (WEAK_COUPLING): its time error is then taken at N_TIME, of order 4."""
+        if self.method != "exponential" or self.models.kind != "galerkin":
+            return False
+        inputs = self.inputs
+        eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
+        m_t = self.models.get(2).m_t
+        return eta > 0.0 and float(inputs["delta"]) ** 2 * m_t / eta <= WEAK_COUPLING
+
+    def _time_model(self, coarse: Run, fine: Run) -> None:
+        """d_time and the time error's series K from two runs at halved steps, order p."""
         diff = relative_difference(coarse.tip, fine.tip)
         err = diff / (1.0 - 2.0**-self.p) if math.isfinite(diff) else 0.0
         self.d_time = err / coarse.dt**self.p
@@ -299,15 +383,17 @@ class _Chooser(RunLadder):
         # than their time errors
         if math.isfinite(diff):
             self.k_time = (coarse.tip - fine.tip) / (coarse.dt**self.p - fine.dt**self.p)
-        if self.fixed_n is None:
-            # the rungs at a step within the time share (those made above if they are)
-            for n in N_FIRST:
-                dt = self.step(n, final=False, first=True)
-                if not any(r.n == n and r.dt <= dt for r in self.runs):
-                    rung = self.run(n, dt, final=False)
-                    if rung.out["status"] in FAILED:
-                        return rung
-        return None
+
+    def _rung_at(self, n: int, probe: Run, top: Run) -> bool:
+        """Run a first rung N = n below the highest (``top``) at the step of a time probe;
+        keep it (True) if its time error is within RUNG_SHARE of its difference to
+        ``top`` (about its difference to the final runs, against which it then moves the
+        estimates by that share of its time error), else False."""
+        rung = self.run(n, probe.dt, final=False)
+        if rung.out["status"] in FAILED:
+            return False  # (the rung at the time share's step will say so)
+        gap = relative_difference(rung.tip, top.tip)
+        return self.time_error(probe.dt) <= RUNG_SHARE * gap
 
     def _measure_order(self, coarse: Run, fine: Run, finer: Run) -> tuple[Run, Run]:
         """Set p to the order seen over three halved steps (within [MIN_ORDER, p]).
@@ -381,23 +467,21 @@ class _Chooser(RunLadder):
 
         The difference to the nearest run below (``free_estimate``) as the model has it,
         max |E_below - E_n|, so that the next N is aimed where the guard will not send
-        the ladder one N further (each final run costs about a whole case). Beyond
-        FREE_REACH the guard does not apply, but the prediction goes on falling smoothly
-        there: else the smallest N to clear it would often be the first beyond the reach
-        (a jump from N 11 to 32 in a torque case at 1e-5).
+        the ladder one N further (each final run costs about a whole case). (0 beyond
+        FREE_REACH, as the guard's: PREDICT_SPAN keeps that from drawing the aim past it.)
         """
-        _, q_free = FREE_GUARD[self.scene]
+        reach, q_free = FREE_GUARD[self.scene]
         below = [r for r in self.ladder() if r.n * MIN_RATIO <= n]
-        if not below:
+        if not below or n > reach * below[-1].n:
             return 0.0
-        gh, scale, widen = self._fit
+        gh, scale, _ = self._fit  # (not widened by the misfit: the guard is not)
         if scale <= 0.0:
             return 0.0
         b = below[-1].n
         w, s = self.shapes.w, self.shapes.s
         diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
         rho = n / b
-        return float(np.abs(diff).max()) / scale * widen / (rho**q_free - 1.0)
+        return float(np.abs(diff).max()) / scale / (rho**q_free - 1.0)
 
     def free_estimate(self, run: Run) -> float:
         """The guard of FREE_GUARD: the difference to the nearest run below, scaled."""
@@ -445,6 +529,11 @@ class _Chooser(RunLadder):
             e_ns = errors(ns)
             within = e_ns <= AIM * self.tol
             target = self._target(ns[within].tolist(), e_ns[within].tolist())
+            if target == self.n_max and last < self.n_max:
+                # cleared in space, not with the time error added: look beyond the bound
+                ns = np.arange(last + 1, self.n_max + 1)
+                e_ns = errors(ns)
+                target = self._target(ns.tolist(), e_ns.tolist())
             # an N already run on the study's grid missed: go beyond it
             tried = [r.n for r in finals if r.n >= target]
             if tried:

@@ -150,6 +150,12 @@ class RunLadder:
             run = self._final_run((n, dt), out, 0)
             self.runs.append(run)
             return run
+        if self.method == "exponential" and self.models.kind == "galerkin":
+            # straight to the kernel with the rod prepared for the rungs (bit for bit what
+            # a study with this N and dt computes: the same preparation and kernel)
+            prep, grid = self._exponential_grid(n, spacing, dt)
+            out = torque_exponential.run_outputs(prep, grid, dt)
+            return self._keep(n, dt, spacing, out, final)
         case = self.case(n, dt, spacing)
         if self.scene == "prescribed":
             # the modal method builds its own bases (no model: bit for bit what a study
@@ -158,6 +164,10 @@ class RunLadder:
             out = scenes.simulate_prescribed(case, model=model)
         else:
             out = scenes.simulate_torque(case, model=self.models.get(n))
+        return self._keep(n, dt, spacing, out, final)
+
+    def _keep(self, n: int, dt: float, spacing: float, out: dict, final: bool) -> Run:
+        """A run's outputs as a Run (tips on the ladder's samples), added to the runs."""
         tip = np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
         if final and self.stride > 1:
             tip = tip[self.rows]

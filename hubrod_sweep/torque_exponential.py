@@ -155,7 +155,9 @@ def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = float(inputs["E0"]), T, delta
     eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
-    prm[layout.P_JEFF] = scenes.torque_j_eff(model, eta, 0.0, delta)
+    # J_eff = eta + delta^2 (m_t - a^T M^-1 a), and a^T M^-1 a = phi_a . phi_a (phi^T M phi
+    # = I): no solve (``scenes.torque_j_eff`` is the same to round-off)
+    prm[layout.P_JEFF] = eta + delta**2 * (model.m_t - float(pa @ pa))
     j0 = eta + delta**2 * model.m_t
     return Prepared(omega, phi, pa, model.tip @ phi, model.root_moment @ phi, prm, j0)
 
@@ -213,10 +215,15 @@ def simulate_torque_exponential(
         If the step would grow (``check_step``).
     """
     model = model or scenes.build_model(inputs)
-    n = model.n
     prep = prepare(inputs, model)
     dt = float(inputs["dt"])
     grid = checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), dt)
+    return run_outputs(prep, grid, dt, with_modal, full_state)
+
+
+def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=False) -> dict:
+    """The outputs of ``scenes.simulate_torque`` of a run on a checked grid."""
+    n = prep.omega.shape[0]
     width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
     samples, peaks, status = solve(prep, grid, dt, width)
     out = {name: samples[:, i] for i, name in enumerate(scenes.MONITORED)}

@@ -114,8 +114,9 @@ def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_r
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
     assert out["error_estimate"] <= tol
     assert achieved / 3 <= out["error_estimate"] <= 3 * achieved
-    # no step limit from the modes: one step per sample (RK4's step at such N is far less)
-    assert out["dt_chosen"] == TORQUE["save_dt"]
+    # no step limit from the modes: one step per sample (RK4's step at such N is far
+    # less), or the time probe's half step where a first rung there already met the target
+    assert TORQUE["save_dt"] / out["dt_chosen"] in (1.0, 2.0)
 
 
 def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
@@ -135,6 +136,62 @@ def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
     full = tip(choice.run.out)
     assert tolerance.relative_difference(full, ref) <= 1e-4 and achieved <= 1e-4
     assert choice.error_estimate <= 1e-4
+
+
+def test_weak_coupling_takes_the_time_error_of_order_four_from_two_steps():
+    """With the hub heavy against the rod (delta^2 m_t / eta <= WEAK_COUPLING) two time
+    probes give the time error at order 4, and their estimate of the study's step holds at
+    a much larger N (the truth: that run against one at a quarter of its step; at N 2 the
+    time error is less than half of that at N 5 and beyond)."""
+    chooser = tolerance._Chooser("torque", {**TORQUE, "tolerance": 1e-5})
+    assert chooser._weak_coupling()
+    assert chooser.first_runs() is None
+    n_time = tolerance.N_TIME_OF["exponential"]
+    probes = [r for r in chooser.runs if r.n == n_time]
+    assert len(probes) == 2 and chooser.p == 4
+    h = TORQUE["save_dt"]
+    coarse, fine = (chooser.run(16, dt, final=True) for dt in (h, h / 4))
+    truth = tolerance.relative_difference(coarse.tip, fine.tip)
+    assert truth <= chooser.time_error(h) <= 20 * truth
+    # the strongly coupled case of the test above is not weak
+    strong = {**TORQUE, "delta": 0.28, "eta_h": 1.05, "tolerance": 1e-5}
+    assert not tolerance._Chooser("torque", strong)._weak_coupling()
+
+
+def test_low_rungs_at_the_probes_step_fit_as_finer_ones(monkeypatch):
+    """The exponential method's rungs below the highest take the time probe's step when
+    their time error is within RUNG_SHARE of their difference to it (SHARED_RUNGS); the
+    model fitted to them gives the estimates of rungs at the time share's step."""
+    case = {**TORQUE, "t_end": 30.0, "tolerance": 1e-6}  # (a ladder grid coarser than the study's)
+    shared = tolerance._Chooser("torque", case)
+    shared.first_runs()
+    monkeypatch.setattr(tolerance, "SHARED_RUNGS", ())
+    plain = tolerance._Chooser("torque", case)
+    plain.first_runs()
+    steps = {c: {r.n: r.dt for r in c.ladder()} for c in (shared, plain)}
+    assert any(steps[shared][n] > steps[plain][n] for n in tolerance.N_FIRST)
+    ns = np.arange(6, 40)
+    e_shared = shared.space_errors()[0](ns)
+    e_plain = plain.space_errors()[0](ns)
+    assert np.allclose(e_shared, e_plain, rtol=0.05)
+
+
+def test_next_n_is_aimed_where_the_guard_accepts_within_the_span(monkeypatch):
+    """``_target``: the first N the model accepts, or a later one the guard will accept
+    too, if within PREDICT_SPAN times it (the exponential method only)."""
+    chooser = tolerance._Chooser("torque", {**TORQUE, "tolerance": 1e-4})
+    monkeypatch.setattr(chooser, "time_error", lambda dt: 0.0)
+    monkeypatch.setattr(chooser, "step", lambda n, final: 0.05)
+    guard = {5: 9e-5, 6: 7e-5, 7: 5e-5, 11: 1e-5}
+    monkeypatch.setattr(chooser, "predicted_free", lambda n: guard.get(n, 8e-5))
+    ns = [5, 6, 7, 8, 11]
+    e_ns = [5e-5] * len(ns)
+    assert chooser.method == "exponential" and chooser._target(ns, e_ns) == 7
+    guard[7] = 8e-5  # the guard then accepts only N 11, beyond 2 x 5: the model's N
+    assert chooser._target(ns, e_ns) == 5
+    chooser.method = "rk4"  # (a run's cost like N^4: the model's N)
+    guard[7] = 5e-5
+    assert chooser._target(ns, e_ns) == 5
 
 
 def test_tighter_tolerance_takes_more_modes():

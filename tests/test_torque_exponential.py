@@ -168,6 +168,34 @@ def test_weak_coupling_bound_holds_where_it_skips_the_eigenvalues():
         checked += 1
 
 
+def test_stable_at_any_n_is_a_bound_of_every_n():
+    """Where ``stable_at_any_n`` clears a step without modes, the coupling G of every N is
+    within its bound delta^2 m_t / eta and the full check passes at every N; and the
+    prepared J_eff (from the modes) is ``scenes.torque_j_eff`` (a solve) to round-off."""
+    rng = np.random.default_rng(2031)
+    cleared = 0
+    for _ in range(60):
+        alpha, beta = float(rng.choice([0.0, 0.5, 5.0, 20.0])), float(rng.uniform(0.05, 1.0))
+        delta, eta = float(rng.uniform(0.0, 0.5)), float(10 ** rng.uniform(-1, 1.5))
+        h, n_steps = float(10 ** rng.uniform(-2.5, -0.5)), int(rng.integers(100, 5000))
+        prm = np.zeros(N_PARAMS)
+        prm[P_AMP], prm[P_T], prm[P_DELTA] = float(rng.uniform(-3, 3)), 10.0, delta
+        m_t = modal.galerkin(alpha, beta, 2).m_t
+        ok = torque_exponential.stable_at_any_n(h, n_steps, prm, eta, m_t)
+        for n in (2, 8, 32):
+            m = modal.galerkin(alpha, beta, n)
+            inputs = {"E0": prm[P_AMP], "T": 10.0, "delta": delta, "eta_h": eta, "eta_1": 0.0}
+            prep = torque_exponential.prepare(inputs, m)
+            j_eff = scenes.torque_j_eff(m, eta, 0.0, delta)
+            assert prep.prm[P_JEFF] == pytest.approx(j_eff, rel=1e-12)
+            g = torque_exponential.coupling_strength(h, prep.omega, prep.pa, delta, j_eff)
+            assert g <= delta**2 * m_t / eta * (1.0 + 1e-12)
+            if ok:
+                torque_exponential.check_step(h, n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
+        cleared += ok
+    assert 10 <= cleared <= 50  # (both outcomes drawn)
+
+
 def test_light_hub_past_the_critical_speed():
     """``studies/hard/light_hub.toml``: a step that diverges (0.01) is refused before the
     run; at 0.001 the method is within 5e-4 of RK4 at 5e-4 (RK4 at the study's own 0.002
