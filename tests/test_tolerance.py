@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import cli, error_model, fixed_axes, modal, scenes, tolerance
+from hubrod_sweep import cli, error_model, fixed_axes, modal, scenes, tolerance, tolerance_first
 from hubrod_sweep.kernels import error_shapes as error_shapes_kernels
 from hubrod_sweep.kernels.bases import shape_values
 from tests.test_prescribed import fixed_axes_reference
@@ -165,7 +165,7 @@ def test_low_rungs_at_the_probes_step_fit_as_finer_ones(monkeypatch):
     case = {**TORQUE, "t_end": 30.0, "tolerance": 1e-6}  # (a ladder grid coarser than the study's)
     shared = tolerance._Chooser("torque", case)
     shared.first_runs()
-    monkeypatch.setattr(tolerance, "SHARED_RUNGS", ())
+    monkeypatch.setattr(tolerance_first, "SHARED_RUNGS", ())
     plain = tolerance._Chooser("torque", case)
     plain.first_runs()
     steps = {c: {r.n: r.dt for r in c.ladder()} for c in (shared, plain)}
