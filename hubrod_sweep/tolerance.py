@@ -273,6 +273,8 @@ class _Chooser(FirstRuns):
             if done or len(self.runs) >= MAX_RUNS or top >= self.n_max:
                 if done:  # the cheapest run already made that meets the target
                     best, e_best = min(done, key=lambda d: (d[0].n, -d[0].dt))
+                    if self.time_recheck(best):  # its time error was more than thought
+                        continue
                 else:  # out of modes or runs: the most accurate, on the study's grid
                     best = self.run(top, self.step(top, final=True), final=True)
                     e_best = max(float(errors([top])[0]), self.free_estimate(best))
@@ -290,8 +292,9 @@ class _Chooser(FirstRuns):
                 ns = np.arange(last + 1, self.n_max + 1)
                 e_ns = errors(ns)
                 target = self._target(ns.tolist(), e_ns.tolist())
-            # an N already run on the study's grid missed: go beyond it
-            tried = [r.n for r in finals if r.n >= target]
+            # an N already run on the study's grid (at a step still fine enough) missed:
+            # go beyond it
+            tried = [r.n for r in finals if r.n >= target and r.dt <= self.step(r.n, final=True)]
             if tried:
                 target = min(self.n_max, max(tried) + 1)
             if target > EXTRAPOLATE * top:

@@ -60,6 +60,12 @@ AIM = 0.65
 TIME_SHARE = 0.2
 # Factor on the step-halving time estimate (it extrapolates from a coarser step).
 TIME_SAFETY = 2.0
+# Where the coupling is not weak, the time error of an accepted run at N >= RECHECK_FROM
+# times N_TIME_OF is measured on it (its step halved, once per case): it grows with N
+# beyond the first rungs' (a random case, seed 9 of ``benchmarks/tolerance_validation.py``
+# with the mass near the clamp, delta = 0.27, eta_h = 1.5: estimated 3e-7 from N 5, 8e-6
+# at N 89, which then missed 1e-5 by 1.07x).
+RECHECK_FROM = 3
 # Time error the first rungs may have, relative (their differences are far larger).
 RUNG_TIME_FLOOR = 1e-6
 # ... or, for the methods of SHARED_RUNGS, RUNG_SHARE of the rung's difference to the
@@ -119,6 +125,7 @@ class FirstRuns(RunLadder):
         # ... = dt^p * k_time (series on the ladder's samples)
         self.k_time = np.zeros(self.rows.size, dtype=complex)
         self.n_max = n_max
+        self._rechecked = False  # (``time_recheck`` made)
         hub = 0.0
         if scene == "torque":
             delta = float(inputs["delta"])
@@ -259,6 +266,33 @@ class FirstRuns(RunLadder):
                 if rung.out["status"] in FAILED:
                     return rung
         return None
+
+    def time_recheck(self, run: Run) -> bool:
+        """Measure the time error of an accepted run where it may exceed the model's.
+
+        For the methods of MEASURED_ORDER with the coupling not weak, once per case, a run
+        at N >= RECHECK_FROM N_TIME_OF is rerun at half its step (on the ladder's grid).
+        If the time error so seen is more than the model gave, the model is taken from
+        this pair (d_time, K) and True returned: the run is to be judged again.
+        """
+        n_time = N_TIME_OF.get(self.method, N_TIME)
+        if (
+            self.method not in MEASURED_ORDER
+            or self._rechecked
+            or run.n < RECHECK_FROM * n_time
+            or self._weak_coupling()
+        ):
+            return False
+        self._rechecked = True
+        half = self.run(run.n, run.dt / 2, final=False)
+        if half.out["status"] in FAILED:
+            return False
+        diff = relative_difference(run.tip, half.tip)
+        err = diff / (1.0 - 2.0**-self.p)
+        if not err > self.d_time * run.dt**self.p:
+            return False
+        self._time_model(run, half)
+        return True
 
     def _weak_coupling(self) -> bool:
         """Whether the hub-rod coupling is too weak to lower the exponential method's

@@ -138,6 +138,27 @@ def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
     assert choice.error_estimate <= 1e-4
 
 
+def test_time_error_is_measured_again_at_a_high_n_where_the_coupling_is_strong():
+    """A random validation case (seed 9, case 21: the mass near the clamp, delta = 0.27,
+    a light hub) needing some 80 modes at 1e-5, whose time error there is far larger
+    than at the first rungs' N = 5 (estimated 3e-7, 8e-6 at N 89, which missed 1e-5 by
+    1.07x): measured again on the accepted run, a finer step is taken and the target met."""
+    case = {
+        "alpha": 3.0331206, "beta": 0.2007252, "delta": 0.2737210, "save_dt": 0.05,
+        "model": "galerkin", "eta_h": 1.5350311, "eta_1": 1e-05, "E0": 1.0163110,
+        "T": 4.8355815, "t_end": 11.2226989,
+    }  # fmt: skip
+    ref = tip(rk4_at_limit(case, 48))
+    chooser = tolerance._Chooser("torque", {**case, "tolerance": 1e-5})
+    choice = chooser.choose()
+    assert chooser._rechecked and not chooser._weak_coupling()
+    steps = {(r.n, r.dt) for r in choice.runs}
+    halved = [(n, dt) for n, dt in steps if n >= 15 and (n, dt / 2) in steps]
+    assert halved, "no step halving at the final N"
+    assert tolerance.relative_difference(tip(choice.run.out), ref) <= 1e-5
+    assert choice.error_estimate <= 1e-5
+
+
 def test_weak_coupling_takes_the_time_error_of_order_four_from_two_steps():
     """With the hub heavy against the rod (delta^2 m_t / eta <= WEAK_COUPLING) two time
     probes give the time error at order 4, and their estimate of the study's step holds at
