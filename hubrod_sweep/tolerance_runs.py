@@ -119,6 +119,7 @@ class RunLadder:
         self.stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
         self.prepared: dict[int, torque_exponential.Prepared] = {}  # exponential, by N
         self.grids: dict[tuple[float, float], scenes.TimeGrid] = {}  # (spacing, dt) -> grid
+        self.any_n: dict[float, bool] = {}  # dt -> whether every N's step check passes
 
     def case(self, n: int, dt: float, spacing: float) -> dict:
         """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
@@ -278,6 +279,11 @@ class RunLadder:
 
     def _stable_at_any_n(self, dt: float) -> bool:
         """``torque_exponential.stable_at_any_n`` for a run of this case with step dt."""
+        if dt not in self.any_n:
+            self.any_n[dt] = self._bound_clears(dt)
+        return self.any_n[dt]
+
+    def _bound_clears(self, dt: float) -> bool:
         inputs = self.inputs
         delta, eta = float(inputs["delta"]), float(inputs["eta_h"]) + float(inputs["eta_1"])
         prm = np.zeros(layout.N_PARAMS)

@@ -22,7 +22,7 @@ import numpy as np
 # scenes is imported as a module (names looked up at call time): scenes imports this module
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_form, rank_one_modes
 from hubrod_sweep.kernels.torque_exponential import (
     N_SAMPLE_HEAD,
     linear_step_map,
@@ -76,17 +76,35 @@ def spectral_radius(h: float, omega, pa, prm, j0: float) -> float:
 # mode checks a step, then runs it; a model's modes serve all its runs). A basis is kept
 # with its model, so that the model's id is not reused while it is cached.
 _RADII = RecentValues(64)
+# A mass matrix within this of I + v v^T (relative) is taken as rank-one (the Galerkin
+# rod's M = I + alpha phi(beta) phi(beta)^T, formed to round-off).
+RANK_ONE_TOL = 1e-14
 _MODES = RecentValues(16)
 
 
 def _modes(model: modal.RodModel):
-    """(omega, phi, phi_a) of the model's M-orthonormal modes, reused for a recent model."""
+    """(omega, phi, phi_a) of the model's M-orthonormal modes, reused for a recent model.
+
+    A Galerkin rod (K0 = diag(k), M = I + v v^T) by the secular equation of its rank-one
+    mass (``bases.rank_one_modes``, O(N^2)), any other model by Cholesky and eigh.
+    """
 
     def basis():
-        w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
+        form = _rank_one_form(model)
+        if form is None:
+            w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
+        else:
+            w2, phi = rank_one_modes(form[0], form[1], 1.0)
+            pa = phi.T @ model.a
         return model, (np.sqrt(np.maximum(w2, 0.0)), phi, pa)
 
     return _MODES.get(id(model), basis)[1]
+
+
+def _rank_one_form(model: modal.RodModel):
+    """(k, v) with K0 = diag(k) increasing and M = I + v v^T (to RANK_ONE_TOL), or None."""
+    k, v = np.empty(model.n), np.empty(model.n)
+    return (k, v) if rank_one_form(model.M, model.K0, RANK_ONE_TOL, k, v) else None
 
 
 def stable_at_any_n(h: float, n_steps: int, prm, eta: float, m_t: float) -> bool:

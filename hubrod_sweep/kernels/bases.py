@@ -263,6 +263,39 @@ def rank_one_modes(k, u, alpha):
 
 
 @kernel
+def rank_one_form(M, K0, tol, k, v):
+    """Whether K0 = diag(k) (k increasing) and M = I + v v^T to ``tol`` (relative).
+
+    Fills k and v (shape (N,)) from the diagonal of K0 and the column of M with the
+    largest diagonal, v_j = (M_ji - delta_ji) / sqrt(M_ii - 1): the Galerkin rod's form
+    (``rank_one_modes`` with alpha = 1), which the models do not carry.
+    """
+    n = k.shape[0]
+    top = 0
+    for i in range(n):
+        k[i] = K0[i, i]
+        if i > 0 and not k[i] > k[i - 1]:
+            return False
+        if not M[i, i] >= 1.0:
+            return False
+        if M[i, i] > M[top, top]:
+            top = i
+    d = M[top, top] - 1.0
+    root = math.sqrt(d)
+    for j in range(n):
+        v[j] = 0.0 if d == 0.0 else (M[j, top] - (1.0 if j == top else 0.0)) / root
+    bound = tol * (1.0 + d)
+    for i in range(n):
+        for j in range(n):
+            if i != j and K0[i, j] != 0.0:
+                return False
+            rest = M[i, j] - v[i] * v[j] - (1.0 if i == j else 0.0)
+            if abs(rest) > bound:
+                return False
+    return True
+
+
+@kernel
 def galerkin_bases(alpha, n_modes, u, k0, integrals, rows, omega, phi, phi_a, out_rows):
     """Modes of M = I + alpha u u^T, K0 = diag(k0) for every rod, each with its own N
     (``rank_one_modes``: the secular equation of the rank-one mass, O(N^2) a rod).
