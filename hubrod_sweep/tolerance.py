@@ -271,8 +271,14 @@ class _Chooser(FirstRuns):
                 if e + self.time_error(r.dt) <= ACCEPT * self.tol
             ]
             if done or len(self.runs) >= MAX_RUNS or top >= self.n_max:
-                if done:  # the cheapest run already made that meets the target
-                    best, e_best = min(done, key=lambda d: (d[0].n, -d[0].dt))
+                if done:
+                    # of the runs already made that meet the target, the one estimated
+                    # the most accurate: it costs nothing more (seed 9 of the validation,
+                    # case 12: the cheapest, N 3, was estimated 6.9e-4 and 1.15e-3 off
+                    # for 1e-3; N 5, estimated 4.9e-4, is 2.6e-4 off)
+                    best, e_best = min(
+                        done, key=lambda d: (d[1] + self.time_error(d[0].dt), d[0].n)
+                    )
                     if self.time_recheck(best):  # its time error was more than thought
                         continue
                 else:  # out of modes or runs: the most accurate, on the study's grid
