@@ -267,14 +267,15 @@ class RunLadder:
         (raises ``scenes.StabilityError``); both are made once and reused."""
         if n not in self.prepared:
             self.prepared[n] = torque_exponential.prepare(self.inputs, self.models.get(n))
+        t_end = float(self.inputs["t_end"])
         if (spacing, dt) not in self.grids:
             self.grids[spacing, dt] = scenes.time_grid(
-                float(self.inputs["t_end"]), spacing, dt, (float(self.inputs["T"]),)
+                t_end, spacing, dt, (float(self.inputs["T"]),)
             )
         prep = self.prepared[n]
         grid = self.grids[spacing, dt]
         if not self._stable_at_any_n(dt):
-            torque_exponential.checked_grid(prep, 0.0, spacing, dt, grid)
+            torque_exponential.checked_grid(prep, t_end, spacing, dt, grid)
         return prep, grid
 
     def _stable_at_any_n(self, dt: float) -> bool:
