@@ -124,15 +124,19 @@ def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_r
     assert TORQUE["save_dt"] / out["dt_chosen"] in (1.0, 2.0)
 
 
+def validation_case(alpha, beta, delta, eta_h, e0, t_pulse, t_end) -> dict:
+    """A torque case as ``benchmarks/tolerance_validation.py`` draws them."""
+    return {
+        "alpha": alpha, "beta": beta, "delta": delta, "eta_h": eta_h, "eta_1": 1e-05,
+        "E0": e0, "T": t_pulse, "t_end": t_end, "save_dt": 0.05, "model": "galerkin",
+    }  # fmt: skip
+
+
 def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
     """A random validation case (seed 0, case 11: a fast hub, delta = 0.28) where the
     exponential method's order drops below 4 as N grows: assuming 4 from N = 2 missed 1e-4
     by 1.3x and 1e-5 by 4.2x; measured over three steps, the order is lower and met."""
-    case = {
-        "alpha": 0.0612818, "beta": 0.7561136, "delta": 0.2796787, "save_dt": 0.05,
-        "model": "galerkin", "eta_h": 1.0450046, "eta_1": 1e-05, "E0": 2.6318282,
-        "T": 9.7434095, "t_end": 15.0,
-    }  # fmt: skip
+    case = validation_case(0.0612818, 0.7561136, 0.2796787, 1.0450046, 2.6318282, 9.7434095, 15.0)
     ref = tip(rk4_at_limit(case, 48))
     chooser = tolerance._Chooser("torque", {**case, "tolerance": 1e-4, "method": "exponential"})
     choice = chooser.choose()
@@ -148,11 +152,9 @@ def test_time_error_is_measured_again_at_a_high_n_where_the_coupling_is_strong()
     a light hub) needing some 80 modes at 1e-5, whose time error there is far larger
     than at the first rungs' N = 5 (estimated 3e-7, 8e-6 at N 89, which missed 1e-5 by
     1.07x): measured again on the accepted run, a finer step is taken and the target met."""
-    case = {
-        "alpha": 3.0331206, "beta": 0.2007252, "delta": 0.2737210, "save_dt": 0.05,
-        "model": "galerkin", "eta_h": 1.5350311, "eta_1": 1e-05, "E0": 1.0163110,
-        "T": 4.8355815, "t_end": 11.2226989,
-    }  # fmt: skip
+    case = validation_case(
+        3.0331206, 0.2007252, 0.2737210, 1.5350311, 1.0163110, 4.8355815, 11.2226989
+    )
     ref = tip(rk4_at_limit(case, 48))
     chooser = tolerance._Chooser("torque", {**case, "tolerance": 1e-5})
     choice = chooser.choose()
