@@ -89,11 +89,11 @@ def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> Err
     w, s, env = np.empty(n_max + 1), np.empty(n_max + 1), np.empty(n_max + 1)
     error_shape_series(float(alpha), float(beta), lam, sigma, growth, n_max, k4, a, u, w, s, env)
     if hub > 0.0:
-        w = w + _free_hub_error(alpha, beta, hub, k4, a, u, n_max)
+        w = w + _free_hub_error(alpha, hub, k4, a, u, n_max)
     return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=u)
 
 
-def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
+def _free_hub_error(alpha, hub, k4, a, u, n_max) -> np.ndarray:
     """Relative error of the first tangential frequency with a free hub, for N = 0..n_max.
 
     The mode x of K0 x = mu (I + L) x, L = alpha u u^T - hub a a^T, has components
@@ -101,7 +101,6 @@ def _free_hub_error(alpha, beta, hub, k4, a, u, n_max) -> np.ndarray:
     order, mu^2 sum_{i > N} (L x)_i^2 / (k_i - mu) of the Rayleigh quotient's numerator
     (``kernels.error_shapes.free_hub_tail``; x from the first N_HUB_EIGEN modes).
     """
-    del beta  # (in u already)
     out = np.empty(n_max + 1)
     free_hub_tail(float(alpha), float(hub), k4, a, u, N_HUB_EIGEN, n_max, out)
     return out

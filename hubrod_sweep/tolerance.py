@@ -77,17 +77,12 @@ from hubrod_sweep.error_model import (
     space_bounds,
     space_errors,
 )
-from hubrod_sweep.tolerance_first import (  # noqa: F401 (the settings, re-exported)
+from hubrod_sweep.tolerance_first import (
     ACCEPT,
     AIM,
     FAILED,
-    METHOD_ORDER,
     N_FIRST,
-    N_TIME,
-    N_TIME_OF,
-    RUNG_SHARE,
-    SHARED_RUNGS,
-    TIME_SHARE,
+    N_TIME_OF,  # noqa: F401 (the tests read it from here)
     FirstRuns,
 )
 from hubrod_sweep.tolerance_runs import Run
@@ -196,7 +191,7 @@ class _Chooser(FirstRuns):
         def bounds() -> np.ndarray:
             return space_bounds(self.shapes, gh, scale) * widen
 
-        self._fit = (gh, scale, widen)
+        self._fit = (gh, scale)
         return errors, bounds
 
     def _target(self, ns: list[int], e_ns: list[float]) -> int:
@@ -226,27 +221,31 @@ class _Chooser(FirstRuns):
         the ladder one N further (each final run costs about a whole case). (0 beyond
         FREE_REACH, as the guard's: PREDICT_SPAN keeps that from drawing the aim past it.)
         """
+        guard = self._guard_below(n)
+        gh, scale = self._fit  # (not widened by the misfit: the guard is not)
+        if guard is None or scale <= 0.0:
+            return 0.0
+        b, divisor = guard[0].n, guard[1]
+        w, s = self.shapes.w, self.shapes.s
+        diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
+        return float(np.abs(diff).max()) / scale / divisor
+
+    def _guard_below(self, n: int) -> tuple[Run, float] | None:
+        """The run the guard of FREE_GUARD holds a run at N = n to, and the divisor of
+        their difference, (N / N_below)^Q_FREE - 1; None where the guard does not apply."""
         reach, q_free = FREE_GUARD[self.scene]
         below = [r for r in self.ladder() if r.n * MIN_RATIO <= n]
         if not below or n > reach * below[-1].n:
-            return 0.0
-        gh, scale, _ = self._fit  # (not widened by the misfit: the guard is not)
-        if scale <= 0.0:
-            return 0.0
-        b = below[-1].n
-        w, s = self.shapes.w, self.shapes.s
-        diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
-        rho = n / b
-        return float(np.abs(diff).max()) / scale / (rho**q_free - 1.0)
+            return None
+        return below[-1], (n / below[-1].n) ** q_free - 1.0
 
     def free_estimate(self, run: Run) -> float:
         """The guard of FREE_GUARD: the difference to the nearest run below, scaled."""
-        reach, q_free = FREE_GUARD[self.scene]
-        below = [r for r in self.ladder() if r.n * MIN_RATIO <= run.n]
-        if not below or run.n > reach * below[-1].n:
+        guard = self._guard_below(run.n)
+        if guard is None:
             return 0.0
-        rho = run.n / below[-1].n
-        return relative_difference(below[-1].tip, run.tip) / (rho**q_free - 1.0)
+        below, divisor = guard
+        return relative_difference(below.tip, run.tip) / divisor
 
     # ------------------------------------------------------------------ the choice
 

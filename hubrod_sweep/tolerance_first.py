@@ -296,13 +296,8 @@ class FirstRuns(RunLadder):
 
     def _weak_coupling(self) -> bool:
         """Whether the hub-rod coupling is too weak to lower the exponential method's
-        order (WEAK_COUPLING): its time error is then taken at N_TIME, of order 4."""
-        if self.method != "exponential" or self.models.kind != "galerkin":
-            return False
-        inputs = self.inputs
-        eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
-        m_t = self.models.get(2).m_t
-        return eta > 0.0 and float(inputs["delta"]) ** 2 * m_t / eta <= WEAK_COUPLING
+        order (WEAK_COUPLING): its order is then taken as 4, from two halved steps."""
+        return self.method == "exponential" and self.coupling_bound() <= WEAK_COUPLING
 
     def _time_model(self, coarse: Run, fine: Run) -> None:
         """d_time and the time error's series K from two runs at halved steps, order p."""

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import fixed_axes, modal, scenes, torque_exponential
-from hubrod_sweep.kernels import layout
 
 # Methods whose first rungs run on a coarser grid of samples (every stride-th one).
 COARSE_PROBES = ("modal", "exponential")
@@ -120,6 +119,7 @@ class RunLadder:
         self.prepared: dict[int, torque_exponential.Prepared] = {}  # exponential, by N
         self.grids: dict[tuple[float, float], scenes.TimeGrid] = {}  # (spacing, dt) -> grid
         self.any_n: dict[float, bool] = {}  # dt -> whether every N's step check passes
+        self._coupling: float | None = None  # (``coupling_bound``, once computed)
 
     def case(self, n: int, dt: float, spacing: float) -> dict:
         """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
@@ -285,16 +285,27 @@ class RunLadder:
         return self.any_n[dt]
 
     def _bound_clears(self, dt: float) -> bool:
-        inputs = self.inputs
-        delta, eta = float(inputs["delta"]), float(inputs["eta_h"]) + float(inputs["eta_1"])
-        prm = np.zeros(layout.N_PARAMS)
-        prm[layout.P_AMP], prm[layout.P_T] = float(inputs["E0"]), float(inputs["T"])
-        prm[layout.P_DELTA] = delta
-        n_steps = math.ceil(float(inputs["t_end"]) / dt) + 2  # (at least the grid's)
-        if self.models.kind != "galerkin" or not eta > 0.0:  # (the bound is the Galerkin rod's)
+        bound = self.coupling_bound()
+        if not math.isfinite(bound):
             return False
-        m_t = self.models.get(2).m_t
-        return torque_exponential.stable_at_any_n(dt, n_steps, prm, eta, m_t)
+        inputs = self.inputs
+        eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
+        n_steps = math.ceil(float(inputs["t_end"]) / dt) + 2  # (at least the grid's)
+        e0, t_pulse = float(inputs["E0"]), float(inputs["T"])
+        return torque_exponential.stable_at_any_n(dt, n_steps, e0, t_pulse, eta, bound)
+
+    def coupling_bound(self) -> float:
+        """``torque_exponential.coupling_bound`` of the case (inf where it does not hold:
+        not a Galerkin rod, or no hub inertia)."""
+        if self._coupling is None:
+            inputs = self.inputs
+            eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
+            if self.models.kind != "galerkin" or not eta > 0.0:
+                self._coupling = math.inf
+            else:
+                m_t = self.models.get(2).m_t
+                self._coupling = torque_exponential.coupling_bound(float(inputs["delta"]), eta, m_t)
+        return self._coupling
 
     def _final_run(self, final: tuple[int, float], out: dict, i: int) -> Run:
         """Case ``i`` of a batch as the Run of a final run (its own samples, plain scalars)."""

@@ -107,19 +107,33 @@ def _rank_one_form(model: modal.RodModel):
     return (k, v) if rank_one_form(model.M, model.K0, RANK_ONE_TOL, k, v) else None
 
 
-def stable_at_any_n(h: float, n_steps: int, prm, eta: float, m_t: float) -> bool:
+def coupling_bound(delta: float, eta: float, m_t: float) -> float:
+    """delta^2 m_t / eta, a bound of G of COUPLING_SKIP at every N of a Galerkin rod.
+
+    sum_k phi_a,k^2 = a^T M^-1 a, the M-norm of the uniform translation's projection on the
+    N modes, is at most its whole norm m_t (Bessel), and J_eff >= eta = eta_H + eta_1.
+    """
+    return delta**2 * m_t / eta
+
+
+def stable_at_any_n(
+    h: float, n_steps: int, e0: float, t_pulse: float, eta: float, coupling: float
+) -> bool:
     """Whether ``check_step`` passes the step h at every N, without building any modes.
 
-    The turn limit does not depend on N, and G of COUPLING_SKIP is at most delta^2 m_t /
-    eta: sum_k phi_a,k^2 = a^T M^-1 a, the M-norm of the uniform translation's projection
-    on the N modes, is at most its whole norm m_t (Bessel), and J_eff >= eta = eta_H +
-    eta_1. If that bound is within the weak-coupling skip, no N needs the eigenvalues.
+    The turn limit does not depend on N (the speed bound of ``check_step`` is at most
+    |E0| T / (pi eta)), and if the coupling's bound (``coupling_bound``) is within the
+    weak-coupling skip, no N needs the eigenvalues.
     """
-    speed = abs(prm[layout.P_AMP]) * prm[layout.P_T] / (math.pi * eta)
-    if h * speed > MAX_TURN:  # (J_eff >= eta: the speed of check_step is at most this)
+    if h * abs(e0) * t_pulse / (math.pi * eta) > MAX_TURN:
         return False
-    weak = prm[layout.P_DELTA] ** 2 * m_t / eta
-    return weak <= COUPLING_SKIP and n_steps * RATE_FACTOR * weak**2 <= math.log(GROWTH_MAX)
+    return _weak_enough(coupling, n_steps)
+
+
+def _weak_enough(g: float, n_steps: int) -> bool:
+    """Whether a coupling G lets the eigenvalues be skipped: G <= COUPLING_SKIP and its
+    growth bound RATE_FACTOR G^2 per step within GROWTH_MAX over the run."""
+    return g <= COUPLING_SKIP and n_steps * RATE_FACTOR * g**2 <= math.log(GROWTH_MAX)
 
 
 def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
@@ -135,7 +149,7 @@ def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
         )
         raise scenes.StabilityError("time.dt", h, problem)
     weak = coupling_strength(h, omega, pa, prm[layout.P_DELTA], prm[layout.P_JEFF])
-    if weak <= COUPLING_SKIP and n_steps * RATE_FACTOR * weak**2 <= math.log(GROWTH_MAX):
+    if _weak_enough(weak, n_steps):
         return
     rho = spectral_radius(h, omega, pa, prm, j0)
     if n_steps * math.log(max(rho, 1.0)) <= math.log(GROWTH_MAX):

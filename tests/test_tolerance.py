@@ -385,7 +385,7 @@ def test_free_hub_error_is_that_of_the_dense_eigen_solve():
         lx = alpha * u * (u[:n] @ x) - hub * a * (a[:n] @ x)
         terms = mu * mu * lx * lx / (k4 - mu)
         tail = np.cumsum(terms[::-1])[::-1][:97] / (x @ mass @ x * mu) / 2.0
-        fast = error_model._free_hub_error(alpha, beta, hub, k4, a, u, 96)
+        fast = error_model._free_hub_error(alpha, hub, k4, a, u, 96)
         assert np.allclose(fast[1:], tail[1:], rtol=1e-6, atol=0.0)
 
 

@@ -181,7 +181,8 @@ def test_stable_at_any_n_is_a_bound_of_every_n():
         prm = np.zeros(N_PARAMS)
         prm[P_AMP], prm[P_T], prm[P_DELTA] = float(rng.uniform(-3, 3)), 10.0, delta
         m_t = modal.galerkin(alpha, beta, 2).m_t
-        ok = torque_exponential.stable_at_any_n(h, n_steps, prm, eta, m_t)
+        bound = torque_exponential.coupling_bound(delta, eta, m_t)
+        ok = torque_exponential.stable_at_any_n(h, n_steps, prm[P_AMP], 10.0, eta, bound)
         for n in (2, 8, 32):
             m = modal.galerkin(alpha, beta, n)
             inputs = {"E0": prm[P_AMP], "T": 10.0, "delta": delta, "eta_h": eta, "eta_1": 0.0}
