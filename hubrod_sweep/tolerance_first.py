@@ -226,17 +226,19 @@ class FirstRuns(RunLadder):
                     return finer
                 self._time_model(*self._measure_order(coarse, fine, finer))
         if self.fixed_n is None:
-            return self._first_rungs(fine)
+            return self._first_rungs(fine, coarse)
         return None
 
-    def _first_rungs(self, probe: Run) -> Run | None:
+    def _first_rungs(self, probe: Run, coarse: Run) -> Run | None:
         """The first rungs N_FIRST at a step within the time share (those made by the
         time estimate if they are); returns a failed run, if any.
 
-        For the methods of SHARED_RUNGS the rungs may take the time probe's step instead
+        For the methods of SHARED_RUNGS the rungs may take a time probe's step instead
         (``_rung_at``): the lower ones if their time error is within RUNG_SHARE of their
         difference to the highest, the highest (if it is the probe's N) if within
-        RUNG_SHARE of its own error as the model fitted to them has it.
+        RUNG_SHARE of its own error as the model fitted to them has it. The lower ones
+        are made from the lowest up, so that the difference of the one below tells
+        whether the coarse probe's step may do (``_coarse_may_do``).
         """
         shared = self.method in SHARED_RUNGS
         top_n = max(N_FIRST)
@@ -250,12 +252,17 @@ class FirstRuns(RunLadder):
             top = self.run(top_n, dt_top, final=False)
             if top.out["status"] in FAILED:
                 return top
-        for k in sorted(N_FIRST, reverse=True)[1:]:
+        gaps: dict[int, float] = {}  # lower rung N -> its difference to the top
+        for k in sorted(N_FIRST)[:-1]:
             dt = self.step(k, final=False, first=True)
             if any(r.n == k and r.dt <= dt for r in self.runs):
                 continue
-            if shared and self._rung_at(k, probe, top):
-                continue
+            if shared:
+                steps = [probe.dt]
+                if coarse.dt > probe.dt and self._coarse_may_do(k, coarse.dt, gaps, top_n):
+                    steps.insert(0, coarse.dt)
+                if self._rung_at(k, steps, top, gaps):
+                    continue
             rung = self.run(k, dt, final=False)
             if rung.out["status"] in FAILED:
                 return rung
@@ -310,16 +317,42 @@ class FirstRuns(RunLadder):
         if math.isfinite(diff):
             self.k_time = (coarse.tip - fine.tip) / (coarse.dt**self.p - fine.dt**self.p)
 
-    def _rung_at(self, n: int, probe: Run, top: Run) -> bool:
-        """Run a first rung N = n below the highest (``top``) at the step of a time probe;
-        keep it (True) if its time error is within RUNG_SHARE of its difference to
-        ``top`` (about its difference to the final runs, against which it then moves the
-        estimates by that share of its time error), else False."""
-        rung = self.run(n, probe.dt, final=False)
-        if rung.out["status"] in FAILED:
-            return False  # (the rung at the time share's step will say so)
-        gap = relative_difference(rung.tip, top.tip)
-        return self.time_error(probe.dt) <= RUNG_SHARE * gap
+    def _rung_at(self, n: int, steps: list[float], top: Run, gaps: dict[int, float]) -> bool:
+        """Run a first rung N = n below the highest (``top``) at the steps of time probes,
+        coarsest first; keep the first (True) whose time error is within RUNG_SHARE of its
+        difference to ``top`` (about its difference to the final runs, against which it
+        then moves the estimates by that share of its time error), else False. The
+        difference is kept in ``gaps``."""
+        for dt in steps:
+            rung = self.run(n, dt, final=False)
+            if rung.out["status"] in FAILED:
+                return False  # (the rung at the time share's step will say so)
+            gaps[n] = relative_difference(rung.tip, top.tip)
+            if self.time_error(dt) <= RUNG_SHARE * gaps[n]:
+                return True
+        return False
+
+    def _coarse_may_do(self, n: int, dt: float, gaps: dict[int, float], top_n: int) -> bool:
+        """Whether a lower first rung N = n is tried at the coarse probe's step dt first.
+
+        The lowest is (its difference to the top is the largest: on 40 random torque
+        cases the coarse step did for it every time). One above a rung already made is if
+        that rung's difference, scaled by the smaller ratio of the error shapes (w and
+        s_env of ``error_shapes``: from N = n to the top, against from the rung below),
+        would let it through: a guess, which only saves a run or costs one.
+        """
+        below = [k for k in gaps if k < n]
+        if not below:
+            return True
+        k = max(below)
+        ratio = math.inf
+        for shape in (self.shapes.w, self.shapes.s_env):
+            span = abs(shape[k] - shape[top_n])
+            if span > 0.0:
+                ratio = min(ratio, abs(shape[n] - shape[top_n]) / span)
+        if not math.isfinite(ratio):
+            return False
+        return self.time_error(dt) <= RUNG_SHARE * ratio * gaps[k]
 
     def _measure_order(self, coarse: Run, fine: Run, finer: Run) -> tuple[Run, Run]:
         """Set p to the order seen over three halved steps (within [MIN_ORDER, p]).

@@ -22,7 +22,7 @@ import numpy as np
 # scenes is imported as a module (names looked up at call time): scenes imports this module
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_form, rank_one_modes
+from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis, rank_one_form
 from hubrod_sweep.kernels.torque_exponential import (
     N_SAMPLE_HEAD,
     linear_step_map,
@@ -83,20 +83,21 @@ _MODES = RecentValues(16)
 
 
 def _modes(model: modal.RodModel):
-    """(omega, phi, phi_a) of the model's M-orthonormal modes, reused for a recent model.
+    """(omega, phi, phi_a, rows) of the model's M-orthonormal modes, reused for a recent
+    model; rows, shape (2, N): the tip and root-moment rows on the modes.
 
     A Galerkin rod (K0 = diag(k), M = I + v v^T) by the secular equation of its rank-one
-    mass (``bases.rank_one_modes``, O(N^2)), any other model by Cholesky and eigh.
+    mass, its projections in the same kernel call (``bases.rank_one_basis``, O(N^2)); any
+    other model by Cholesky and eigh.
     """
 
     def basis():
-        form = _rank_one_form(model)
-        if form is None:
-            w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
-        else:
-            w2, phi = rank_one_modes(form[0], form[1], 1.0)
-            pa = phi.T @ model.a
-        return model, (np.sqrt(np.maximum(w2, 0.0)), phi, pa)
+        m = model
+        out = np.empty((m.n + 4, m.n))
+        if rank_one_basis(m.M, m.K0, m.a, m.tip, m.root_moment, RANK_ONE_TOL, out):
+            return m, (out[0], out[4:], out[1], out[2:4])
+        w2, phi, pa = modal_decoupling(m.M, m.K0, m.a)
+        return m, (np.sqrt(np.maximum(w2, 0.0)), phi, pa, np.stack([m.tip, m.root_moment]) @ phi)
 
     return _MODES.get(id(model), basis)[1]
 
@@ -183,7 +184,7 @@ class Prepared:
 def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
     """The kernel's inputs of a case that do not depend on its step or samples."""
     T, delta = float(inputs["T"]), float(inputs["delta"])
-    omega, phi, pa = _modes(model)
+    omega, phi, pa, rows = _modes(model)
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = float(inputs["E0"]), T, delta
     eta = float(inputs["eta_h"]) + float(inputs["eta_1"])
@@ -191,7 +192,7 @@ def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
     # = I): no solve (``scenes.torque_j_eff`` is the same to round-off)
     prm[layout.P_JEFF] = eta + delta**2 * (model.m_t - float(pa @ pa))
     j0 = eta + delta**2 * model.m_t
-    return Prepared(omega, phi, pa, model.tip @ phi, model.root_moment @ phi, prm, j0)
+    return Prepared(omega, phi, pa, rows[0], rows[1], prm, j0)
 
 
 def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=None):

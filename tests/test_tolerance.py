@@ -204,6 +204,28 @@ def test_low_rungs_at_the_probes_step_fit_as_finer_ones(monkeypatch):
     assert np.allclose(e_shared, e_plain, rtol=0.05)
 
 
+@pytest.mark.parametrize(
+    ("case", "n3_coarse"),
+    [({**TORQUE, "t_end": 30.0, "tolerance": 1e-6}, False), ({**TORQUE, "tolerance": 1e-5}, True)],
+)
+def test_lower_rungs_try_the_coarse_probes_step_when_predicted_to_do(case, n3_coarse):
+    """The lowest rung is made at the coarse time probe's step; the next one there only if
+    the lowest's difference, scaled by the error shapes, says that it will pass. On a long
+    run (a coarse ladder grid, large time errors) N 3 is made at the fine step only, and
+    at the coarse step it would indeed have failed; on a short one it passes there."""
+    c = tolerance._Chooser("torque", case)
+    c.first_runs()
+    coarse, fine = (r for r in c.runs[:2])
+    assert coarse.n == fine.n == max(tolerance.N_FIRST) and coarse.dt == 2 * fine.dt
+    made = {(r.n, r.dt) for r in c.runs}
+    assert (2, coarse.dt) in made and (2, fine.dt) not in made
+    assert ((3, coarse.dt) in made) == n3_coarse and ((3, fine.dt) in made) != n3_coarse
+    for n in (2, 3):  # the check each rung at the coarse step passes or would fail
+        gap = tolerance.relative_difference(c.run(n, coarse.dt, final=False).tip, fine.tip)
+        passes = c.time_error(coarse.dt) <= tolerance_first.RUNG_SHARE * gap
+        assert passes == (n == 2 or n3_coarse)
+
+
 def test_next_n_is_aimed_where_the_guard_accepts_within_the_span(monkeypatch):
     """``_target``: the first N the model accepts, or a later one the guard will accept
     too, if within PREDICT_SPAN times it (the exponential method only)."""

@@ -332,15 +332,59 @@ def galerkin_bases(alpha, n_modes, u, k0, integrals, rows, omega, phi, phi_a, ou
         n = n_modes[c]
         uc = u[c, :n]
         w2, vec = rank_one_modes(k0[:n], uc, alpha[c])
-        for j in range(n):
-            omega[c, j] = np.sqrt(max(w2[j], 0.0))
-            pa = 0.0
+        a = np.empty(n)
+        for k in range(n):
+            a[k] = integrals[k] + alpha[c] * uc[k]
+        _project(w2, vec, a, rows, omega[c], phi[c], phi_a[c], out_rows[c])
+
+
+@kernel
+def rank_one_basis(M, K0, a, tip, root, tol, out):
+    """``rank_one_form``, ``rank_one_modes`` and the projections of one rod, in one call.
+
+    Parameters
+    ----------
+    M, K0 : ndarray, shape (N, N)
+    a, tip, root : ndarray, shape (N,)
+        The load vector and the tip and root-moment rows in the trial functions.
+    tol : float
+        Relative tolerance of the rank-one form (``rank_one_form``).
+    out : ndarray, shape (N + 4, N)
+        Filled if the form holds (else left as it is), rows: omega (ascending), phi^T a,
+        tip @ phi, root @ phi, then phi (M-orthonormal eigenvectors as columns).
+
+    Returns
+    -------
+    bool
+        Whether K0 = diag(k) and M = I + v v^T (to ``tol``): ``out`` is filled.
+    """
+    n = a.shape[0]
+    k = np.empty(n)
+    v = np.empty(n)
+    if not rank_one_form(M, K0, tol, k, v):
+        return False
+    w2, vec = rank_one_modes(k, v, 1.0)
+    rows = np.empty((2, n))
+    rows[0] = tip
+    rows[1] = root
+    _project(w2, vec, a, rows, out[0], out[4:], out[1], out[2:4])
+    return True
+
+
+@kernel(inline=True)
+def _project(w2, vec, a, rows, omega, phi, phi_a, out_rows):
+    """omega = sqrt(w2), phi = vec, phi_a = vec^T a and out_rows = rows @ vec, on the first
+    N = a.shape[0] entries of the outputs."""
+    n = a.shape[0]
+    for j in range(n):
+        omega[j] = np.sqrt(max(w2[j], 0.0))
+        pa = 0.0
+        for k in range(n):
+            phi[k, j] = vec[k, j]
+            pa += vec[k, j] * a[k]
+        phi_a[j] = pa
+        for r in range(rows.shape[0]):
+            t = 0.0
             for k in range(n):
-                phi[c, k, j] = vec[k, j]
-                pa += vec[k, j] * (integrals[k] + alpha[c] * uc[k])
-            phi_a[c, j] = pa
-            for r in range(rows.shape[0]):
-                t = 0.0
-                for k in range(n):
-                    t += rows[r, k] * vec[k, j]
-                out_rows[c, r, j] = t
+                t += rows[r, k] * vec[k, j]
+            out_rows[r, j] = t
