@@ -156,6 +156,7 @@ class _Chooser(FirstRuns):
         super().__init__(scene, inputs, method, size, N_MAX_OF[method])
         self.misfit = 0.0  # of the last fit of G, H
         self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
+        self._fitted: tuple = (None, None)  # ((runs made, p, d_time), space_errors()) last
 
     def ladder(self) -> list[Run]:
         """One run per N, by increasing N: the final one if any, else the finest step."""
@@ -175,6 +176,9 @@ class _Chooser(FirstRuns):
         Also returns a function giving the cheap bound of every N (``space_bounds``), both
         widened by the fit's misfit.
         """
+        key = (len(self.runs), self.p, self.d_time)  # (runs are only ever added)
+        if self._fitted[0] == key:
+            return self._fitted[1]
         rungs = self.ladder()
         gh, self.misfit, scale = fit_model(
             self.shapes,
@@ -192,6 +196,7 @@ class _Chooser(FirstRuns):
             return space_bounds(self.shapes, gh, scale) * widen
 
         self._fit = (gh, scale)
+        self._fitted = (key, (errors, bounds))
         return errors, bounds
 
     def _target(self, ns: list[int], e_ns: list[float]) -> int:
