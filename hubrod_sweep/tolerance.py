@@ -293,13 +293,18 @@ class _Chooser(FirstRuns):
             bound = bounds()
             clear = np.flatnonzero((bound <= AIM * self.tol) & (np.arange(bound.size) >= 2))
             last = int(clear[0]) if clear.size else self.n_max
-            ns = np.arange(2, last + 1)
+            # ... and on to where the guard may accept (``_target``: within PREDICT_SPAN of
+            # the model's N; the validation's torque cases went N 9, 10, ..., 13 one run
+            # at a time when the aim stopped at the bound's N)
+            span = PREDICT_SPAN.get(self.method, 1.0)
+            reach = min(self.n_max, max(last, math.ceil(span * last)))
+            ns = np.arange(2, reach + 1)
             e_ns = errors(ns)
             within = e_ns <= AIM * self.tol
             target = self._target(ns[within].tolist(), e_ns[within].tolist())
-            if target == self.n_max and last < self.n_max:
+            if target == self.n_max and reach < self.n_max:
                 # cleared in space, not with the time error added: look beyond the bound
-                ns = np.arange(last + 1, self.n_max + 1)
+                ns = np.arange(reach + 1, self.n_max + 1)
                 e_ns = errors(ns)
                 target = self._target(ns.tolist(), e_ns.tolist())
             # an N already run on the study's grid (at a step still fine enough) missed:
