@@ -156,6 +156,7 @@ class _Chooser(FirstRuns):
         super().__init__(scene, inputs, method, size, N_MAX_OF[method])
         self.misfit = 0.0  # of the last fit of G, H
         self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
+        self.free_scale = 1.0  # (``_free_scale``)
         self._fitted: tuple = (None, None)  # ((runs made, p, d_time), space_errors()) last
 
     def ladder(self) -> list[Run]:
@@ -214,7 +215,7 @@ class _Chooser(FirstRuns):
             if by_model is not None:
                 if n > span * by_model:
                     return by_model
-                if max(e, self.predicted_free(n)) + e_t <= budget:
+                if max(e, self.free_scale * self.predicted_free(n)) + e_t <= budget:
                     return n
         return self.n_max if by_model is None else by_model
 
@@ -234,6 +235,20 @@ class _Chooser(FirstRuns):
         w, s = self.shapes.w, self.shapes.s
         diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
         return float(np.abs(diff).max()) / scale / divisor
+
+    def _free_scale(self, finals: list[Run]) -> float:
+        """How many times its prediction (``predicted_free``, from the fit) the guard of an
+        aimed run (above N_FIRST) made so far came out, at least 1: the aim's factor on
+        the prediction. (Validation seed 0, case 11 at 1e-5: the guard of N 39 against
+        N 21 was 1.8 times the fit's; aimed without it, the ladder went N 39, 40, ..., 46
+        at dt 0.00125, one run at a time.)"""
+        scale = 1.0
+        for r in finals:
+            if r.n > max(N_FIRST):
+                predicted = self.predicted_free(r.n)
+                if predicted > 0.0:
+                    scale = max(scale, self.free_estimate(r) / predicted)
+        return scale
 
     def _guard_below(self, n: int) -> tuple[Run, float] | None:
         """The run the guard of FREE_GUARD holds a run at N = n to, and the divisor of
@@ -265,6 +280,7 @@ class _Chooser(FirstRuns):
             errors, bounds = self.space_errors()
             top = self.ladder()[-1].n
             finals = [r for r in self.runs if r.final and r.returnable]
+            self.free_scale = self._free_scale(finals)
             e_final = errors([r.n for r in finals]) if finals else []
             e_final = [
                 max(float(e), self.free_estimate(r)) for r, e in zip(finals, e_final, strict=True)

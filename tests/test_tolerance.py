@@ -244,6 +244,26 @@ def test_next_n_is_aimed_where_the_guard_accepts_within_the_span(monkeypatch):
     assert chooser._target(ns, e_ns) == 5
 
 
+def test_aim_reaches_past_the_bound_to_where_the_guard_accepts():
+    """A random torque case (validation seed 11, case 21) whose model is met at N 9 but
+    whose guard (the difference to N 5) only lets N 13 or more through: the aim looks past
+    the bound's N (within PREDICT_SPAN) and makes one final run, not N 9, 10, ..., 13."""
+    case = {
+        "alpha": 0.13933024911123093, "beta": 0.9814434278458745, "delta": 0.04689551392845636,
+        "save_dt": 0.05, "model": "galerkin", "eta_h": 5.174233072031227, "eta_1": 1e-05,
+        "E0": 0.377491275110019, "T": 4.599389408932426, "t_end": 5.838694097668632,
+        "tolerance": 1e-5,
+    }  # fmt: skip
+    c = tolerance._Chooser("torque", case)
+    choice = c.choose()
+    above = [r.n for r in choice.runs if r.n > max(tolerance.N_FIRST)]
+    assert above == [choice.run.n] and choice.run.n >= 13
+    errors, _ = c.space_errors()
+    assert float(errors([9])[0]) <= tolerance.AIM * case["tolerance"]  # (the model's N)
+    assert c.free_estimate(choice.run) + c.time_error(choice.run.dt) <= 0.75e-5
+    assert choice.error_estimate <= tolerance.ACCEPT * case["tolerance"]
+
+
 def test_tighter_tolerance_takes_more_modes():
     loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
     tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
