@@ -46,10 +46,12 @@ The exponential method (torque scene; any step is stable unless the hub is light
 first rungs on the same coarser grid, straight to its kernel (the rod prepared once per
 N, ``RunLadder._exponential_probe``). Its cost is in its steps, about the same at any N,
 so each run counts: the order comes from two halved steps where the hub-rod coupling is
-weak (``WEAK_COUPLING``), from three elsewhere; the rungs take the time probe's step where
-its time error is small against their differences (``RUNG_SHARE``); and the next N is
-aimed where the guard of FREE_GUARD will accept it too (``predicted_free``,
-``PREDICT_SPAN``), not one N at a time.
+weak (``WEAK_COUPLING``), from three elsewhere; the rungs take a time probe's step where
+its time error is small against their differences (``RUNG_SHARE``; the coarse probe's
+first, where the rung below says it will do); and the next N is aimed where the guard of
+FREE_GUARD will accept it too (``predicted_free``, ``PREDICT_SPAN``; the prediction scaled
+by how far the guard of the runs aimed so far exceeded it, ``_free_scale``), not one N at
+a time.
 RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
 accepted rung is itself the answer; their rod matrices are built once and truncated (the
 modes of N are the first N of any larger set, bit for bit).

@@ -264,6 +264,23 @@ def test_aim_reaches_past_the_bound_to_where_the_guard_accepts():
     assert choice.error_estimate <= tolerance.ACCEPT * case["tolerance"]
 
 
+def test_aim_allows_for_a_guard_that_fell_short_of_its_prediction():
+    """A strongly coupled random torque case (validation seed 0, case 11, 1e-5): the guard
+    of the first aimed runs comes out above the fit's prediction of it, and the aim scales
+    the prediction by that (``_free_scale``): three aimed runs, not N 39, 40, ..., 46."""
+    case = {
+        "alpha": 0.06128180988781214, "beta": 0.7561136053686784, "delta": 0.27967870001487677,
+        "save_dt": 0.05, "model": "galerkin", "eta_h": 1.0450045862490012, "eta_1": 1e-05,
+        "E0": 2.6318282436630547, "T": 9.743409519397172, "t_end": 15.0, "tolerance": 1e-5,
+    }  # fmt: skip
+    c = tolerance._Chooser("torque", case)
+    choice = c.choose()
+    aimed = sorted({r.n for r in choice.runs if r.n > max(tolerance.N_FIRST)})
+    assert len(aimed) <= 3 and aimed[-1] == choice.run.n
+    assert c.free_scale > 1.2  # (the shortfall the aim allowed for)
+    assert c.free_estimate(choice.run) + c.time_error(choice.run.dt) <= 0.75e-5
+
+
 def test_tighter_tolerance_takes_more_modes():
     loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
     tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
