@@ -10,7 +10,8 @@ run length) and runs each in tolerance mode at several tolerances; the error rea
 measured against a reference converged in N and dt (prescribed: the modal method at
 N = 128 and save_dt / 2; torque: RK4 at N = 48 at its stability limit), with the relative
 tip error of ``benchmarks/work_precision.py``. Reports every failure (error above the
-tolerance), the worst error / tolerance and how far the estimates are from the truth.
+tolerance), the worst error / tolerance, how far the estimates are from the truth, and
+the cost of each tolerance-mode case (median of COST_REPEATS warm calls).
 
 Writes ``tolerance_validation.json`` to ``results/benchmarks`` (or ``--out``).
 """
@@ -41,6 +42,9 @@ REFERENCE = {"prescribed": (128, 2), "torque": (48, None)}
 QUICK = {"count": 2, "t_end": 3.0, "reference": {"prescribed": (24, 2), "torque": (12, None)}}
 QUICK_TOLERANCES = (1e-3,)
 SAVE_DT = 0.05
+# Timed calls of each tolerance-mode case (after the one whose choice is checked): the
+# median is its cost, recorded per row and summed per scene and tolerance.
+COST_REPEATS = 3
 
 
 def draw(scene: str, rng: np.random.Generator) -> dict:
@@ -113,6 +117,11 @@ def main(argv=None) -> int:
                     case["method"] = methods[scene]
                 out = scenes.simulate(scene, case)
                 achieved = tolerance.relative_difference(tc.tip(out), ref)
+                seconds = []  # (warm: the call above compiled or loaded what it needs)
+                for _ in range(COST_REPEATS):
+                    t0 = time.perf_counter()
+                    scenes.simulate(scene, case)
+                    seconds.append(time.perf_counter() - t0)
                 rows.append(
                     {
                         "scene": scene,
@@ -126,6 +135,7 @@ def main(argv=None) -> int:
                         "status": int(out["status"]),
                         "met": bool(achieved <= tol),
                         "runs": int(out["tolerance_runs"]),
+                        "seconds": float(np.median(seconds)),
                     }
                 )
             worst = max(r["error_achieved"] / r["tolerance"] for r in rows[-len(tols) :])
@@ -148,6 +158,12 @@ def main(argv=None) -> int:
         "worst_error_over_tolerance": max(ratios),
         "median_error_over_tolerance": float(np.median(ratios)),
         "estimate_over_error_range": [min(spread), max(spread)] if spread else None,
+        "seconds_by_scene_and_tolerance": {
+            f"{scene} {tol:g}": sum(
+                r["seconds"] for r in rows if r["scene"] == scene and r["tolerance"] == tol
+            )
+            for scene, tol in sorted({(r["scene"], r["tolerance"]) for r in rows})
+        },
         "failed": failures,
         "rows": rows,
     }
@@ -158,6 +174,8 @@ def main(argv=None) -> int:
         f"{summary['median_error_over_tolerance']:.2f}; estimate / error in "
         f"[{spread and min(spread):.2f}, {spread and max(spread):.2f}]"
     )
+    for key, total in summary["seconds_by_scene_and_tolerance"].items():
+        print(f"  {key}: {1e3 * total:.1f} ms in tolerance mode over its cases")
     return 1 if failures else 0
 
 
