@@ -22,7 +22,7 @@ import numpy as np
 # scenes is imported as a module (names looked up at call time): scenes imports this module
 from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis, rank_one_form
+from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
 from hubrod_sweep.kernels.torque_exponential import (
     N_SAMPLE_HEAD,
     linear_step_map,
@@ -100,12 +100,6 @@ def _modes(model: modal.RodModel):
         return m, (np.sqrt(np.maximum(w2, 0.0)), phi, pa, np.stack([m.tip, m.root_moment]) @ phi)
 
     return _MODES.get(id(model), basis)[1]
-
-
-def _rank_one_form(model: modal.RodModel):
-    """(k, v) with K0 = diag(k) increasing and M = I + v v^T (to RANK_ONE_TOL), or None."""
-    k, v = np.empty(model.n), np.empty(model.n)
-    return (k, v) if rank_one_form(model.M, model.K0, RANK_ONE_TOL, k, v) else None
 
 
 def coupling_bound(delta: float, eta: float, m_t: float) -> float:

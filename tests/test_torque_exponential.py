@@ -10,7 +10,7 @@ import pytest
 import xarray as xr
 
 from hubrod_sweep import cli, modal, scenes, torque_exponential
-from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
 from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
 from tests.test_torque import momentum_and_energy, reference, rel_errors  # noqa: F401
@@ -197,13 +197,20 @@ def test_stable_at_any_n_is_a_bound_of_every_n():
     assert 10 <= cleared <= 50  # (both outcomes drawn)
 
 
+def _is_rank_one(m: modal.RodModel) -> bool:
+    """Whether the exponential method takes the model's modes from the secular equation."""
+    out = np.empty((m.n + 4, m.n))
+    tol = torque_exponential.RANK_ONE_TOL
+    return bool(rank_one_basis(m.M, m.K0, m.a, m.tip, m.root_moment, tol, out))
+
+
 def test_galerkin_modes_by_the_secular_equation_are_the_dense_ones():
     """The exponential method's modes of a Galerkin rod (rank-one mass: the secular
     equation) are Cholesky and eigh's to round-off; a mass matrix off that form, or Liu's
     model, is still decomposed (the dense path is the fallback, not a guess)."""
     for alpha, beta, n in ((0.4, 0.75, 25), (0.0, 0.5, 8), (20.0, 1.0, 12), (3.0, 0.2, 40)):
         m = modal.galerkin(alpha, beta, n)
-        assert torque_exponential._rank_one_form(m) is not None
+        assert _is_rank_one(m)
         omega, phi, pa, rows = torque_exponential._modes(m)
         w2, _, pa_dense = modal_decoupling(m.M, m.K0, m.a)
         assert np.allclose(omega**2, w2, rtol=1e-12, atol=0.0)
@@ -215,7 +222,7 @@ def test_galerkin_modes_by_the_secular_equation_are_the_dense_ones():
     mass = m.M.copy()
     mass[0, 1] = mass[1, 0] = mass[0, 1] + 1e-6
     bent = modal.RodModel(M=mass, K0=m.K0, a=m.a, m_t=m.m_t, tip=m.tip, root_moment=m.root_moment)
-    assert torque_exponential._rank_one_form(bent) is None
+    assert not _is_rank_one(bent)
     omega, phi, _, rows = torque_exponential._modes(bent)
     assert np.abs(phi.T @ mass @ phi - np.eye(5)).max() < 1e-13
     assert np.allclose(rows, np.stack([m.tip, m.root_moment]) @ phi, rtol=0.0, atol=1e-12)
