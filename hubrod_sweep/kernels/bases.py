@@ -137,27 +137,67 @@ def modal_decoupling(M, K0, a):
 # |u_i| at most this times max |u| leaves mode i decoupled from the mass (deflated): its
 # eigenpair is then lambda_i^4, e_i to ~1e-28 relative (the coupling enters squared).
 DEFLATE = 1e-14
-# Iterations of the safeguarded Newton search of one root (it converges in 5-10).
+# Iterations of the safeguarded search of one root, at most (it converges in a few).
 SECULAR_ITERATIONS = 200
 
 
 @kernel
-def _secular(k, w, base, x, alpha):
-    """G(mu) = sum_j w_j / (k_j - mu) - 1 / (alpha mu) and dG/dmu at mu = base + x.
+def _secular(k, w, base, x, alpha, lo):
+    """The two sides of G(mu) = sum_j w_j / (k_j - mu) - 1 / (alpha mu) at mu = base + x.
 
-    k_j - mu is formed as (k_j - base) - x, so that near the pole at ``base`` its offset
-    keeps its relative accuracy. Deflated modes have w_j = 0 and add nothing.
+    G = psi + phi: psi from the poles at or below ``lo`` (with the pole of 1 / (alpha mu)
+    at 0), phi from those above; each with its derivative in mu. k_j - mu is formed as
+    (k_j - base) - x, so that near the pole at ``base`` its offset keeps its relative
+    accuracy. Deflated modes have w_j = 0 and add nothing.
+
+    Returns
+    -------
+    (psi, dpsi, phi, dphi) : tuple of float
     """
     mu = base + x
-    g = -1.0 / (alpha * mu)
-    dg = 1.0 / (alpha * mu * mu)
+    psi = -1.0 / (alpha * mu)
+    dpsi = 1.0 / (alpha * mu * mu)
+    phi = 0.0
+    dphi = 0.0
     for j in range(k.shape[0]):
         if w[j] != 0.0:
             r = 1.0 / ((k[j] - base) - x)
             t = w[j] * r
-            g += t
-            dg += t * r
-    return g, dg
+            if k[j] <= lo:
+                psi += t
+                dpsi += t * r
+            else:
+                phi += t
+                dphi += t * r
+    return psi, dpsi, phi, dphi
+
+
+@kernel
+def _two_pole_step(psi, dpsi, phi, dphi, x, d_lo, d_hi, a, b):
+    """The root in (a, b) of the model of G with one pole on each side (the "middle way").
+
+    psi ~ P + B / (d_lo - y) and phi ~ Q + D / (d_hi - y), matched in value and slope at
+    x (d_lo, d_hi: the bracketing poles as offsets from the base). With gl = d_lo - x,
+    gh = d_hi - x and g = psi + phi, the step eta = y - x solves c eta^2 - a' eta + b' = 0,
+    c = g - gl dpsi - gh dphi (= P + Q), a' = (gl + gh) g - gl gh (dpsi + dphi), b' = gl gh
+    g (LAPACK's dlaed4 form: no cancellation near a pole). Unlike Newton's tangent, the
+    model has G's poles, so it converges in a few steps from anywhere between them.
+    Returns NaN if neither root is in (a, b).
+    """
+    g = psi + phi
+    gl = d_lo - x
+    gh = d_hi - x
+    c = g - gl * dpsi - gh * dphi
+    qa = (gl + gh) * g - gl * gh * (dpsi + dphi)
+    qb = gl * gh * g
+    disc = qa * qa - 4.0 * qb * c
+    if not disc >= 0.0:
+        return math.nan
+    q = 0.5 * (qa + math.copysign(math.sqrt(disc), qa))
+    for eta in (q / c if c != 0.0 else math.nan, qb / q if q != 0.0 else math.nan):
+        if a < x + eta < b:
+            return x + eta
+    return math.nan
 
 
 @kernel
@@ -165,8 +205,9 @@ def _secular_root(k, w, alpha, lo, hi):
     """The root of G between the poles ``lo`` < ``hi`` (lo = 0: the pole of 1 / (alpha mu)).
 
     G increases strictly between its poles, from -inf to +inf. The root is sought as an
-    offset from the nearer pole (chosen by the sign of G half-way), by Newton steps kept
-    inside the bracket (a step leaving it is replaced by bisection).
+    offset from the nearer pole (chosen by the sign of G half-way), by steps of a model
+    with one pole on each side (``_two_pole_step``) kept inside the bracket (a step
+    leaving it is replaced by bisection).
 
     Returns
     -------
@@ -175,21 +216,23 @@ def _secular_root(k, w, alpha, lo, hi):
         x keeps its accuracy for the eigenvector).
     """
     half = 0.5 * (hi - lo)
-    g_mid, _ = _secular(k, w, hi, -half, alpha)
-    if g_mid >= 0.0:  # the root is in the lower half: offsets from lo, in (0, half]
+    p1, _, p2, _ = _secular(k, w, hi, -half, alpha, lo)
+    if p1 + p2 >= 0.0:  # the root is in the lower half: offsets from lo, in (0, half]
         base, a, b = lo, 0.0, half
     else:  # in the upper half: offsets from hi, in [-half, 0)
         base, a, b = hi, -half, 0.0
+    d_lo, d_hi = lo - base, hi - base
     x = 0.5 * (a + b)
     for _ in range(SECULAR_ITERATIONS):
-        g, dg = _secular(k, w, base, x, alpha)
+        psi, dpsi, phi, dphi = _secular(k, w, base, x, alpha, lo)
+        g = psi + phi
         if g > 0.0:
             b = x
         elif g < 0.0:
             a = x
         else:
             return base, x
-        step = x - g / dg
+        step = _two_pole_step(psi, dpsi, phi, dphi, x, d_lo, d_hi, a, b)
         if not (a < step < b):
             step = 0.5 * (a + b)
             if not (a < step < b):  # the bracket has closed to neighbouring floats
