@@ -1,0 +1,36 @@
+"""The kernels' jit set-up: stale numba caches are dropped when a kernel source changes."""
+
+from __future__ import annotations
+
+from hubrod_sweep.kernels.jit import SOURCES_STAMP, drop_stale_caches
+
+
+def test_caches_go_when_any_kernel_source_changes(tmp_path):
+    """numba keys a cached kernel by its own file only; the stamp of all the sources makes
+    an edit of any one of them drop every cache file (and only then)."""
+    (tmp_path / "callee.py").write_text("x = 1\n")
+    (tmp_path / "caller.py").write_text("y = 2\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def cached() -> list[str]:
+        for name in ("caller.f-10.py311.nbi", "caller.f-10.py311.1.nbc"):
+            (cache / name).write_bytes(b"")
+        return sorted(p.name for p in cache.iterdir() if p.suffix in (".nbi", ".nbc"))
+
+    cached()
+    assert drop_stale_caches(tmp_path)  # (no stamp yet: the caches are of unknown sources)
+    assert not any(p.suffix in (".nbi", ".nbc") for p in cache.iterdir())
+    assert (cache / SOURCES_STAMP).exists()
+    kept = cached()
+    assert not drop_stale_caches(tmp_path)  # nothing changed: the caches stay
+    assert sorted(p.name for p in cache.iterdir() if p.suffix in (".nbi", ".nbc")) == kept
+    (tmp_path / "callee.py").write_text("x = 3\n")  # the callee's file, not the caller's
+    assert drop_stale_caches(tmp_path)
+    assert not any(p.suffix in (".nbi", ".nbc") for p in cache.iterdir())
+    assert not drop_stale_caches(tmp_path)
+
+
+def test_the_packages_own_stamp_is_current():
+    """Importing the kernels stamped their folder with its present sources."""
+    assert not drop_stale_caches()
