@@ -2,6 +2,10 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from hubrod_sweep.numba_cache import drop_stale_caches
+
+drop_stale_caches()  # (before any kernel's cache is loaded: see numba_cache)
+
 try:
     __version__ = version("hubrod_sweep")
 except PackageNotFoundError:  # running from a source tree that is not installed

@@ -1,8 +1,8 @@
-"""The kernels' jit set-up: stale numba caches are dropped when a kernel source changes."""
+"""Stale numba caches are dropped when a kernel source changes."""
 
 from __future__ import annotations
 
-from hubrod_sweep.kernels.jit import SOURCES_STAMP, drop_stale_caches
+from hubrod_sweep.numba_cache import SOURCES_STAMP, drop_stale_caches
 
 
 def test_caches_go_when_any_kernel_source_changes(tmp_path):
