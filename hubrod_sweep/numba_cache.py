@@ -10,13 +10,15 @@ kernels themselves import nothing but numba, numpy and math.
 
 from __future__ import annotations
 
-import hashlib
 import pathlib
+import zlib
 
 # The kernels' folder, whose ``__pycache__`` holds numba's cache files.
 KERNELS = pathlib.Path(__file__).parent / "kernels"
-# Where the digest of the kernels' sources is kept, beside numba's cache files.
-SOURCES_STAMP = "kernel_sources.sha256"
+# Where the digest of the kernels' sources is kept, beside numba's cache files (a CRC-32:
+# it only has to see a change, and zlib is loaded with numpy, where hashlib's import
+# would add some 5 ms to every process's start).
+SOURCES_STAMP = "kernel_sources.crc32"
 
 
 def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
@@ -27,11 +29,14 @@ def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
     stamps every file anew.)
     """
     sources = sorted(folder.glob("*.py"))
-    digest = hashlib.sha256(b"".join(p.name.encode() + p.read_bytes() for p in sources))
+    digest = 0
+    for path in sources:
+        digest = zlib.crc32(path.read_bytes(), zlib.crc32(path.name.encode(), digest))
+    text = f"{digest:08x} {len(sources)}"
     cache = folder / "__pycache__"
     stamp = cache / SOURCES_STAMP
     try:
-        if stamp.read_text() == digest.hexdigest():
+        if stamp.read_text() == text:
             return False
     except OSError:
         pass
@@ -39,7 +44,7 @@ def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
         for path in [*cache.glob("*.nbi"), *cache.glob("*.nbc")]:
             path.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
-        stamp.write_text(digest.hexdigest())
+        stamp.write_text(text)
     except OSError:
         return False
     return True

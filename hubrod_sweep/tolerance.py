@@ -238,18 +238,19 @@ class _Chooser(FirstRuns):
         diff = (w[b] - w[n]) * gh[0] + (s[b] - s[n]) * gh[1]
         return float(np.abs(diff).max()) / scale / divisor
 
-    def _free_scale(self, finals: list[Run]) -> float:
+    def _free_scale(self, finals: list[Run], frees: list[float]) -> float:
         """How many times its prediction (``predicted_free``, from the fit) the guard of an
         aimed run (above N_FIRST) made so far came out, at least 1: the aim's factor on
-        the prediction. (Validation seed 0, case 11 at 1e-5: the guard of N 39 against
-        N 21 was 1.8 times the fit's; aimed without it, the ladder went N 39, 40, ..., 46
-        at dt 0.00125, one run at a time.)"""
+        the prediction; ``frees``: the guards of ``finals`` (``free_estimate``).
+        (Validation seed 0, case 11 at 1e-5: the guard of N 39 against N 21 was 1.8 times
+        the fit's; aimed without it, the ladder went N 39, 40, ..., 46 at dt 0.00125, one
+        run at a time.)"""
         scale = 1.0
-        for r in finals:
+        for r, free in zip(finals, frees, strict=True):
             if r.n > max(N_FIRST):
                 predicted = self.predicted_free(r.n)
                 if predicted > 0.0:
-                    scale = max(scale, self.free_estimate(r) / predicted)
+                    scale = max(scale, free / predicted)
         return scale
 
     def _guard_below(self, n: int) -> tuple[Run, float] | None:
@@ -282,11 +283,10 @@ class _Chooser(FirstRuns):
             errors, bounds = self.space_errors()
             top = self.ladder()[-1].n
             finals = [r for r in self.runs if r.final and r.returnable]
-            self.free_scale = self._free_scale(finals)
+            frees = [self.free_estimate(r) for r in finals]
+            self.free_scale = self._free_scale(finals, frees)
             e_final = errors([r.n for r in finals]) if finals else []
-            e_final = [
-                max(float(e), self.free_estimate(r)) for r, e in zip(finals, e_final, strict=True)
-            ]
+            e_final = [max(float(e), f) for e, f in zip(e_final, frees, strict=True)]
             done = [
                 (r, float(e))
                 for r, e in zip(finals, e_final, strict=True)
