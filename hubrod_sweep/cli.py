@@ -7,10 +7,11 @@ goes to that handler; anything else is a study file run by :func:`run_study`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Callable, Sequence
 
-from hubrod_sweep import __version__, api
+from hubrod_sweep import __version__, api, numba_cache
 from hubrod_sweep.config import ConfigError
 from hubrod_sweep.grid import describe, estimate_seconds
 from hubrod_sweep.progress import format_seconds
@@ -142,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet",
         action="store_true",
         help="no progress bar (it shows only on a terminal, for runs longer than a couple of "
-        "seconds); the one-line summary is still printed",
+        "seconds) and no note when numba compiles kernels (their first use on a machine); "
+        "the one-line summary is still printed",
     )
     parser.add_argument("--version", action="version", version=f"hubrod_sweep {__version__}")
     return parser
@@ -186,16 +188,18 @@ def run_study(argv: Sequence[str]) -> int:
         if args.dry_run:
             _dry_run(prepared, str(path))
             return EXIT_OK
-        ds, summary = api.execute(
-            prepared,
-            output=path,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=not args.quiet and sys.stderr.isatty(),
-            resume=args.resume,
-            chunk_size=args.chunk_size,
-            processes=args.processes,
-        )
+        notice = numba_cache.compile_notice() if not args.quiet else contextlib.nullcontext()
+        with notice:
+            ds, summary = api.execute(
+                prepared,
+                output=path,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=not args.quiet and sys.stderr.isatty(),
+                resume=args.resume,
+                chunk_size=args.chunk_size,
+                processes=args.processes,
+            )
         ds.close()
     except ConfigError as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)

@@ -101,13 +101,12 @@ def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
     grow = g * np.exp(np.multiply.outer(lam, x - 1.0))
     decay = 0.5 * (1.0 + sig) * np.exp(-lx)
     k = derivative % 4
-    # d^k/dx^k of (cos, sin) cycles with period 4; exponentials pick up (+-lambda)^k
-    trig = {
-        0: np.cos(lx) - sig * np.sin(lx),
-        1: -np.sin(lx) - sig * np.cos(lx),
-        2: -np.cos(lx) + sig * np.sin(lx),
-        3: np.sin(lx) + sig * np.cos(lx),
-    }[k]
+    # d^k/dx^k of (cos, sin) cycles with period 4 (cos -> -sin -> -cos -> sin); the
+    # exponentials pick up (+-lambda)^k. One cos and one sin, whatever k.
+    c, s = np.cos(lx), np.sin(lx)
+    cos_k = (c, -s, -c, s)[k]
+    sin_k = (s, c, -s, -c)[k]
+    trig = cos_k - sig * sin_k
     sign = (-1.0) ** derivative
     return lamb**derivative * (trig - grow - sign * decay)
 

@@ -6,12 +6,20 @@ holds the kernels it calls compiled in: after an edit of ``kernels/bases.py``,
 the cache. So the digest of every kernel source is kept beside the caches, and the caches
 go when it changes. The package runs this on import (``hubrod_sweep/__init__.py``): the
 kernels themselves import nothing but numba, numpy and math.
+
+A run that compiles kernels (their first use on a machine, or after such an edit) is
+silent for up to half a minute before its first case ends; ``compile_notice`` says why.
 """
 
 from __future__ import annotations
 
+import contextlib
 import pathlib
+import sys
+import threading
 import zlib
+from collections.abc import Iterator
+from typing import TextIO
 
 # The kernels' folder, whose ``__pycache__`` holds numba's cache files.
 KERNELS = pathlib.Path(__file__).parent / "kernels"
@@ -48,3 +56,43 @@ def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
     except OSError:
         return False
     return True
+
+
+# What a run says once when numba starts compiling a kernel in its process.
+COMPILE_NOTICE = (
+    "note: numba is compiling the kernels this run needs (their first use on this "
+    "machine: up to about half a minute); later runs load them from its cache"
+)
+
+
+@contextlib.contextmanager
+def compile_notice(stream: TextIO | None = None) -> Iterator[list[int]]:
+    """Within the block, say COMPILE_NOTICE once on ``stream`` (stderr by default) when
+    numba starts to compile a kernel in this process (a kernel loaded from the cache is
+    not compiled and says nothing). Kernels compiled in worker processes are not seen.
+
+    Yields a one-element list, the number of compilations started so far.
+    """
+    from numba.core import event  # (here: the package's import does not load numba)
+
+    out = stream if stream is not None else sys.stderr
+    started = [0]
+    lock = threading.Lock()  # (thread workers may start compiling side by side)
+
+    class _Notice(event.Listener):
+        def on_start(self, _event) -> None:
+            with lock:
+                started[0] += 1
+                if started[0] == 1:
+                    out.write(COMPILE_NOTICE + "\n")
+                    out.flush()
+
+        def on_end(self, _event) -> None:
+            pass
+
+    listener = _Notice()
+    event.register("numba:compile", listener)
+    try:
+        yield started
+    finally:
+        event.unregister("numba:compile", listener)

@@ -183,3 +183,27 @@ def test_python_m_end_to_end(tmp_path):
     bad = _module(study, "--output", "x.nc", cwd=tmp_path)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.nc").exists()
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_a_run_that_compiles_kernels_says_so_unless_quiet(tmp_path, monkeypatch, capsys, quiet):
+    """A run during which numba compiles (a kernel's first use on a machine) prints the
+    note on stderr, once, so that the silent first chunk is explained; --quiet drops it."""
+    import numba
+
+    from hubrod_sweep import numba_cache
+
+    real = api.execute
+
+    def compiling(*args, **kwargs):
+        numba.njit(lambda x: x * 2)(3)  # (a kernel never compiled before)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(api, "execute", compiling)
+    monkeypatch.chdir(tmp_path)
+    study = write_study(tmp_path)
+    flags = ["--quiet"] if quiet else []
+    code, out, err = run_cli(study, "--workers", 1, *flags, capsys=capsys)
+    assert code == cli.EXIT_OK, err
+    assert err.count(numba_cache.COMPILE_NOTICE) == (0 if quiet else 1)
+    assert "all ok" in out

@@ -34,3 +34,30 @@ def test_caches_go_when_any_kernel_source_changes(tmp_path):
 def test_the_packages_own_stamp_is_current():
     """Importing the kernels stamped their folder with its present sources."""
     assert not drop_stale_caches()
+
+
+def test_compile_notice_says_once_that_kernels_compile():
+    """Inside the block, the first compilation prints the note once (a second one says
+    nothing more, and both are counted); a kernel already compiled or loaded says nothing,
+    and nothing is said once the block is left."""
+    import io
+
+    import numba
+
+    from hubrod_sweep.numba_cache import COMPILE_NOTICE, compile_notice
+
+    def fresh():  # a new function each time: never in numba's cache
+        return numba.njit(lambda x: x + 1)
+
+    warm = fresh()
+    warm(1)
+    stream = io.StringIO()
+    with compile_notice(stream) as started:
+        warm(2)  # (compiled before the block)
+        assert stream.getvalue() == "" and started[0] == 0
+        fresh()(1)
+        fresh()(1.5)
+        assert started[0] == 2
+    assert stream.getvalue() == COMPILE_NOTICE + "\n"
+    fresh()(3)
+    assert stream.getvalue() == COMPILE_NOTICE + "\n"  # (the listener is gone)

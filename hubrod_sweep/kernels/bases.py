@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.ordering import stable_order
 
 # Unit round-off of float64.
 EPS = 2.220446049250313e-16
@@ -301,7 +302,7 @@ def rank_one_modes(k, u, alpha):
         for j in range(n):
             phi[j, i] /= norm
         lo = k[i]
-    order = np.argsort(mus, kind="mergesort")
+    order = stable_order(mus)
     return mus[order], np.ascontiguousarray(phi[:, order])
 
 
@@ -408,8 +409,9 @@ def rank_one_basis(M, K0, a, tip, root, tol, out):
         return False
     w2, vec = rank_one_modes(k, v, 1.0)
     rows = np.empty((2, n))
-    rows[0] = tip
-    rows[1] = root
+    for j in range(n):  # (a loop: a row copy brings numba's shape-mismatch error, ~3 s to compile)
+        rows[0, j] = tip[j]
+        rows[1, j] = root[j]
     _project(w2, vec, a, rows, out[0], out[4:], out[1], out[2:4])
     return True
 

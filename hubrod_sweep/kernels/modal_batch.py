@@ -315,7 +315,8 @@ def _solve_one(
                 sample[2 * r] = v
                 sample[2 * r + 1] = w
             if keep:  # only once every row passed: a failed step stores nothing
-                samples[row, :] = sample
+                for i in range(sample.shape[0]):  # (loops, not slice copies: numba's
+                    samples[row, i] = sample[i]  # shape-mismatch error costs ~3 s to compile)
             if row >= 0 and has_states:
                 for q in range(4):
                     for k in range(n_modes):
@@ -405,7 +406,9 @@ def modal_batch_solve(
                 coef[j, 3 + N_DATA :, :nb], A, B,
             )  # fmt: skip
             coef[j, :, nb:nl] = 0.0  # lanes left by a case of more modes
-        rows[:, :nb] = out_rows[b, :, :nb]
+        for i in range(rows.shape[0]):
+            for k in range(nb):
+                rows[i, k] = out_rows[b, i, k]
         rows[:, nb:nl] = 0.0
         status[c] = _solve_one(
             nb, nl, rows, coef, h_unique[p], n_steps[p], hid[p], save[p], data[p], rot[p],

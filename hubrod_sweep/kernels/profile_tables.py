@@ -16,6 +16,7 @@ import numpy as np
 from hubrod_sweep.kernels.fixed_axes import N_DATA, profile_samples
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal_batch import count_steps, forcing_table
+from hubrod_sweep.kernels.ordering import stable_order
 from hubrod_sweep.kernels.profiles import speed_samples
 from hubrod_sweep.kernels.time_nodes import time_nodes
 
@@ -33,7 +34,8 @@ def _grid(T, t_end, save_dt, min_gap):
         if 0.0 < t <= t_end:
             extra[count] = t
             count += 1
-    return n_save, time_nodes(n_save, save_dt, np.sort(extra[:count]), min_gap)
+    extra = extra[:count]
+    return n_save, time_nodes(n_save, save_dt, extra[stable_order(extra)], min_gap)
 
 
 @kernel
