@@ -19,7 +19,7 @@ from hubrod_sweep import casestore, netcdf, scenes, sweep
 from hubrod_sweep.config import ConfigError, Study, load_study
 from hubrod_sweep.dataset import Layout, build_dataset, make_layout
 from hubrod_sweep.grid import Grid, make_grid, plan_chunks
-from hubrod_sweep.kernels.status import describe
+from hubrod_sweep.kernels.status import FLAGS, describe
 from hubrod_sweep.progress import Progress, format_seconds
 
 # Directory of the default output file results/<name>.nc (relative to the working directory).
@@ -49,27 +49,39 @@ class RunSummary:
     status_counts: dict[int, int] = field(default_factory=dict)
     output: Path | None = None
 
+    def by_outcome(self) -> dict[str, dict[int, int]]:
+        """The non-zero statuses and their case counts, as ``failed`` (the numbers are not
+        usable) or ``flagged`` (kept, but beyond the linear model's range: ``status.FLAGS``)."""
+        groups: dict[str, dict[int, int]] = {"failed": {}, "flagged": {}}
+        for code, k in sorted(self.status_counts.items()):
+            if code != 0 and k:
+                groups["flagged" if code in FLAGS else "failed"][code] = k
+        return groups
+
     @property
     def failed(self) -> int:
-        """Cases with a non-zero status."""
-        return sum(k for code, k in self.status_counts.items() if code != 0)
+        """Cases that failed (``by_outcome``)."""
+        return sum(self.by_outcome()["failed"].values())
+
+    @property
+    def flagged(self) -> int:
+        """Cases whose numbers are kept but flagged (``by_outcome``)."""
+        return sum(self.by_outcome()["flagged"].values())
 
     def line(self) -> str:
-        """One line for the terminal: cases, wall time, rate, failures by status, output."""
+        """One line for the terminal: cases, wall time, rate, outcomes by status, output."""
         run = self.n_cases - self.reused
         rate = f", {run / self.seconds:.1f} cases/s" if self.seconds > 0 and run else ""
         reused = f" ({self.reused} reused from an interrupted run)" if self.reused else ""
         noun = "case" if self.n_cases == 1 else "cases"
         text = f"{self.name}: {self.n_cases} {noun}{reused} in {format_seconds(self.seconds)}"
-        if self.failed:
-            parts = [
-                f"{k} {describe(code)} (status {code})"
-                for code, k in sorted(self.status_counts.items())
-                if code != 0
-            ]
-            outcome = f"{self.failed} failed: " + "; ".join(parts)
-        else:
-            outcome = "all ok"
+        outcomes = [
+            f"{sum(group.values())} {label}: "
+            + "; ".join(f"{k} {describe(code)} (status {code})" for code, k in group.items())
+            for label, group in self.by_outcome().items()
+            if group
+        ]
+        outcome = "; ".join(outcomes) if outcomes else "all ok"
         where = f" -> {self.output}" if self.output else ""
         return f"{text}{rate}; {outcome}{where}"
 

@@ -145,6 +145,21 @@ def test_summary_line_counts_failures_by_status():
     assert "all ok" in api.RunSummary("s", 1, 0, 0.5, {0: 1}).line()
 
 
+def test_summary_line_flags_cases_beyond_the_linear_range_without_failing_them():
+    """Status 4 keeps the numbers: the summary counts it as flagged, not failed, and
+    lists each group's statuses with their messages."""
+    from hubrod_sweep.kernels import status
+
+    summary = api.RunSummary("s", 12, 0, 1.0, {0: 5, 4: 6, 2: 1}, Path("o.nc"))
+    line = summary.line()
+    assert summary.failed == 1 and summary.flagged == 6
+    assert "1 failed: 1 " + status.describe(2) + " (status 2)" in line
+    assert "6 flagged: 6 " + status.describe(4) + " (status 4)" in line
+    assert line.index("failed") < line.index("flagged") and "all ok" not in line
+    only = api.RunSummary("s", 3, 0, 1.0, {0: 1, 4: 2}).line()
+    assert "failed" not in only and "2 flagged" in only
+
+
 def test_a_stability_error_from_a_worker_is_an_input_error(monkeypatch):
     def unstable(scene, inputs, **options):
         raise scenes.StabilityError("time.dt", 0.5, "beyond the limit")

@@ -12,6 +12,10 @@ DIVERGED = 2  # a monitored output grew past the divergence bound
 NEWTON_FAILED = 3  # Newmark's Newton iteration did not converge within its iteration cap
 LINEAR_LIMIT = 4  # finite, but the tip deflection left the range of the linear model
 
+# Outcomes that flag a case whose numbers are kept (the run reached t_end): warnings, not
+# failures, in the run's summary.
+FLAGS = (LINEAR_LIMIT,)
+
 MESSAGES = {
     OK: "ok",
     NONFINITE: "non-finite value (NaN or Inf) in the state",
