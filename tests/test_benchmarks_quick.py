@@ -87,7 +87,7 @@ def test_tolerance_validation_quick_meets_every_tolerance(tmp_path):
     assert {r["scene"] for r in summary["rows"]} == {"prescribed", "torque"}
 
 
-@pytest.mark.parametrize("script", ["rk4_roofline.py", "kernel_speed.py"])
+@pytest.mark.parametrize("script", ["rk4_roofline.py", "kernel_speed.py", "exponential_step.py"])
 def test_other_benchmarks_quick_write_json(tmp_path, script):
     run_quick(script, tmp_path)
     outputs = list(tmp_path.glob("*.json"))

@@ -65,3 +65,29 @@ def torque_drive(t, E0, T):
         return 0.0, 0.0
     angle = TWO_PI * t / T
     return E0 * T / TWO_PI * (1.0 - math.cos(angle)), E0 * math.sin(angle)
+
+
+@kernel
+def torque_drive_stages(t, h, E0, T, cos_half, sin_half, out):
+    """``torque_drive`` at t, t + h/2 and t + h into the rows of ``out`` (shape (3, 2)).
+
+    One cos and one sin of the pulse's phase at t; those at t + h/2 and t + h by turning
+    it twice by the half step's phase pi h / T, whose cos and sin (``cos_half``,
+    ``sin_half``) the caller makes once per step size: the same values to round-off, a
+    third of the libm calls.
+    """
+    if t >= T:  # (after the pulse: no torque, no momentum)
+        out[:, :] = 0.0
+        return
+    phase = TWO_PI * t / T
+    c, s = math.cos(phase), math.sin(phase)
+    for i in range(3):
+        if i > 0:
+            c, s = c * cos_half - s * sin_half, s * cos_half + c * sin_half
+        ti = t + 0.5 * h * i
+        if ti <= 0.0 or ti >= T:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+        else:
+            out[i, 0] = E0 * T / TWO_PI * (1.0 - c)
+            out[i, 1] = E0 * s

@@ -16,7 +16,10 @@ sum_k phi_a,k omega_k^2 q_k)) / J_eff is the scalar equation of MODEL.md. theta'
 Each step propagates the oscillators exactly (cos, sin of omega_k h) and integrates the
 forcing with Krogstad's fourth-order exponential Runge-Kutta scheme (the phi_1..phi_3
 functions of i omega_k h and i omega_k h / 2, ``krogstad_coefficients``); theta takes the
-same stages, which for its zero linear part are classical RK4's. No step limit comes from
+same stages, which for its zero linear part are classical RK4's. The stages' cos and sin
+of theta and of the torque's phase are those of the step's start turned by the stage's
+angle (``rotation.turned``, ``profiles.torque_drive_stages``): libm calls were most of a
+step's fixed cost (N = 4: 521 -> 447 ns a step). No step limit comes from
 the highest mode, and the forcing is small (no omega^2 in it), so errors in the stage values
 of gamma, gamma' reach a fast mode divided by omega_k^2.
 
@@ -38,7 +41,8 @@ import numpy as np
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.output import LARGEST_FLOAT, substeps
-from hubrod_sweep.kernels.profiles import torque_drive
+from hubrod_sweep.kernels.profiles import torque_drive, torque_drive_stages
+from hubrod_sweep.kernels.rotation import turned
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # |z| below which phi_1..phi_3 come from their Taylor series (the recurrence phi_{k+1} =
@@ -159,28 +163,22 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
         vh = coef[k, C_HALF + 2] * q[k] + coef[k, C_HALF] * v[k]
         work[0, k] = qh + coef[k, C_A] * f_u
         work[1, k] = vh + coef[k, C_A + 1] * f_u
-    th = theta + 0.5 * h * g_u
-    g_a, f_a = _rates(
-        math.cos(th), math.sin(th), work[0], work[1], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1]
-    )
+    cos_a, sin_a = turned(theta, cos_t, sin_t, 0.5 * h * g_u)
+    g_a, f_a = _rates(cos_a, sin_a, work[0], work[1], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1])
     d = f_a - f_u
     for k in range(n):  # stage b
         work[2, k] = work[0, k] + coef[k, C_B] * d
         work[3, k] = work[1, k] + coef[k, C_B + 1] * d
-    th = theta + 0.5 * h * g_a
-    g_b, f_b = _rates(
-        math.cos(th), math.sin(th), work[2], work[3], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1]
-    )
+    cos_b, sin_b = turned(theta, cos_t, sin_t, 0.5 * h * g_a)
+    g_b, f_b = _rates(cos_b, sin_b, work[2], work[3], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1])
     d = f_b - f_u
     for k in range(n):  # stage c
         q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
         v1 = coef[k, C_FULL + 2] * q[k] + coef[k, C_FULL] * v[k]
         work[4, k] = q1 + coef[k, C_C1] * f_u + coef[k, C_C2] * d
         work[5, k] = v1 + coef[k, C_C1 + 1] * f_u + coef[k, C_C2 + 1] * d
-    th = theta + h * g_b
-    g_c, f_c = _rates(
-        math.cos(th), math.sin(th), work[4], work[5], pa, w2pa, prm, j0, drive[2, 0], drive[2, 1]
-    )
+    cos_c, sin_c = turned(theta, cos_t, sin_t, h * g_b)
+    g_c, f_c = _rates(cos_c, sin_c, work[4], work[5], pa, w2pa, prm, j0, drive[2, 0], drive[2, 1])
     f_ab = f_a + f_b
     for k in range(n):  # the update
         q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
@@ -290,6 +288,7 @@ def torque_exponential_solve(
     if save_rows[0] >= 0:
         _store(t_nodes[0], theta, q, v, pa, w2pa, prm, j0, head, save_rows[0], samples)
     h_coef = -1.0  # the step the coefficients were made for
+    cos_half, sin_half = 1.0, 0.0
     for node in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[node]
         span = t_nodes[node + 1] - t0
@@ -298,10 +297,10 @@ def torque_exponential_solve(
         if abs(h - h_coef) > H_REUSE * h:  # (the sample spacings differ by round-off)
             krogstad_coefficients(omega, h, pa, coef)
             h_coef = h
+            half = math.pi * h / prm[P_T]  # (the torque pulse's phase over h / 2)
+            cos_half, sin_half = math.cos(half), math.sin(half)
         for j in range(nsub):
-            t = t0 + j * h
-            for i, ti in enumerate((t, t + 0.5 * h, t + h)):
-                drive[i, 0], drive[i, 1] = torque_drive(ti, prm[P_AMP], prm[P_T])
+            torque_drive_stages(t0 + j * h, h, prm[P_AMP], prm[P_T], cos_half, sin_half, drive)
             theta = krogstad_step(
                 h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work
             )
