@@ -19,7 +19,7 @@ functions of i omega_k h and i omega_k h / 2, ``krogstad_coefficients``); theta 
 same stages, which for its zero linear part are classical RK4's. The stages' cos and sin
 of theta and of the torque's phase are those of the step's start turned by the stage's
 angle (``rotation.turned``, ``profiles.torque_drive_stages``): libm calls were most of a
-step's fixed cost (N = 4: 521 -> 447 ns a step). No step limit comes from
+step's fixed cost (N = 4: 525 -> 436 ns a step). No step limit comes from
 the highest mode, and the forcing is small (no omega^2 in it), so errors in the stage values
 of gamma, gamma' reach a fast mode divided by omega_k^2.
 
