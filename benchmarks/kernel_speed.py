@@ -70,22 +70,32 @@ def measure(quick: bool) -> list[dict]:
             {
                 "case": name,
                 "dt": dt,
-                "steps": steps,
-                "kernel_seconds": kernel_s,
-                "kernel_step_ns": 1e9 * kernel_s / steps,
-                "kernel_min_step_ns": 1e9 * kernel_min / steps,
-                "case_seconds": case_s,
-                "case_min_seconds": case_min,
-                "tip_v_checksum": float(np.abs(samples[:, 0]).sum()),
-                "tip_w_checksum": float(np.abs(samples[:, 1]).sum()),
+                **timing_row(steps, (kernel_s, kernel_min), (case_s, case_min), samples),
             }
         )
     return rows
 
 
-def main(argv=None) -> int:
-    """Measure and write ``kernel_speed_<label>.json``; returns the exit status."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def timing_row(steps: int, kernel: tuple, case: tuple, samples: np.ndarray) -> dict:
+    """A row's figures: steps, the kernel's (median, min) per step, the case's (median,
+    min) and checksums of the stored tip samples (columns 0, 1 of ``samples``)."""
+    return {
+        "steps": int(steps),
+        "kernel_seconds": kernel[0],
+        "kernel_step_ns": 1e9 * kernel[0] / steps,
+        "kernel_min_step_ns": 1e9 * kernel[1] / steps,
+        "case_seconds": case[0],
+        "case_min_seconds": case[1],
+        "tip_v_checksum": float(np.abs(samples[:, 0]).sum()),
+        "tip_w_checksum": float(np.abs(samples[:, 1]).sum()),
+    }
+
+
+def run(argv, description: str, prefix: str, measure, name) -> int:
+    """The command line of a before/after timing script: measure (``measure(quick)``, a
+    list of rows with ``timing_row``'s figures), write ``<prefix>_<label>.json`` and print
+    a line per row, headed by ``name(row)``."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--label", default="now", help="suffix of the output file")
     parser.add_argument("--quick", action="store_true", help="short interval, few repeats")
     parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
@@ -96,16 +106,22 @@ def main(argv=None) -> int:
     for r in rows:
         r["idle_fraction_before"] = idle
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"kernel_speed_{args.label}.json"
+    path = args.out / f"{prefix}_{args.label}.json"
     path.write_text(json.dumps(rows, indent=2))
     for r in rows:
         print(
-            f"{r['case']:10s} dt={r['dt']:<6g} steps={r['steps']:6d} "
-            f"kernel {r['kernel_step_ns']:7.1f} ns/step (min {r['kernel_min_step_ns']:7.1f})  "
-            f"case {1e3 * r['case_seconds']:7.3f} ms (min {1e3 * r['case_min_seconds']:7.3f})"
+            f"{name(r)} steps={r['steps']:6d} kernel {r['kernel_step_ns']:7.1f} ns/step "
+            f"(min {r['kernel_min_step_ns']:7.1f})  case {1e3 * r['case_seconds']:7.3f} ms "
+            f"(min {1e3 * r['case_min_seconds']:7.3f})"
         )
     print(f"wrote {path}")
     return 0
+
+
+def main(argv=None) -> int:
+    """Measure and write ``kernel_speed_<label>.json``; returns the exit status."""
+    name = lambda r: f"{r['case']:10s} dt={r['dt']:<6g}"  # noqa: E731
+    return run(argv, __doc__.split("\n\n")[0], "kernel_speed", measure, name)
 
 
 if __name__ == "__main__":
