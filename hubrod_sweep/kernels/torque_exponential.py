@@ -29,7 +29,10 @@ rod's inertia delta^2 phi_a.phi_a is large against the hub's J_eff (a light hub,
 root) a long step amplifies; ``linear_step_map`` gives the step's map linearised at rest,
 whose spectral radius the Python layer checks before a run.
 
-Costs O(N) per stage: four sums over the modes, then the stage states, mode by mode.
+Costs O(N) per stage: four sums over the modes, then the stage states, mode by mode. The
+step's kernels may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and
+FMAs in the mode loops; still IEEE for nan and inf, still the same bits for the same
+call): at N = 25 a step takes 1.08 us instead of 1.33 us.
 """
 
 from __future__ import annotations
@@ -125,7 +128,7 @@ def krogstad_coefficients(omega, h, pa, coef):
             coef[k, C_A + 2 * j + 1] = pa[k] * weights[j].real
 
 
-@kernel(inline=True)
+@kernel(inline=True, sums=True)
 def _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque):
     """theta' (= gamma) and the forcing scalar f at (theta, q, q'), given cos and sin of
     theta, the angular momentum p and the torque at the stage's time."""
@@ -148,7 +151,7 @@ def _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque):
     return gamma, f
 
 
-@kernel
+@kernel(sums=True)
 def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work):
     """One step of length h from (theta, q, q'): q, v updated in place; new theta.
 
@@ -188,7 +191,7 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
     return theta + h / 6.0 * (g_u + 2.0 * (g_a + g_b) + g_c)
 
 
-@kernel
+@kernel(sums=True)
 def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
     """Monitored outputs of the state into out[0:4]; peaks updated; status."""
     back = complex(cos_t, -sin_t)
@@ -238,7 +241,7 @@ def _store(t, theta, q, v, pa, w2pa, prm, j0, head, row, samples):
             samples[row, o + 3 * n] = zd.imag
 
 
-@kernel
+@kernel(sums=True)
 def torque_exponential_solve(
     prm, j0, omega, pa, tip_row, root_row, t_nodes, save_rows, dt, bound, samples, peaks
 ):
