@@ -19,9 +19,9 @@ functions of i omega_k h and i omega_k h / 2, ``krogstad_coefficients``); theta 
 same stages, which for its zero linear part are classical RK4's. The stages' cos and sin
 of theta and of the torque's phase are those of the step's start turned by the stage's
 angle (``rotation.turned``, ``profiles.torque_drive_stages``): libm calls were most of a
-step's fixed cost (N = 4: 525 -> 436 ns a step). No step limit comes from
-the highest mode, and the forcing is small (no omega^2 in it), so errors in the stage values
-of gamma, gamma' reach a fast mode divided by omega_k^2.
+step's fixed cost. No step limit comes from the highest mode, and the forcing is small (no
+omega^2 in it), so errors in the stage values of gamma, gamma' reach a fast mode divided by
+omega_k^2.
 
 What does limit the step is the hub-rod coupling, which the stages treat explicitly:
 gamma' depends on the rod through omega^2-weighted sums and the rod on gamma'. Where the
@@ -32,7 +32,8 @@ whose spectral radius the Python layer checks before a run.
 Costs O(N) per stage: four sums over the modes, then the stage states, mode by mode. The
 step's kernels may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and
 FMAs in the mode loops; still IEEE for nan and inf, still the same bits for the same
-call): at N = 25 a step takes 1.08 us instead of 1.33 us.
+call). Both together: N = 4 520 -> 438 ns a step, N = 25 1388 -> 1063 ns
+(``benchmarks/exponential_step.py``).
 """
 
 from __future__ import annotations
