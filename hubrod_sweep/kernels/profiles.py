@@ -64,7 +64,13 @@ def torque_drive(t, E0, T):
     if t <= 0.0 or t >= T:
         return 0.0, 0.0
     angle = TWO_PI * t / T
-    return E0 * T / TWO_PI * (1.0 - math.cos(angle)), E0 * math.sin(angle)
+    return _drive(math.cos(angle), math.sin(angle), E0, T)
+
+
+@kernel(inline=True)
+def _drive(cos_phase, sin_phase, E0, T):
+    """(p, E) within the pulse from cos and sin of its phase 2 pi t / T."""
+    return E0 * T / TWO_PI * (1.0 - cos_phase), E0 * sin_phase
 
 
 @kernel
@@ -86,8 +92,6 @@ def torque_drive_stages(t, h, E0, T, cos_half, sin_half, out):
             c, s = c * cos_half - s * sin_half, s * cos_half + c * sin_half
         ti = t + 0.5 * h * i
         if ti <= 0.0 or ti >= T:
-            out[i, 0] = 0.0
-            out[i, 1] = 0.0
+            out[i, 0], out[i, 1] = 0.0, 0.0
         else:
-            out[i, 0] = E0 * T / TWO_PI * (1.0 - c)
-            out[i, 1] = E0 * s
+            out[i, 0], out[i, 1] = _drive(c, s, E0, T)
