@@ -103,7 +103,7 @@ def krogstad_coefficients(omega, h, pa, coef):
     ----------
     omega, pa : ndarray, shape (N,)
     h : float
-    coef : ndarray, shape (N, N_COEF)
+    coef : ndarray, shape (N_COEF, N)
     """
     for k in range(omega.shape[0]):
         w = omega[k]
@@ -112,9 +112,9 @@ def krogstad_coefficients(omega, h, pa, coef):
         a1, a2, _ = _phi_functions(zh)
         b1, b2, b3 = _phi_functions(zf)
         for col, angle in ((C_HALF, 0.5 * w * h), (C_FULL, w * h)):
-            coef[k, col] = math.cos(angle)
-            coef[k, col + 1] = math.sin(angle) / w
-            coef[k, col + 2] = -w * math.sin(angle)
+            coef[col, k] = math.cos(angle)
+            coef[col + 1, k] = math.sin(angle) / w
+            coef[col + 2, k] = -w * math.sin(angle)
         weights = (
             0.5 * h * a1,  # stage a: (h/2) phi_1(hL/2)
             h * a2,  # stage b: h phi_2(hL/2) (N_a - N_u)
@@ -125,88 +125,131 @@ def krogstad_coefficients(omega, h, pa, coef):
             h * (4.0 * b3 - b2),  # N_c
         )
         for j in range(7):
-            coef[k, C_A + 2 * j] = pa[k] * weights[j].imag / w
-            coef[k, C_A + 2 * j + 1] = pa[k] * weights[j].real
+            coef[C_A + 2 * j, k] = pa[k] * weights[j].imag / w
+            coef[C_A + 2 * j + 1, k] = pa[k] * weights[j].real
 
 
 @kernel(inline=True, sums=True)
-def _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque):
-    """theta' (= gamma) and the forcing scalar f at (theta, q, q'), given cos and sin of
-    theta, the angular momentum p and the torque at the stage's time."""
+def _rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque):
+    """theta' (= gamma) and the forcing scalar f = fr + i fi at (theta, q, q'), given cos
+    and sin of theta, the angular momentum p and the torque at the stage's time; q = qr +
+    i qi, q' = vr + i vi."""
     delta = prm[P_DELTA]
-    cq = 0.0 + 0.0j  # phi_a.q
-    cv = 0.0 + 0.0j  # phi_a.q'
+    cqr = cqi = 0.0  # phi_a.q
+    cvr = cvi = 0.0  # phi_a.q'
     qv = 0.0  # Im(q^H q')
-    kq = 0.0 + 0.0j  # sum phi_a,k omega_k^2 q_k
-    for k in range(q.shape[0]):
-        qk = q[k]
-        vk = v[k]
-        cq += pa[k] * qk
-        cv += pa[k] * vk
-        qv += qk.real * vk.imag - qk.imag * vk.real
-        kq += w2pa[k] * qk
-    back = complex(cos_t, -sin_t)  # e^{-i theta}
-    gamma = (p - qv - delta * (back * cv).imag) / (j0 + delta * (back * cq).real)
-    gamma_dot = (torque + delta * (back * kq).imag) / prm[P_JEFF]
-    f = delta * complex(gamma * gamma, -gamma_dot) * complex(cos_t, sin_t)
-    return gamma, f
+    kqr = kqi = 0.0  # sum phi_a,k omega_k^2 q_k
+    for k in range(qr.shape[0]):
+        cqr += pa[k] * qr[k]
+        cqi += pa[k] * qi[k]
+        cvr += pa[k] * vr[k]
+        cvi += pa[k] * vi[k]
+        qv += qr[k] * vi[k] - qi[k] * vr[k]
+        kqr += w2pa[k] * qr[k]
+        kqi += w2pa[k] * qi[k]
+    # Im e^{-i theta} phi_a.q', Re e^{-i theta} phi_a.q, Im e^{-i theta} (the omega^2 sum)
+    back_cv = cos_t * cvi - sin_t * cvr
+    back_cq = cos_t * cqr + sin_t * cqi
+    back_kq = cos_t * kqi - sin_t * kqr
+    gamma = (p - qv - delta * back_cv) / (j0 + delta * back_cq)
+    gamma_dot = (torque + delta * back_kq) / prm[P_JEFF]
+    g2 = gamma * gamma  # f = delta (gamma^2 - i gamma') e^{i theta}
+    fr = delta * (g2 * cos_t + gamma_dot * sin_t)
+    fi = delta * (g2 * sin_t - gamma_dot * cos_t)
+    return gamma, fr, fi
+
+
+@kernel(inline=True)
+def _free(coef, col, k, qr, qi, vr, vi):
+    """Mode k's state propagated freely over the step of ``coef``'s columns from ``col``
+    (C_HALF or C_FULL): the free oscillator's (qr, qi, vr, vi)."""
+    c, s, ms = coef[col, k], coef[col + 1, k], coef[col + 2, k]
+    return (
+        c * qr[k] + s * vr[k],
+        c * qi[k] + s * vi[k],
+        ms * qr[k] + c * vr[k],
+        ms * qi[k] + c * vi[k],
+    )
 
 
 @kernel(sums=True)
 def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work):
     """One step of length h from (theta, q, q'): q, v updated in place; new theta.
 
-    ``cos_t``, ``sin_t``: of theta. ``drive``: shape (3, 2), the angular momentum and the
-    torque at the stage times t, t + h/2, t + h. ``work``: complex, shape (6, N), the stage
-    states (q_a, v_a, q_b, v_b, q_c, v_c).
+    ``q``, ``v``: shape (2, N), the real and imaginary parts of q and q' as rows (the mode
+    loops then run over contiguous reals, no complex products with a zero part).
+    ``coef``: shape (N_COEF, N) (``krogstad_coefficients``). ``cos_t``, ``sin_t``: of
+    theta. ``drive``: shape (3, 2), the angular momentum and the torque at the stage times
+    t, t + h/2, t + h. ``work``: shape (12, N), the stage states q_a, v_a, q_b, v_b, q_c,
+    v_c, each as a real and an imaginary row.
     """
-    n = q.shape[0]
-    g_u, f_u = _rates(cos_t, sin_t, q, v, pa, w2pa, prm, j0, drive[0, 0], drive[0, 1])
+    n = q.shape[1]
+    qr, qi, vr, vi = q[0], q[1], v[0], v[1]
+    p, torque = drive[0, 0], drive[0, 1]
+    g_u, fur, fui = _rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque)
     for k in range(n):  # stage a
-        qh = coef[k, C_HALF] * q[k] + coef[k, C_HALF + 1] * v[k]
-        vh = coef[k, C_HALF + 2] * q[k] + coef[k, C_HALF] * v[k]
-        work[0, k] = qh + coef[k, C_A] * f_u
-        work[1, k] = vh + coef[k, C_A + 1] * f_u
+        hr, hi, hvr, hvi = _free(coef, C_HALF, k, qr, qi, vr, vi)
+        wq, wv = coef[C_A, k], coef[C_A + 1, k]
+        work[0, k] = hr + wq * fur
+        work[1, k] = hi + wq * fui
+        work[2, k] = hvr + wv * fur
+        work[3, k] = hvi + wv * fui
     cos_a, sin_a = turned(theta, cos_t, sin_t, 0.5 * h * g_u)
-    g_a, f_a = _rates(cos_a, sin_a, work[0], work[1], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1])
-    d = f_a - f_u
+    p, torque = drive[1, 0], drive[1, 1]
+    g_a, far, fai = _rates(
+        cos_a, sin_a, work[0], work[1], work[2], work[3], pa, w2pa, prm, j0, p, torque
+    )
+    dr, di = far - fur, fai - fui
     for k in range(n):  # stage b
-        work[2, k] = work[0, k] + coef[k, C_B] * d
-        work[3, k] = work[1, k] + coef[k, C_B + 1] * d
+        wq, wv = coef[C_B, k], coef[C_B + 1, k]
+        work[4, k] = work[0, k] + wq * dr
+        work[5, k] = work[1, k] + wq * di
+        work[6, k] = work[2, k] + wv * dr
+        work[7, k] = work[3, k] + wv * di
     cos_b, sin_b = turned(theta, cos_t, sin_t, 0.5 * h * g_a)
-    g_b, f_b = _rates(cos_b, sin_b, work[2], work[3], pa, w2pa, prm, j0, drive[1, 0], drive[1, 1])
-    d = f_b - f_u
+    g_b, fbr, fbi = _rates(
+        cos_b, sin_b, work[4], work[5], work[6], work[7], pa, w2pa, prm, j0, p, torque
+    )
+    dr, di = fbr - fur, fbi - fui
     for k in range(n):  # stage c
-        q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
-        v1 = coef[k, C_FULL + 2] * q[k] + coef[k, C_FULL] * v[k]
-        work[4, k] = q1 + coef[k, C_C1] * f_u + coef[k, C_C2] * d
-        work[5, k] = v1 + coef[k, C_C1 + 1] * f_u + coef[k, C_C2 + 1] * d
+        hr, hi, hvr, hvi = _free(coef, C_FULL, k, qr, qi, vr, vi)
+        uq, uv = coef[C_C1, k], coef[C_C1 + 1, k]
+        wq, wv = coef[C_C2, k], coef[C_C2 + 1, k]
+        work[8, k] = hr + uq * fur + wq * dr
+        work[9, k] = hi + uq * fui + wq * di
+        work[10, k] = hvr + uv * fur + wv * dr
+        work[11, k] = hvi + uv * fui + wv * di
     cos_c, sin_c = turned(theta, cos_t, sin_t, h * g_b)
-    g_c, f_c = _rates(cos_c, sin_c, work[4], work[5], pa, w2pa, prm, j0, drive[2, 0], drive[2, 1])
-    f_ab = f_a + f_b
+    p, torque = drive[2, 0], drive[2, 1]
+    g_c, fcr, fci = _rates(
+        cos_c, sin_c, work[8], work[9], work[10], work[11], pa, w2pa, prm, j0, p, torque
+    )
+    abr, abi = far + fbr, fai + fbi
     for k in range(n):  # the update
-        q1 = coef[k, C_FULL] * q[k] + coef[k, C_FULL + 1] * v[k]
-        v1 = coef[k, C_FULL + 2] * q[k] + coef[k, C_FULL] * v[k]
-        q[k] = q1 + coef[k, C_FU] * f_u + coef[k, C_FAB] * f_ab + coef[k, C_FC] * f_c
-        v[k] = v1 + coef[k, C_FU + 1] * f_u + coef[k, C_FAB + 1] * f_ab + coef[k, C_FC + 1] * f_c
+        hr, hi, hvr, hvi = _free(coef, C_FULL, k, qr, qi, vr, vi)
+        uq, abq, cq = coef[C_FU, k], coef[C_FAB, k], coef[C_FC, k]
+        uv, abv, cv = coef[C_FU + 1, k], coef[C_FAB + 1, k], coef[C_FC + 1, k]
+        qr[k] = hr + uq * fur + abq * abr + cq * fcr
+        qi[k] = hi + uq * fui + abq * abi + cq * fci
+        vr[k] = hvr + uv * fur + abv * abr + cv * fcr
+        vi[k] = hvi + uv * fui + abv * abi + cv * fci
     return theta + h / 6.0 * (g_u + 2.0 * (g_a + g_b) + g_c)
 
 
 @kernel(sums=True)
 def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
-    """Monitored outputs of the state into out[0:4]; peaks updated; status."""
-    back = complex(cos_t, -sin_t)
-    tip = 0.0 + 0.0j
-    root = 0.0 + 0.0j
-    for k in range(q.shape[0]):
-        tip += tip_row[k] * q[k]
-        root += root_row[k] * q[k]
-    tip *= back
-    root *= back
-    out[0] = tip.real
-    out[1] = tip.imag
-    out[2] = root.real
-    out[3] = root.imag
+    """Monitored outputs of the state (q: shape (2, N), as ``krogstad_step``'s) into
+    out[0:4]; peaks updated; status."""
+    tr = ti = rr = ri = 0.0
+    for k in range(q.shape[1]):
+        tr += tip_row[k] * q[0, k]
+        ti += tip_row[k] * q[1, k]
+        rr += root_row[k] * q[0, k]
+        ri += root_row[k] * q[1, k]
+    out[0] = tr * cos_t + ti * sin_t  # (times e^{-i theta})
+    out[1] = ti * cos_t - tr * sin_t
+    out[2] = rr * cos_t + ri * sin_t
+    out[3] = ri * cos_t - rr * sin_t
     for r in range(4):
         a = abs(out[r])
         if not a <= LARGEST_FLOAT:
@@ -219,27 +262,26 @@ def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
 
 
 @kernel
-def _store(t, theta, q, v, pa, w2pa, prm, j0, head, row, samples):
+def _store(theta, c, s, q, v, pa, w2pa, prm, j0, p, torque, head, row, samples):
     """Sample row ``row``: the monitored outputs (``head``), theta, gamma, and the state if
     ``samples`` has room for it (x + i s = e^{-i theta} q, x' + i s' = e^{-i theta} (q' -
-    i gamma q))."""
-    p, torque = torque_drive(t, prm[P_AMP], prm[P_T])
-    gamma, _ = _rates(math.cos(theta), math.sin(theta), q, v, pa, w2pa, prm, j0, p, torque)
+    i gamma q)); c, s: cos and sin of theta; p, torque: the drive at the sample's time; q,
+    v: shape (2, N), as ``krogstad_step``'s."""
+    gamma, _, _ = _rates(c, s, q[0], q[1], v[0], v[1], pa, w2pa, prm, j0, p, torque)
     for r in range(4):
         samples[row, r] = head[r]
     samples[row, 4] = theta
     samples[row, 5] = gamma
-    n = q.shape[0]
+    n = q.shape[1]
     if samples.shape[1] >= N_SAMPLE_HEAD + 4 * n:
-        back = complex(math.cos(theta), -math.sin(theta))
         for k in range(n):
-            z = back * q[k]
-            zd = back * (v[k] - 1j * gamma * q[k])
+            qr, qi = q[0, k], q[1, k]
+            dr, di = v[0, k] + gamma * qi, v[1, k] - gamma * qr  # q' - i gamma q
             o = N_SAMPLE_HEAD + k
-            samples[row, o] = z.real
-            samples[row, o + n] = z.imag
-            samples[row, o + 2 * n] = zd.real
-            samples[row, o + 3 * n] = zd.imag
+            samples[row, o] = qr * c + qi * s
+            samples[row, o + n] = qi * c - qr * s
+            samples[row, o + 2 * n] = dr * c + di * s
+            samples[row, o + 3 * n] = di * c - dr * s
 
 
 @kernel(sums=True)
@@ -277,20 +319,21 @@ def torque_exponential_solve(
     status : int
     """
     n = omega.shape[0]
-    q = np.zeros(n, dtype=np.complex128)
-    v = np.zeros(n, dtype=np.complex128)
+    q = np.zeros((2, n))  # (real and imaginary rows: ``krogstad_step``)
+    v = np.zeros((2, n))
     w2pa = np.empty(n)
     for k in range(n):
         w2pa[k] = omega[k] * omega[k] * pa[k]
-    work = np.empty((6, n), dtype=np.complex128)
-    coef = np.empty((n, N_COEF))
+    work = np.empty((12, n))
+    coef = np.empty((N_COEF, n))
     head = np.zeros(4)
     peaks[:] = 0.0
     theta = 0.0
     cos_t, sin_t = 1.0, 0.0
     drive = np.empty((3, 2))
     if save_rows[0] >= 0:
-        _store(t_nodes[0], theta, q, v, pa, w2pa, prm, j0, head, save_rows[0], samples)
+        p, torque = torque_drive(t_nodes[0], prm[P_AMP], prm[P_T])
+        _store(theta, cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque, head, save_rows[0], samples)
     h_coef = -1.0  # the step the coefficients were made for
     cos_half, sin_half = 1.0, 0.0
     for node in range(t_nodes.shape[0] - 1):
@@ -313,9 +356,10 @@ def torque_exponential_solve(
             status = _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, head)
             if status != OK:
                 return status
-        if save_rows[node + 1] >= 0:
-            t1 = t_nodes[node + 1]
-            _store(t1, theta, q, v, pa, w2pa, prm, j0, head, save_rows[node + 1], samples)
+        row = save_rows[node + 1]
+        if row >= 0:  # (the drive at the node: the last step's end, drive[2])
+            p, torque = drive[2, 0], drive[2, 1]
+            _store(theta, cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque, head, row, samples)
     return OK
 
 
@@ -335,20 +379,20 @@ def linear_step_map(h, omega, pa, prm, j0, eps):
     rest = prm.copy()
     rest[P_AMP] = 0.0
     w2pa = omega * omega * pa
-    coef = np.empty((n, N_COEF))
+    coef = np.empty((N_COEF, n))
     krogstad_coefficients(omega, h, pa, coef)
-    work = np.empty((6, n), dtype=np.complex128)
+    work = np.empty((12, n))
     drive = np.zeros((3, 2))  # no torque, no momentum
     out = np.empty((2 * n, 2 * n))
     for j in range(2 * n):
-        q = np.zeros(n, dtype=np.complex128)
-        v = np.zeros(n, dtype=np.complex128)
+        q = np.zeros((2, n))  # (real and imaginary rows)
+        v = np.zeros((2, n))
         if j < n:
-            q[j] = 1j * eps
+            q[1, j] = eps
         else:
-            v[j - n] = 1j * eps
+            v[1, j - n] = eps
         krogstad_step(h, 0.0, 1.0, 0.0, q, v, coef, pa, w2pa, rest, j0, drive, work)
         for k in range(n):
-            out[k, j] = q[k].imag / eps
-            out[n + k, j] = v[k].imag / eps
+            out[k, j] = q[1, k] / eps
+            out[n + k, j] = v[1, k] / eps
     return out
