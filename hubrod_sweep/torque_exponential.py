@@ -24,6 +24,7 @@ from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
 from hubrod_sweep.kernels.torque_exponential import (
+    ANCHOR_EVERY,
     N_SAMPLE_HEAD,
     linear_step_map,
     torque_exponential_solve,
@@ -200,7 +201,9 @@ def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=N
     return grid
 
 
-def solve(prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD):
+def solve(
+    prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD, anchor_every: int = ANCHOR_EVERY
+):
     """Run the kernel on a checked grid (``checked_grid``).
 
     Returns
@@ -214,7 +217,7 @@ def solve(prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD):
     peaks = np.zeros(len(scenes.MONITORED))
     status = torque_exponential_solve(
         prep.prm, prep.j0, prep.omega, prep.pa, prep.tip_row, prep.root_row, grid.nodes,
-        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks,
+        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks, anchor_every,
     )  # fmt: skip
     return samples, peaks, int(status)
 

@@ -109,7 +109,7 @@ def _bare_run(case, dt):
     status = torque_exponential_solve(
         prm, eta + case["delta"] ** 2 * m.m_t, np.sqrt(w2), pa, m.tip @ phi,
         m.root_moment @ phi, grid.nodes, grid.save_rows, dt, scenes.DIVERGENCE_BOUND,
-        samples, peaks,
+        samples, peaks, torque_exponential.ANCHOR_EVERY,
     )  # fmt: skip
     return int(status), peaks[0]
 

@@ -73,20 +73,29 @@ def _drive(cos_phase, sin_phase, E0, T):
     return E0 * T / TWO_PI * (1.0 - cos_phase), E0 * sin_phase
 
 
+@kernel(inline=True)
+def pulse_phase(t, T):
+    """cos and sin of the torque pulse's phase 2 pi t / T (libm)."""
+    angle = TWO_PI * t / T
+    return math.cos(angle), math.sin(angle)
+
+
 @kernel
-def torque_drive_stages(t, h, E0, T, cos_half, sin_half, out):
+def torque_drive_stages(t, h, E0, T, cos_half, sin_half, c, s, out):
     """``torque_drive`` at t, t + h/2 and t + h into the rows of ``out`` (shape (3, 2)).
 
-    One cos and one sin of the pulse's phase at t; those at t + h/2 and t + h by turning
-    it twice by the half step's phase pi h / T, whose cos and sin (``cos_half``,
-    ``sin_half``) the caller makes once per step size: the same values to round-off, a
-    third of the libm calls.
+    ``c``, ``s``: cos and sin of the pulse's phase at t (``pulse_phase``, or those this
+    returned for the step before); those at t + h/2 and t + h by turning it twice by the
+    half step's phase pi h / T, whose cos and sin (``cos_half``, ``sin_half``) the caller
+    makes once per step size: the same values to round-off, no libm call.
+
+    Returns
+    -------
+    (c, s) : cos and sin of the phase at t + h (unchanged after the pulse)
     """
     if t >= T:  # (after the pulse: no torque, no momentum)
         out[:, :] = 0.0
-        return
-    phase = TWO_PI * t / T
-    c, s = math.cos(phase), math.sin(phase)
+        return c, s
     for i in range(3):
         if i > 0:
             c, s = c * cos_half - s * sin_half, s * cos_half + c * sin_half
@@ -95,3 +104,4 @@ def torque_drive_stages(t, h, E0, T, cos_half, sin_half, out):
             out[i, 0], out[i, 1] = 0.0, 0.0
         else:
             out[i, 0], out[i, 1] = _drive(c, s, E0, T)
+    return c, s

@@ -18,10 +18,11 @@ forcing with Krogstad's fourth-order exponential Runge-Kutta scheme (the phi_1..
 functions of i omega_k h and i omega_k h / 2, ``krogstad_coefficients``); theta takes the
 same stages, which for its zero linear part are classical RK4's. The stages' cos and sin
 of theta and of the torque's phase are those of the step's start turned by the stage's
-angle (``rotation.turned``, ``profiles.torque_drive_stages``): libm calls were most of a
-step's fixed cost. No step limit comes from the highest mode, and the forcing is small (no
-omega^2 in it), so errors in the stage values of gamma, gamma' reach a fast mode divided by
-omega_k^2.
+angle (``rotation.turned``, ``profiles.torque_drive_stages``), and those of the next
+step's start are turned from this one's, made anew by libm every ANCHOR_EVERY steps:
+libm calls were most of a step's fixed cost. No step limit comes from the highest mode,
+and the forcing is small (no omega^2 in it), so errors in the stage values of gamma,
+gamma' reach a fast mode divided by omega_k^2.
 
 What does limit the step is the hub-rod coupling, which the stages treat explicitly:
 gamma' depends on the rod through omega^2-weighted sums and the rod on gamma'. Where the
@@ -30,10 +31,11 @@ root) a long step amplifies; ``linear_step_map`` gives the step's map linearised
 whose spectral radius the Python layer checks before a run.
 
 Costs O(N) per stage: four sums over the modes, then the stage states, mode by mode. The
-step's kernels may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and
-FMAs in the mode loops; still IEEE for nan and inf, still the same bits for the same
-call). Both together: N = 4 520 -> 438 ns a step, N = 25 1388 -> 1063 ns
-(``benchmarks/exponential_step.py``).
+state is kept as rows of real and imaginary parts, and the coefficients as rows by kind
+(shape (N_COEF, N)), so that the mode loops run over contiguous reals; the step's kernels
+may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and FMAs; still IEEE
+for nan and inf, still the same bits for the same call). A step costs 258 ns at N = 4 and
+588 ns at N = 25 (520 ns and 1.39 us at session 10's start; ``benchmarks/exponential_step.py``).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ import numpy as np
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.output import LARGEST_FLOAT, substeps
-from hubrod_sweep.kernels.profiles import torque_drive, torque_drive_stages
+from hubrod_sweep.kernels.profiles import pulse_phase, torque_drive, torque_drive_stages
 from hubrod_sweep.kernels.rotation import turned
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
@@ -63,6 +65,10 @@ N_COEF = 20
 # Columns of a sample row: the monitored outputs, theta, gamma, then (with the state) the
 # rotating-frame modal coordinates x, s (c = phi x, e = phi s) and their rates.
 N_SAMPLE_HEAD = 6
+# cos and sin of theta and of the pulse's phase are turned from one step to the next and
+# made anew by libm every ANCHOR_EVERY steps: each turn adds a few ulp of error, which
+# the anchor keeps from building up over a long run (4 libm calls were 60 ns of a step).
+ANCHOR_EVERY = 16
 # Steps within this relative difference share one set of coefficients: sample spacings
 # differ by round-off, and coefficients made for h + 1e-16 h change the step by as little.
 H_REUSE = 1e-12
@@ -286,8 +292,9 @@ def _store(theta, c, s, q, v, pa, w2pa, prm, j0, p, torque, head, row, samples):
 
 @kernel(sums=True)
 def torque_exponential_solve(
-    prm, j0, omega, pa, tip_row, root_row, t_nodes, save_rows, dt, bound, samples, peaks
-):
+    prm, j0, omega, pa, tip_row, root_row, t_nodes, save_rows, dt, bound, samples, peaks,
+    anchor_every,
+):  # fmt: skip
     """The torque scene from rest by Krogstad steps (module docstring).
 
     Parameters
@@ -313,6 +320,10 @@ def torque_exponential_solve(
         rotating-frame modal state x, s, x', s' if there is room).
     peaks : ndarray, shape (4,)
         Largest |monitored output| over the steps, filled.
+    anchor_every : int
+        cos and sin of theta and of the pulse's phase are turned from one step to the next
+        (``rotation.turned``, ``profiles.torque_drive_stages``) and made anew by libm
+        every this many steps (ANCHOR_EVERY; 1: at every step).
 
     Returns
     -------
@@ -336,6 +347,8 @@ def torque_exponential_solve(
         _store(theta, cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque, head, save_rows[0], samples)
     h_coef = -1.0  # the step the coefficients were made for
     cos_half, sin_half = 1.0, 0.0
+    cos_p, sin_p = 1.0, 0.0  # of the pulse's phase at the step's start
+    count = 0  # steps made
     for node in range(t_nodes.shape[0] - 1):
         t0 = t_nodes[node]
         span = t_nodes[node + 1] - t0
@@ -347,12 +360,19 @@ def torque_exponential_solve(
             half = math.pi * h / prm[P_T]  # (the torque pulse's phase over h / 2)
             cos_half, sin_half = math.cos(half), math.sin(half)
         for j in range(nsub):
-            torque_drive_stages(t0 + j * h, h, prm[P_AMP], prm[P_T], cos_half, sin_half, drive)
+            t = t0 + j * h
+            if count % anchor_every == 0:  # (cos and sin anew from libm: no drift)
+                cos_t, sin_t = math.cos(theta), math.sin(theta)
+                cos_p, sin_p = pulse_phase(t, prm[P_T])
+            count += 1
+            cos_p, sin_p = torque_drive_stages(
+                t, h, prm[P_AMP], prm[P_T], cos_half, sin_half, cos_p, sin_p, drive
+            )
+            start = theta
             theta = krogstad_step(
                 h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work
             )
-            cos_t = math.cos(theta)
-            sin_t = math.sin(theta)
+            cos_t, sin_t = turned(start, cos_t, sin_t, theta - start)
             status = _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, head)
             if status != OK:
                 return status

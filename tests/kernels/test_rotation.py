@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hubrod_sweep.kernels import rotation
-from hubrod_sweep.kernels.profiles import torque_drive, torque_drive_stages
+from hubrod_sweep.kernels.profiles import pulse_phase, torque_drive, torque_drive_stages
 
 
 @pytest.mark.parametrize(
@@ -38,8 +38,44 @@ def test_torque_drive_stages_are_torque_drive_at_the_three_stage_times():
     for t, h in [(0.0, 0.05), (3.3, 0.05), (12.5, 0.25), (24.95, 0.05), (24.9, 0.2),
                  (30.0, 0.05), (1.0, 6.0)]:  # fmt: skip
         half = math.pi * h / pulse
-        torque_drive_stages(t, h, e0, pulse, math.cos(half), math.sin(half), out)
+        c, s = pulse_phase(t, pulse)
+        c1, s1 = torque_drive_stages(t, h, e0, pulse, math.cos(half), math.sin(half), c, s, out)
         for i, ti in enumerate((t, t + 0.5 * h, t + h)):
             p, e = torque_drive(ti, e0, pulse)
             assert abs(out[i, 0] - p) <= 1e-14 * scale, (t, h, i)
             assert abs(out[i, 1] - e) <= 1e-14 * e0, (t, h, i)
+        if t < pulse:  # the phase at t + h, for the next step
+            c_end, s_end = pulse_phase(t + h, pulse)
+            assert abs(c1 - c_end) <= 1e-15 and abs(s1 - s_end) <= 1e-15, (t, h)
+        else:
+            assert (c1, s1) == (c, s)
+
+
+def test_anchored_turns_do_not_drift_over_a_long_run():
+    """The step's cos and sin of theta and of the pulse's phase, turned from step to step
+    and made anew every ANCHOR_EVERY steps, give the same run as libm at every step
+    (anchor_every = 1) to round-off over 16000 steps, the hub turned by some 490 rad.
+
+    The run itself amplifies round-off to a few 1e-13 (anchored every 4, 16 or 64 steps:
+    3.3e-13, 3.3e-13, 1.7e-13 of the largest tip); never anchored it is 7.7e-13 off: no
+    drift seen here, and the anchor bounds it on longer runs. A turn off by 1e-15 a step
+    would show as 1.6e-11.
+    """
+    from hubrod_sweep import scenes, torque_exponential
+    from hubrod_sweep.kernels.torque_exponential import ANCHOR_EVERY
+
+    case = {
+        "alpha": 0.4, "beta": 0.75, "delta": 0.08, "eta_h": 1.0, "eta_1": 1e-5,
+        "E0": 0.02, "T": 400.0, "t_end": 800.0, "N": 4, "model": "galerkin",
+    }  # fmt: skip
+    prep = torque_exponential.prepare(case, scenes.build_model(case))
+    grid = torque_exponential.checked_grid(prep, case["t_end"], 0.05, 0.05)
+    runs = {
+        k: torque_exponential.solve(prep, grid, 0.05, anchor_every=k)[0]
+        for k in (1, ANCHOR_EVERY, 10**9)
+    }
+    assert runs[ANCHOR_EVERY][-1, 4] > 400.0  # (theta at the end)
+    tips = {k: run[:, :2] for k, run in runs.items()}
+    scale = np.abs(tips[1]).max()
+    assert np.abs(tips[ANCHOR_EVERY] - tips[1]).max() / scale < 1e-12
+    assert np.abs(tips[10**9] - tips[1]).max() / scale < 1e-11
