@@ -206,6 +206,9 @@ def solve(
 ):
     """Run the kernel on a checked grid (``checked_grid``).
 
+    ``anchor_every``: how often the kernel makes cos and sin of theta and of the pulse's
+    phase anew by libm (``kernels.torque_exponential.ANCHOR_EVERY``; 1: at every step).
+
     Returns
     -------
     samples : ndarray, shape (n_save, width)
