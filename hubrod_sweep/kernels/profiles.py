@@ -50,6 +50,13 @@ def speed_samples(tau, gamma0, T, gamma, gamma_dot):
         gamma[i], gamma_dot[i] = speed_profile(tau[i], gamma0, T)
 
 
+@kernel(inline=True)
+def pulse_phase(t, T):
+    """cos and sin of the torque pulse's phase 2 pi t / T (libm)."""
+    angle = TWO_PI * t / T
+    return math.cos(angle), math.sin(angle)
+
+
 @kernel
 def torque_drive(t, E0, T):
     """Angular momentum p(t) (the integral of E over [0, t]) and torque E(t) of eq. (28).
@@ -63,21 +70,14 @@ def torque_drive(t, E0, T):
     """
     if t <= 0.0 or t >= T:
         return 0.0, 0.0
-    angle = TWO_PI * t / T
-    return _drive(math.cos(angle), math.sin(angle), E0, T)
+    cos_phase, sin_phase = pulse_phase(t, T)
+    return _drive(cos_phase, sin_phase, E0, T)
 
 
 @kernel(inline=True)
 def _drive(cos_phase, sin_phase, E0, T):
     """(p, E) within the pulse from cos and sin of its phase 2 pi t / T."""
     return E0 * T / TWO_PI * (1.0 - cos_phase), E0 * sin_phase
-
-
-@kernel(inline=True)
-def pulse_phase(t, T):
-    """cos and sin of the torque pulse's phase 2 pi t / T (libm)."""
-    angle = TWO_PI * t / T
-    return math.cos(angle), math.sin(angle)
 
 
 @kernel
