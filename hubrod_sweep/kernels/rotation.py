@@ -1,10 +1,11 @@
 """cos and sin of an angle turned by a small step, from those of the angle: no libm call.
 
 The exponential method's step needs cos and sin of the hub angle at three stages and of
-the torque pulse's phase at three times; as libm calls they were some 60% of the step's
-fixed cost. Each is a small turn d of an angle whose cos and sin are known, so the
-angle-addition formula with the Taylor series of cos d and sin d (Horner in d^2) gives
-them to round-off.
+the torque pulse's phase at three times, and those of the next step's start; as libm
+calls they were most of the step's fixed cost. Each is a small turn d of an angle whose
+cos and sin are known, so the angle-addition formula with the Taylor series of cos d and
+sin d (Horner in d^2) gives them to round-off (the step's kernel makes them anew by libm
+every ``ANCHOR_EVERY`` steps, so that the round-off does not build up).
 """
 
 from __future__ import annotations

@@ -34,8 +34,8 @@ Costs O(N) per stage: four sums over the modes, then the stage states, mode by m
 state is kept as rows of real and imaginary parts, and the coefficients as rows by kind
 (shape (N_COEF, N)), so that the mode loops run over contiguous reals; the step's kernels
 may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and FMAs; still IEEE
-for nan and inf, still the same bits for the same call). A step costs 258 ns at N = 4 and
-588 ns at N = 25 (520 ns and 1.39 us at session 10's start; ``benchmarks/exponential_step.py``).
+for nan and inf, still the same bits for the same call). A step costs 259 ns at N = 4 and
+582 ns at N = 25 (520 ns and 1.39 us at session 10's start; ``benchmarks/exponential_step.py``).
 """
 
 from __future__ import annotations

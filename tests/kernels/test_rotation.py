@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from hubrod_sweep import scenes, torque_exponential
 from hubrod_sweep.kernels import rotation
 from hubrod_sweep.kernels.profiles import pulse_phase, torque_drive, torque_drive_stages
+from hubrod_sweep.kernels.torque_exponential import ANCHOR_EVERY
 
 
 @pytest.mark.parametrize(
@@ -61,9 +63,6 @@ def test_anchored_turns_do_not_drift_over_a_long_run():
     drift seen here, and the anchor bounds it on longer runs. A turn off by 1e-15 a step
     would show as 1.6e-11.
     """
-    from hubrod_sweep import scenes, torque_exponential
-    from hubrod_sweep.kernels.torque_exponential import ANCHOR_EVERY
-
     case = {
         "alpha": 0.4, "beta": 0.75, "delta": 0.08, "eta_h": 1.0, "eta_1": 1e-5,
         "E0": 0.02, "T": 400.0, "t_end": 800.0, "N": 4, "model": "galerkin",
