@@ -87,6 +87,20 @@ def test_tolerance_validation_quick_meets_every_tolerance(tmp_path):
     assert {r["scene"] for r in summary["rows"]} == {"prescribed", "torque"}
 
 
+def test_tolerance_floor_quick_splits_the_torque_case(tmp_path):
+    run_quick("tolerance_floor.py", tmp_path)
+    summary = json.loads((tmp_path / "tolerance_floor.json").read_text())
+    assert summary["quick"] is True and len(summary["rows"]) == 2  # 2 quick tolerances
+    for r in summary["rows"]:
+        assert sum(run["chosen"] for run in r["runs"]) == 1  # one chosen among its runs
+        assert all(t > 0 for t in r["seconds"].values())
+        # the split adds up: a floor leaves out time that the measured case spends
+        parts = r["seconds"]["other_kernels"] + r["seconds"]["chosen"]
+        assert r["python_measured_seconds"] == pytest.approx(r["seconds"]["tolerance"] - parts)
+        assert r["ratio_floor_python"] == pytest.approx(parts / r["seconds"]["best"])
+    assert (tmp_path / "tolerance_floor.md").read_text().startswith("| tol |")
+
+
 @pytest.mark.parametrize("script", ["rk4_roofline.py", "kernel_speed.py", "exponential_step.py"])
 def test_other_benchmarks_quick_write_json(tmp_path, script):
     run_quick(script, tmp_path)
