@@ -144,6 +144,15 @@ CSV_FIELDS = (
 )
 
 
+def case_inputs(name: str, quick: bool) -> tuple[str, dict]:
+    """The scene and full inputs of case ``name`` (its horizon cut to QUICK_T_END if quick)."""
+    scene, inputs = CASES[name]
+    inputs = {**inputs, **COMMON}
+    if quick:
+        inputs["t_end"] = min(inputs["t_end"], QUICK_T_END)
+    return scene, inputs
+
+
 def tip(out) -> np.ndarray:
     return np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
 
@@ -408,10 +417,7 @@ def main(argv=None) -> int:
     tols = QUICK_TOLERANCES if args.quick else TOLERANCES
     rows = []
     for name in args.cases or list(CASES):
-        scene, inputs = CASES[name]
-        inputs = {**inputs, **COMMON}
-        if args.quick:
-            inputs["t_end"] = min(inputs["t_end"], QUICK_T_END)
+        scene, inputs = case_inputs(name, args.quick)
         rows.extend(study(name, scene, inputs, tols, args.quick, args.wait_idle))
     write_outputs(args.out, rows, args.quick)
     print((args.out / "tolerance_cost.md").read_text())

@@ -58,14 +58,6 @@ QUICK_BEST = (4, 0.05)
 ITEMS = ("tolerance", "chosen", "best", "other_kernels", "chosen_kernel", "best_kernel")
 
 
-def case_inputs(quick: bool) -> dict:
-    _scene, inputs = tc.CASES[CASE]
-    inputs = {**inputs, **tc.COMMON}
-    if quick:
-        inputs["t_end"] = min(inputs["t_end"], tc.QUICK_T_END)
-    return inputs
-
-
 def best_pairs(cost: pathlib.Path) -> dict[float, tuple[int, float]]:
     """The best hand-picked (N, dt) of each tolerance, from tolerance_cost.json."""
     rows = json.loads(cost.read_text())["rows"]
@@ -172,7 +164,7 @@ def main(argv=None) -> int:
     )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    inputs = case_inputs(args.quick)
+    _scene, inputs = tc.case_inputs(CASE, args.quick)
     if args.best or args.quick:
         n, dt = (int(args.best[0]), float(args.best[1])) if args.best else QUICK_BEST
         tols = tc.QUICK_TOLERANCES if args.quick else tc.TOLERANCES
