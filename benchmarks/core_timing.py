@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from hubrod_sweep import scenes
+from hubrod_sweep.scenes import common as scenes
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "benchmarks" / "core_timing.json"
@@ -54,7 +54,7 @@ FIG08 = {
 COMPILE_SNIPPET = """
 import time
 t0 = time.perf_counter()
-from hubrod_sweep import scenes
+from hubrod_sweep.scenes import common as scenes
 inp = dict(alpha=0.1, beta=1.0, delta=0.1, gamma0=0.2, T=15.0, t_end=1.0, save_dt=0.05,
            dt=0.01, N=4, model="galerkin")
 for m in ("rk4", "newmark"):

@@ -23,7 +23,8 @@ import kernel_speed
 import tolerance_cost as tc
 from kernel_speed import timing_row, timings
 
-from hubrod_sweep import scenes, torque_exponential
+from hubrod_sweep.methods import exponential as torque_exponential
+from hubrod_sweep.scenes import common as scenes
 
 # Repeats per timing (each one run of the case).
 REPEATS = 51

@@ -29,9 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 TWO_PI = 2.0 * math.pi
 # Sample spacing of every case (the paper's figures).

@@ -33,10 +33,10 @@ import numba
 import numpy as np
 import precision_common as pc
 
-from hubrod_sweep import scenes
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.output import observe_support, row_support
 from hubrod_sweep.kernels.rk4 import forcing
+from hubrod_sweep.scenes import common as scenes
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"

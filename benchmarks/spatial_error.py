@@ -34,7 +34,7 @@ import sys
 import numpy as np
 import precision_common as pc
 
-from hubrod_sweep import scenes
+from hubrod_sweep.scenes import common as scenes
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"

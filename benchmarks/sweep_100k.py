@@ -224,7 +224,9 @@ def check_accuracy(output: Path, count: int) -> dict:
     import numpy as np
     import xarray as xr
 
-    from hubrod_sweep import api, fixed_axes, scenes
+    from hubrod_sweep import api
+    from hubrod_sweep.methods import modal as fixed_axes
+    from hubrod_sweep.scenes import common as scenes
 
     with xr.open_dataset(output) as ds:
         ds = ds.load()

@@ -71,7 +71,7 @@ class KernelClock:
     def __init__(self) -> None:
         from numba.core.registry import CPUDispatcher
 
-        from hubrod_sweep import scenes
+        from hubrod_sweep.scenes import common as scenes
 
         self.seconds = 0.0
         self.calls = 0
@@ -152,7 +152,8 @@ def one_run(cases: int, store: str, workers: int, mode: str) -> dict:
 
     ``mode`` is ``threads``, ``processes`` or ``auto`` (the engine's default choice).
     """
-    from hubrod_sweep import api, sweep
+    from hubrod_sweep import api
+    from hubrod_sweep.execute import cluster as sweep
 
     prepared = api.prepare(benchmark_study(cases, store))
     processes = {"threads": False, "processes": True, "auto": None}[mode]

@@ -5,7 +5,7 @@ Run on demand from the repository root:
     python benchmarks/tolerance_cost.py [--wait-idle 600]   (about fifteen minutes)
     python benchmarks/tolerance_cost.py --quick --out DIR   (seconds: short runs, small N)
 
-For three cases that ``hubrod_sweep.tolerance`` was not tuned on (it was tuned on the
+For three cases that ``hubrod_sweep.tolerance.controller`` was not tuned on (it was tuned on the
 paper's Fig. 5 and Fig. 8 cases and on random validation sets) and the tolerances 1e-4 and
 1e-6:
 
@@ -66,7 +66,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import precision_common as pc  # noqa: E402
 
-from hubrod_sweep import scenes, tolerance  # noqa: E402
+from hubrod_sweep.scenes import common as scenes  # noqa: E402
+from hubrod_sweep.tolerance import controller as tolerance
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"

@@ -44,8 +44,9 @@ import sys
 
 import tolerance_cost as tc
 
-from hubrod_sweep import scenes, tolerance
-from hubrod_sweep import torque_exponential as te
+from hubrod_sweep.methods import exponential as te
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.tolerance import controller as tolerance
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"

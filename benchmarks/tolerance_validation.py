@@ -29,7 +29,8 @@ import time
 import numpy as np
 import tolerance_cost as tc
 
-from hubrod_sweep import scenes, tolerance
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.tolerance import controller as tolerance
 
 print = functools.partial(print, flush=True)
 

@@ -15,12 +15,15 @@ from typing import Any
 
 import xarray as xr
 
-from hubrod_sweep import casestore, netcdf, scenes, sweep
-from hubrod_sweep.config import ConfigError, Study, load_study
-from hubrod_sweep.dataset import Layout, build_dataset, make_layout
-from hubrod_sweep.grid import Grid, make_grid, plan_chunks
+from hubrod_sweep.execute import casestore
+from hubrod_sweep.execute import cluster as sweep
+from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
-from hubrod_sweep.progress import Progress, format_seconds
+from hubrod_sweep.output import netcdf
+from hubrod_sweep.output.dataset import Layout, build_dataset, make_layout
+from hubrod_sweep.plan.grid import Grid, make_grid, plan_chunks
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.study.load import ConfigError, Study, load_study
 
 # Directory of the default output file results/<name>.nc (relative to the working directory).
 RESULTS_DIR = "results"

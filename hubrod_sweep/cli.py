@@ -12,9 +12,9 @@ import sys
 from collections.abc import Callable, Sequence
 
 from hubrod_sweep import __version__, api, numba_cache
-from hubrod_sweep.config import ConfigError
-from hubrod_sweep.grid import describe, estimate_seconds
-from hubrod_sweep.progress import format_seconds
+from hubrod_sweep.execute.progress import format_seconds
+from hubrod_sweep.plan.grid import describe, estimate_seconds
+from hubrod_sweep.study.load import ConfigError
 
 PROG = "python -m hubrod_sweep"
 EXIT_OK = 0  # the run finished (diverged cases only show in their status)
@@ -25,7 +25,7 @@ EXIT_INTERRUPTED = 130  # stopped by Ctrl-C; finished chunks are kept for --resu
 
 # First-argument subcommands -> handler(argv) -> exit status; others are study files.
 def _plot(argv: Sequence[str]) -> int:
-    from hubrod_sweep import plot  # matplotlib only when plotting
+    from hubrod_sweep.output import plot  # matplotlib only when plotting
 
     return plot.main(list(argv))
 

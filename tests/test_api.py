@@ -9,9 +9,11 @@ import pytest
 import xarray as xr
 
 import hubrod_sweep
-from hubrod_sweep import api, casestore, scenes
-from hubrod_sweep.config import ConfigError, load_study
-from hubrod_sweep.grid import plan_chunks
+from hubrod_sweep import api
+from hubrod_sweep.execute import casestore
+from hubrod_sweep.plan.grid import plan_chunks
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.study.load import ConfigError, load_study
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
 SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.2, 0.3], "beta": [0.5, 1.0]})

@@ -37,8 +37,8 @@ def test_kernel_modules_import_only_numba_numpy_and_kernels():
 def test_importing_kernels_loads_no_api_layer():
     code = (
         "import sys, hubrod_sweep.kernels.rk4, hubrod_sweep.kernels.newmark;"
-        "bad = [m for m in ('xarray', 'dask', 'netCDF4', 'matplotlib', 'hubrod_sweep.config',"
-        " 'hubrod_sweep.scenes') if m in sys.modules]; print(bad); sys.exit(bool(bad))"
+        "bad = [m for m in ('xarray', 'dask', 'netCDF4', 'matplotlib', 'hubrod_sweep.study.load',"
+        " 'hubrod_sweep.scenes.common') if m in sys.modules]; print(bad); sys.exit(bool(bad))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr

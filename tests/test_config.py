@@ -1,4 +1,4 @@
-"""Tests of hubrod_sweep.config: reading, validating and sweeping study files."""
+"""Tests of hubrod_sweep.study.load: reading, validating and sweeping study files."""
 
 import dataclasses
 import math
@@ -7,7 +7,7 @@ import pickle
 import numpy as np
 import pytest
 
-from hubrod_sweep.config import (
+from hubrod_sweep.study.load import (
     INPUT_UNITS_AND_NAMES,
     METHODS,
     MODELS,

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hubrod_sweep
-from hubrod_sweep import api, scenes
-from hubrod_sweep.config import INPUT_UNITS_AND_NAMES, ConfigError
-from hubrod_sweep.dataset import (
+from hubrod_sweep import api
+from hubrod_sweep.kernels import status
+from hubrod_sweep.output.dataset import (
     COORDINATES,
     STORED,
     TAIL_DIMS,
@@ -16,7 +16,8 @@ from hubrod_sweep.dataset import (
     clean_attrs,
     status_attrs,
 )
-from hubrod_sweep.kernels import status
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES, ConfigError
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import exact, modal, scenes
+from hubrod_sweep.model import exact
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 
 def test_reduces_to_tip_mass_equation_as_beta_tends_to_one():

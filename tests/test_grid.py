@@ -8,9 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from hubrod_sweep import grid as gridmod
-from hubrod_sweep.config import ConfigError, load_study
-from hubrod_sweep.grid import (
+from hubrod_sweep.plan import grid as gridmod
+from hubrod_sweep.plan.grid import (
     auto_chunk_size,
     base_inputs,
     case_inputs,
@@ -18,6 +17,7 @@ from hubrod_sweep.grid import (
     make_grid,
     plan_chunks,
 )
+from hubrod_sweep.study.load import ConfigError, load_study
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 

@@ -9,8 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import status
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 from tests.test_prescribed import fixed_axes_reference, rel_linf
 from tests.test_torque import momentum_and_energy
 

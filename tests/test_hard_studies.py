@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import hubrod_sweep
-from hubrod_sweep import cli, exact
-from hubrod_sweep.config import ConfigError
+from hubrod_sweep import cli
 from hubrod_sweep.kernels import status
+from hubrod_sweep.model import exact
+from hubrod_sweep.study.load import ConfigError
 
 HARD = pathlib.Path(__file__).resolve().parents[1] / "studies" / "hard"
 

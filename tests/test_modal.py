@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
 
-from hubrod_sweep import modal
+from hubrod_sweep.model import rod as modal
 
 # Published roots of cos(l) cosh(l) + 1 = 0 (MODEL.md), 8 digits.
 PUBLISHED_ROOTS = [1.8751041, 4.6940911, 7.8547574, 10.9955407]

@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import exact, modal, modes, scenes
+from hubrod_sweep.model import exact
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import modes
 
 # Exact values quoted in MODEL.md (tip mass, beta = 1).
 QUOTED = {0.0: (3.5160153, 22.034492), 0.1: (2.9678384, 19.355801), 1.0: (1.5572979, None)}

@@ -13,7 +13,11 @@ import pytest
 import scipy.linalg
 
 import hubrod_sweep
-from hubrod_sweep import api, modal, modes, scenes, worker
+from hubrod_sweep import api
+from hubrod_sweep.execute import worker
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import modes
 from tests.sweep_studies import MODES, study
 
 # |shortcut - direct| <= RTOL * max(|direct|, omega_1): relative to each frequency, floored at

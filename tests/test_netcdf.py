@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import api, netcdf
-from hubrod_sweep.casestore import MemoryStore
-from hubrod_sweep.grid import plan_chunks
-from hubrod_sweep.netcdf import chunk_shape, slabs
+from hubrod_sweep import api
+from hubrod_sweep.execute.casestore import MemoryStore
+from hubrod_sweep.output import netcdf
+from hubrod_sweep.output.netcdf import chunk_shape, slabs
+from hubrod_sweep.plan.grid import plan_chunks
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 SUMMARY = {"store": "summary"}

@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import brentq
 
 import hubrod_sweep
-from hubrod_sweep import modal
+from hubrod_sweep.model import rod as modal
 
 STUDIES = pathlib.Path(__file__).resolve().parents[1] / "studies"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hubrod_sweep
-from hubrod_sweep import plot
+from hubrod_sweep.output import plot
 
 SMALL = {
     "study": {"name": "p", "scene": "prescribed"},

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hubrod_sweep import modal, scenes
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 TWO_PI = 2.0 * math.pi
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-from hubrod_sweep.progress import Progress, format_seconds
+from hubrod_sweep.execute.progress import Progress, format_seconds
 
 
 def test_disabled_or_short_runs_draw_nothing():
@@ -40,7 +40,7 @@ def test_heartbeat_shows_a_run_whose_first_chunk_takes_long(monkeypatch):
     still appears and its time moves on; after close nothing more is drawn."""
     import time
 
-    from hubrod_sweep import progress
+    from hubrod_sweep.execute import progress
 
     monkeypatch.setattr(progress, "HEARTBEAT", 0.02)
     stream = io.StringIO()

@@ -20,7 +20,7 @@ import pytest
 import xarray as xr
 from distributed import Client
 
-from hubrod_sweep import casestore
+from hubrod_sweep.execute import casestore
 
 ROOT = Path(__file__).resolve().parents[1]
 

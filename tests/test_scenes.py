@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import status
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 
 def test_time_grid_lands_on_breakpoints_and_samples():

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
-from hubrod_sweep import api, casestore, scenes, sweep, worker
-from hubrod_sweep.grid import estimate_seconds, plan_chunks
+from hubrod_sweep import api
+from hubrod_sweep.execute import casestore, worker
+from hubrod_sweep.execute import cluster as sweep
+from hubrod_sweep.plan.grid import estimate_seconds, plan_chunks
+from hubrod_sweep.scenes import common as scenes
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, assert_same_arrays, study
 
 SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.3], "beta": [0.5, 0.8, 1.0], "N": [2, 4]})
@@ -114,8 +117,8 @@ def test_worker_module_stays_light():
     import sys
 
     code = (
-        "import sys, hubrod_sweep.worker;"
-        "bad = [m for m in ('xarray', 'netCDF4', 'hubrod_sweep.dataset') if m in sys.modules];"
+        "import sys, hubrod_sweep.execute.worker;"
+        "bad = [m for m in ('xarray', 'netCDF4', 'hubrod_sweep.output.dataset') if m in sys.modules];"
         "print(bad); sys.exit(bool(bad))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -1,6 +1,6 @@
 """[time] tolerance: the engine chooses N and dt per case and meets the target it is given.
 
-The cases here were not used to tune ``hubrod_sweep.tolerance`` (that was done on the
+The cases here were not used to tune ``hubrod_sweep.tolerance.controller`` (that was done on the
 paper's Fig. 5 and Fig. 8 cases and on random validation sets). Errors are measured as the
 module defines them: the largest |tip - tip_ref| over the stored samples over the largest
 |tip_ref|, with tip = tip_v + i tip_w, against references converged in N and dt that the
@@ -15,9 +15,15 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import cli, error_model, fixed_axes, modal, scenes, tolerance, tolerance_first
+from hubrod_sweep import cli
 from hubrod_sweep.kernels import error_shapes as error_shapes_kernels
 from hubrod_sweep.kernels.bases import shape_values
+from hubrod_sweep.methods import modal as fixed_axes
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.tolerance import controller as tolerance
+from hubrod_sweep.tolerance import error_model
+from hubrod_sweep.tolerance import first_runs as tolerance_first
 from tests.test_prescribed import fixed_axes_reference
 
 # Untuned cases: a prescribed spin-up with the mass at 0.7 L, a torque-driven light hub.
@@ -561,7 +567,7 @@ def test_bad_tolerance_input_is_refused_in_one_line(tmp_path, capsys, body, frag
 
 def test_overrides_follow_the_same_rules(tmp_path):
     from hubrod_sweep import api
-    from hubrod_sweep.config import ConfigError
+    from hubrod_sweep.study.load import ConfigError
 
     with pytest.raises(ConfigError, match=r"overrides\.N"):
         api.prepare(write(tmp_path), N=8)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hubrod_sweep import modal, scenes
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG08
 from tests.kernels.test_rhs import numpy_torque
 

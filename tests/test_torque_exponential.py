@@ -9,10 +9,13 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hubrod_sweep import cli, modal, scenes, torque_exponential
+from hubrod_sweep import cli
 from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
 from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
+from hubrod_sweep.methods import exponential as torque_exponential
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 from tests.test_torque import momentum_and_energy, reference, rel_errors  # noqa: F401
 
 # A case of ``benchmarks/tolerance_cost.py`` (a heavy hub, a mid-span mass).

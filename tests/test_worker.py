@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import api, columns, scenes, worker
-from hubrod_sweep.grid import plan_chunks
+from hubrod_sweep import api
+from hubrod_sweep.execute import worker
 from hubrod_sweep.kernels.status import DIVERGED, LINEAR_LIMIT, OK
+from hubrod_sweep.plan import columns
+from hubrod_sweep.plan.grid import plan_chunks
+from hubrod_sweep.scenes import common as scenes
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
 # delta from 0 (exactly no response) into the linear-limit range (|tip| > 0.1 L)
@@ -101,7 +104,7 @@ def test_batch_runner_matches_single_cases_through_a_chunk():
 
 
 def test_tolerance_mode_chooses_once_per_delta_family(monkeypatch):
-    from hubrod_sweep import tolerance
+    from hubrod_sweep.tolerance import controller as tolerance
 
     chosen = []
     choose = tolerance.choose

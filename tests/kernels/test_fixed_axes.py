@@ -14,8 +14,6 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 from scipy.integrate import quad
 
-from hubrod_sweep import modal, scenes
-from hubrod_sweep.fixed_axes import modal_basis, simulate_prescribed_modal
 from hubrod_sweep.kernels.fixed_axes import (
     N_MOMENTS,
     SERIES_BELOW,
@@ -27,6 +25,9 @@ from hubrod_sweep.kernels.fixed_axes import (
 )
 from hubrod_sweep.kernels.profiles import speed_profile
 from hubrod_sweep.kernels.status import NONFINITE, OK
+from hubrod_sweep.methods.modal import modal_basis, simulate_prescribed_modal
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG05
 from tests.test_prescribed import fixed_axes_reference, rel_linf
 

@@ -7,7 +7,6 @@ import pytest
 from scipy.linalg import eigh
 from scipy.optimize import minimize_scalar
 
-from hubrod_sweep import fixed_axes, modal, scenes
 from hubrod_sweep.kernels import fixed_axes as step_rule
 from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_modes, shape_values
@@ -21,6 +20,9 @@ from hubrod_sweep.kernels.modal_batch import (
     forcing_table,
     lanes_of,
 )
+from hubrod_sweep.methods import modal as fixed_axes
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG05
 
 SUMMARIES = [f"{name}_max" for name in scenes.MONITORED]

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from hubrod_sweep import modal
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.profiles import speed_profile, torque_profile
 from hubrod_sweep.kernels.rhs import accel, accel_jacobian
+from hubrod_sweep.model import rod as modal
 
 
 def gamma_profile(t, gamma0, T):

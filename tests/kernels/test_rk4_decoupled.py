@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag
 
-from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.rk4 import (
@@ -21,6 +20,8 @@ from hubrod_sweep.kernels.rk4 import (
     rk4_solve,
     rk4_solve_decoupled,
 )
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 # Agreement of the two paths, relative to the largest |value| of each output.
 ROUND_OFF = 1e-12

@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag
 
-from hubrod_sweep import modal, scenes
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.rhs import _hub_coupling, torque_rates
 from hubrod_sweep.kernels.rk4 import UNDERFLOW_GUARD, rk4_solve
 from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes import common as scenes
 
 # Agreement of the two paths, relative to the largest |value| of each output (measured on
 # the lockstep cases below, N <= 12: outputs 2e-14 on Fig. 8 and at most 7.2e-14, state

@@ -1,0 +1,126 @@
+"""Every bundled study's Dataset, written by one version of the engine and compared with another's.
+
+    python benchmarks/same_results.py write DIR          # run each study of studies/ and
+                                                         # studies/hard/ into DIR/<name>.nc
+    python benchmarks/same_results.py compare DIR_A DIR_B [--rtol 1e-12]
+
+Run ``write`` once with the old code on ``PYTHONPATH`` and once with the new; ``compare``
+prints, per study, "identical" (bit for bit), the largest relative difference of any
+variable, or what differs in structure (names, dims, coordinates), and exits 1 if any
+study differs by more than ``--rtol``. A study the engine refuses is recorded as its
+refusal message, which must then be the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDY_DIRS = (ROOT / "studies", ROOT / "studies" / "hard")
+
+
+def studies() -> list[Path]:
+    return sorted(p for d in STUDY_DIRS for p in d.glob("*.toml"))
+
+
+def write(out: Path) -> None:
+    import hubrod_sweep
+
+    out.mkdir(parents=True, exist_ok=True)
+    refusals = {}
+    for path in studies():
+        key = f"{path.parent.name}__{path.stem}"
+        try:
+            ds = hubrod_sweep.run(str(path), workers=1)
+        except Exception as exc:  # a refusal is an outcome to compare too
+            refusals[key] = f"{type(exc).__name__}: {exc}"
+            print(f"{key}: refused: {exc}", flush=True)
+            continue
+        ds.load().to_netcdf(out / f"{key}.nc")
+        print(f"{key}: {dict(ds.sizes)}", flush=True)
+    (out / "refusals.json").write_text(json.dumps(refusals, indent=1, sort_keys=True))
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> float:
+    if a.dtype.kind not in "fc":
+        return 0.0 if np.array_equal(a, b) else np.inf
+    same_nan = np.isnan(a) == np.isnan(b) if a.dtype.kind == "f" else True
+    if not np.all(same_nan):
+        return np.inf
+    finite = np.isfinite(a) & np.isfinite(b)
+    scale = np.nanmax(np.abs(a[finite])) if finite.any() else 0.0
+    diff = np.abs(a[finite] - b[finite])
+    if diff.size == 0 or diff.max() == 0:
+        return 0.0
+    return float(diff.max() / scale) if scale > 0 else np.inf
+
+
+def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
+    import xarray as xr
+
+    a, b = xr.open_dataset(a_path).load(), xr.open_dataset(b_path).load()
+    names_a, names_b = set(a.variables), set(b.variables)
+    if names_a != names_b:
+        return (
+            np.inf,
+            f"variables differ: only old {sorted(names_a - names_b)}, only new {sorted(names_b - names_a)}",
+        )
+    worst, where = 0.0, ""
+    for name in sorted(names_a):
+        va, vb = a[name], b[name]
+        if va.dims != vb.dims or va.shape != vb.shape:
+            return np.inf, f"{name}: dims {va.dims}{va.shape} against {vb.dims}{vb.shape}"
+        r = _relative(np.asarray(va.values), np.asarray(vb.values))
+        if r > worst:
+            worst, where = r, name
+    if worst == 0.0:
+        return 0.0, "identical"
+    return worst, f"largest relative difference {worst:.2e} ({where})"
+
+
+def compare(a_dir: Path, b_dir: Path, rtol: float) -> int:
+    bad = 0
+    ref_a = json.loads((a_dir / "refusals.json").read_text())
+    ref_b = json.loads((b_dir / "refusals.json").read_text())
+    for key in sorted(set(ref_a) | set(ref_b)):
+        same = ref_a.get(key) == ref_b.get(key)
+        bad += not same
+        print(
+            f"{key}: refused {'alike' if same else 'DIFFERENTLY'}: {ref_a.get(key)!r} / {ref_b.get(key)!r}"
+        )
+    for a_path in sorted(a_dir.glob("*.nc")):
+        b_path = b_dir / a_path.name
+        if not b_path.exists():
+            print(f"{a_path.stem}: missing in {b_dir}")
+            bad += 1
+            continue
+        worst, text = compare_one(a_path, b_path)
+        bad += worst > rtol
+        print(f"{a_path.stem}: {text}")
+    print(f"{bad} studies differ by more than {rtol:g}")
+    return 1 if bad else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="verb", required=True)
+    w = sub.add_parser("write")
+    w.add_argument("dir", type=Path)
+    c = sub.add_parser("compare")
+    c.add_argument("a", type=Path)
+    c.add_argument("b", type=Path)
+    c.add_argument("--rtol", type=float, default=1e-12)
+    args = parser.parse_args(argv)
+    if args.verb == "write":
+        write(args.dir)
+        return 0
+    return compare(args.a, args.b, args.rtol)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

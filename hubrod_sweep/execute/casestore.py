@@ -1,0 +1,302 @@
+"""Where finished chunks go while a sweep runs: flat per-case arrays, in memory or on disk.
+
+Each stored variable is a flat array of shape (n_cases, *tail) in case order. A chunk's rows
+are padded to the full tail (NaN beyond a shorter case's ``tau`` or ``mode_index``) and
+written at their case numbers, whatever order chunks finish in. :class:`DiskStore` keeps
+the arrays in raw files written with ``os.pwrite``, so memory stays bounded however large
+the grid is, and records finished chunks so that an interrupted run can resume. A resume is
+refused (:class:`ResumeRefused`) when the recorded study differs from the one being run:
+its text hash, or the fingerprint of its grid, outputs and engine version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import hubrod_sweep
+from hubrod_sweep.output.dataset import Layout
+
+# Format version of the on-disk store; a store of another version is not resumed.
+STORE_FORMAT = 1
+# File naming the study the store belongs to.
+MANIFEST = "manifest.json"
+# File holding the chunk plan (flat case numbers and chunk bounds).
+PLAN = "plan.npz"
+# Append-only log of finished chunk numbers, one per line.
+DONE_LOG = "done.log"
+
+
+def pad_rows(layout: Layout, name: str, rows: np.ndarray) -> np.ndarray:
+    """Rows of one chunk, shape (n, *case_tail), padded to (n, *layout.tail_shape(name))."""
+    rows = np.asarray(rows)
+    full = layout.tail_shape(name)
+    if rows.shape[1:] == full:
+        return np.ascontiguousarray(rows, dtype=layout.dtype(name))
+    out = np.full((rows.shape[0], *full), layout.fill(name), dtype=layout.dtype(name))
+    out[(slice(None), *(slice(0, n) for n in rows.shape[1:]))] = rows
+    return out
+
+
+def fingerprint(layout: Layout) -> str:
+    """Hash of everything that fixes a store's content: inputs, axes, variables, version."""
+    grid = layout.grid
+    ident = {
+        "format": STORE_FORMAT,
+        "version": hubrod_sweep.__version__,
+        "scene": grid.scene,
+        "base": sorted((k, repr(v)) for k, v in grid.base.items()),
+        "axes": [(n, [repr(v) for v in values]) for n, values in grid.axes],
+        "variables": list(layout.variables),
+        "tails": sorted(layout.tails.items()),
+    }
+    return hashlib.sha256(json.dumps(ident).encode()).hexdigest()
+
+
+def study_hash(layout: Layout) -> str:
+    """SHA-256 of the study text the layout was made from (its ``study_text`` attribute)."""
+    text = str(layout.attrs.get("study_text") or "")
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class ResumeRefused(Exception):
+    """A sidecar store that ``--resume`` must not continue: it belongs to another study.
+
+    Parameters
+    ----------
+    directory : Path
+        The sidecar directory.
+    reason : str
+        What differs, e.g. ``"the study text differs"``.
+    """
+
+    def __init__(self, directory: Path, reason: str) -> None:
+        self.directory, self.reason = Path(directory), reason
+        super().__init__(f"{directory}: {reason}")
+
+
+def read_manifest(directory: str | os.PathLike) -> dict | None:
+    """The manifest of the store in ``directory``; None without a (readable) one.
+
+    A store without a manifest was never completely created, so it holds no finished chunk.
+    """
+    try:
+        manifest = json.loads((Path(directory) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    return manifest if isinstance(manifest, dict) else None
+
+
+def check_resume(layout: Layout, directory: str | os.PathLike) -> bool:
+    """Whether ``directory`` holds a store that a resumed run of ``layout`` may continue.
+
+    Parameters
+    ----------
+    layout : Layout
+        The layout of the study being run.
+    directory : str or Path
+        The sidecar directory.
+
+    Returns
+    -------
+    bool
+        True for a matching store, False when there is none (the whole grid runs).
+
+    Raises
+    ------
+    ResumeRefused
+        When the store was recorded for another study text, grid, outputs, engine version
+        or store format.
+    """
+    manifest = read_manifest(directory)
+    if manifest is None:
+        return False
+    directory = Path(directory)
+    if manifest.get("format") != STORE_FORMAT:
+        found = manifest.get("format")
+        raise ResumeRefused(directory, f"store format {found!r}, not {STORE_FORMAT}")
+    if manifest.get("study_sha256") != study_hash(layout):
+        raise ResumeRefused(directory, "the study text differs")
+    if manifest.get("fingerprint") != fingerprint(layout):
+        raise ResumeRefused(directory, "the inputs, grid, outputs or engine version differ")
+    return True
+
+
+def _runs(indices: np.ndarray) -> list[tuple[int, int, int]]:
+    """Contiguous runs of increasing case numbers: (case start, position start, length)."""
+    breaks = np.flatnonzero(np.diff(indices) != 1) + 1
+    starts = np.r_[0, breaks]
+    stops = np.r_[breaks, indices.size]
+    return [(int(indices[a]), int(a), int(b - a)) for a, b in zip(starts, stops, strict=True)]
+
+
+class MemoryStore:
+    """Case arrays held in memory (for runs that write no file).
+
+    Parameters
+    ----------
+    layout : Layout
+    chunks : sequence of ndarray
+        The chunk plan (flat case numbers of each chunk).
+    """
+
+    def __init__(self, layout: Layout, chunks: Sequence[np.ndarray]) -> None:
+        self.layout = layout
+        self.chunks = list(chunks)
+        self.done: set[int] = set()
+        n = layout.grid.n_cases
+        self._arrays = {
+            name: np.full((n, *layout.tail_shape(name)), layout.fill(name), layout.dtype(name))
+            for name in layout.variables
+        }
+
+    def write(self, chunk_id: int, results: Mapping[str, np.ndarray]) -> None:
+        """Store the rows of chunk ``chunk_id`` (results: name -> (n, *case_tail))."""
+        indices = self.chunks[chunk_id]
+        for name in self.layout.variables:
+            self._arrays[name][indices] = pad_rows(self.layout, name, results[name])
+        self.done.add(chunk_id)
+
+    def read(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Cases ``start:stop`` of variable ``name``, shape (stop - start, *tail)."""
+        return self._arrays[name][start:stop]
+
+    def close(self, remove: bool = False) -> None:
+        """Nothing to release (for symmetry with :class:`DiskStore`)."""
+
+
+class DiskStore:
+    """Case arrays in raw files in a sidecar directory, with a resumable record of chunks.
+
+    Parameters
+    ----------
+    layout : Layout
+    directory : str or Path
+        The sidecar directory (created; emptied unless resuming a matching store).
+    chunks : sequence of ndarray
+        The chunk plan for a fresh store; a resumed store keeps its recorded plan.
+    resume : bool
+        Reuse the chunks a previous run of the same study finished (without a store in
+        ``directory`` the whole grid runs).
+
+    Raises
+    ------
+    ResumeRefused
+        With ``resume``, when ``directory`` holds the store of another study.
+
+    Attributes
+    ----------
+    resumed : int
+        Number of finished chunks taken over from a previous run.
+    """
+
+    def __init__(
+        self,
+        layout: Layout,
+        directory: str | os.PathLike,
+        chunks: Sequence[np.ndarray],
+        resume: bool = False,
+    ) -> None:
+        self.layout = layout
+        self.directory = Path(directory)
+        self._print = fingerprint(layout)
+        self.done: set[int] = set()
+        if resume and check_resume(layout, self.directory):
+            self.chunks = self._load_plan()
+            self.done = self._load_done()
+        else:
+            self._create(chunks)
+        self.resumed = len(self.done)
+        self._fds = {
+            name: os.open(self.directory / f"{name}.bin", os.O_RDWR) for name in layout.variables
+        }
+        self._log = open(self.directory / DONE_LOG, "a", encoding="ascii")
+
+    def _load_plan(self) -> list[np.ndarray]:
+        with np.load(self.directory / PLAN) as plan:
+            return np.split(plan["cases"], plan["bounds"][1:-1])
+
+    def _load_done(self) -> set[int]:
+        log = self.directory / DONE_LOG
+        # only newline-terminated entries count: a kill may leave a partial last line
+        lines = log.read_text(encoding="ascii", errors="replace").split("\n")[:-1]
+        done = {int(x) for x in lines if x.isdigit() and int(x) < len(self.chunks)}
+        # rewrite the log clean, so that appended entries never extend a partial line
+        log.write_text("".join(f"{c}\n" for c in sorted(done)), encoding="ascii")
+        return done
+
+    def _create(self, chunks: Sequence[np.ndarray]) -> None:
+        if self.directory.exists():
+            shutil.rmtree(self.directory)
+        self.directory.mkdir(parents=True)
+        self.chunks = [np.asarray(c, dtype=np.int64) for c in chunks]
+        bounds = np.cumsum([0, *(c.size for c in self.chunks)])
+        cases = np.concatenate(self.chunks) if self.chunks else np.zeros(0, np.int64)
+        np.savez(self.directory / PLAN, cases=cases, bounds=bounds)
+        n = self.layout.grid.n_cases
+        for name in self.layout.variables:
+            row = int(np.prod(self.layout.tail_shape(name))) * self.layout.dtype(name).itemsize
+            with open(self.directory / f"{name}.bin", "wb") as f:
+                f.truncate(n * row)
+        (self.directory / DONE_LOG).write_text("")
+        manifest = {
+            "format": STORE_FORMAT,
+            "fingerprint": self._print,
+            "study_sha256": study_hash(self.layout),
+            "chunks": len(chunks),
+        }
+        # the manifest last: a store without one is never resumed
+        (self.directory / MANIFEST).write_text(json.dumps(manifest))
+
+    def _row_bytes(self, name: str) -> int:
+        return int(np.prod(self.layout.tail_shape(name))) * self.layout.dtype(name).itemsize
+
+    def write(self, chunk_id: int, results: Mapping[str, np.ndarray]) -> None:
+        """Store the rows of chunk ``chunk_id`` and record the chunk as finished."""
+        indices = self.chunks[chunk_id]
+        runs = _runs(indices)
+        for name in self.layout.variables:
+            rows = pad_rows(self.layout, name, results[name])
+            row = self._row_bytes(name)
+            for case, pos, length in runs:
+                data = rows[pos : pos + length].tobytes()
+                written = os.pwrite(self._fds[name], data, case * row)
+                if written != len(data):
+                    raise OSError(f"short write to the case store {self.directory}")
+        self._log.write(f"{chunk_id}\n")
+        self._log.flush()
+        self.done.add(chunk_id)
+
+    def read(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Cases ``start:stop`` of variable ``name``, shape (stop - start, *tail)."""
+        row = self._row_bytes(name)
+        data = os.pread(self._fds[name], (stop - start) * row, start * row)
+        tail = self.layout.tail_shape(name)
+        return np.frombuffer(data, dtype=self.layout.dtype(name)).reshape(stop - start, *tail)
+
+    def close(self, remove: bool = False) -> None:
+        """Close the files; with ``remove`` delete the sidecar directory."""
+        for fd in self._fds.values():
+            os.close(fd)
+        self._fds = {}
+        self._log.close()
+        if remove:
+            shutil.rmtree(self.directory, ignore_errors=True)
+
+
+def status_counts(store: Any, n_cases: int, block: int = 1 << 20) -> dict[int, int]:
+    """How many cases ended with each status code, read from ``store`` in blocks."""
+    counts: dict[int, int] = {}
+    for start in range(0, n_cases, block):
+        part = store.read("status", start, min(n_cases, start + block))
+        codes, number = np.unique(part, return_counts=True)
+        for code, k in zip(codes.tolist(), number.tolist(), strict=True):
+            counts[code] = counts.get(code, 0) + k
+    return counts

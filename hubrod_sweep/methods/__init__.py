@@ -1,0 +1,1 @@
+"""The time integration methods, one module each, and their registry."""

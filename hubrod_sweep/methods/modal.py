@@ -1,0 +1,314 @@
+"""The prescribed scene by the "modal" method: exact modal propagation in fixed axes.
+
+Numpy side of ``kernels.fixed_axes`` and ``kernels.modal_batch``: the rods' modal bases
+(``modal_bases``), the forcing tables of the speed profiles, and the packing of the
+kernel's arrays into the outputs of ``scenes.simulate_prescribed`` (same keys and shapes),
+so that the method can sit next to rk4 and newmark in the scene's method table.
+
+:func:`run_batch` runs a whole chunk of cases in one kernel call: cases with the same rod
+(alpha, beta, N) share one eigen-decomposition, cases with the same profile (gamma0, T and
+time grid) share one forcing table and one set of gamma samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hubrod_sweep.kernels.galerkin_runs import N_ROWS, galerkin_runs
+from hubrod_sweep.kernels.modal_batch import modal_batch_solve
+from hubrod_sweep.kernels.profile_tables import profile_tables
+from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
+from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
+
+# scenes is imported as a module (names looked up at call time) so that scenes itself may
+# import this module at its top for its method table without a circular-import failure
+from hubrod_sweep.plan import columns
+from hubrod_sweep.scenes import common as scenes
+
+# Inputs that fix a speed profile's forcing table.
+PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
+# Inputs that fix a rod model.
+MODEL_KEYS = ("model", "alpha", "beta", "N")
+# Outputs built from the stored modal states.
+STATE_FIELDS = ("c", "e", "state")
+# Outputs taken from a case's speed profile.
+PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
+
+
+def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.ndarray]:
+    """One basis per distinct rod of ``cases`` and each case's basis number."""
+    if models is not None:  # explicit models (tests): one basis per object
+        ids = {"id": np.array([id(m) for m in models])}
+        first, which = columns.distinct(ids, ["id"])
+        return Bases.stack([modal_basis(models[i]) for i in first]), which
+    n_cases = columns.length(cases)
+    names = np.asarray(cases.get("model", np.full(n_cases, "galerkin")))
+    rods = {**cases, "model": names}
+    first, which = columns.distinct(rods, MODEL_KEYS)
+    parts: list = []
+    order = []  # basis numbers in the order of parts
+    galerkin = first[names[first] == "galerkin"]
+    if galerkin.size:  # every Galerkin rod in one call, whatever its N
+        alpha = np.asarray(cases["alpha"], dtype=float)[galerkin]
+        beta = np.asarray(cases["beta"], dtype=float)[galerkin]
+        parts.append(galerkin_bases(alpha, beta, np.asarray(cases["N"])[galerkin]))
+        order.extend(np.searchsorted(first, galerkin))
+    for j, case in enumerate(first):
+        if names[case] != "galerkin":
+            inputs = {k: np.asarray(rods[k])[case].item() for k in MODEL_KEYS}
+            parts.append(modal_basis(scenes.build_model(inputs)))
+            order.append(j)
+    stacked = Bases.stack(parts)
+    position = np.empty(len(order), dtype=np.int64)
+    position[np.asarray(order, dtype=np.int64)] = np.arange(len(order))
+    return stacked, position[which]
+
+
+@dataclass(frozen=True)
+class ForcingTables:
+    """Forcing tables of several profiles, padded to the longest (``forcing_table``)."""
+
+    n_steps: np.ndarray
+    n_h: np.ndarray
+    h_unique: np.ndarray
+    hid: np.ndarray
+    save: np.ndarray
+    data: np.ndarray
+    rot: np.ndarray
+    gam: np.ndarray
+    tau: np.ndarray  # (n_prof, n_save) sample times
+    gamma: np.ndarray  # (n_prof, n_save) gamma at the samples
+    gamma_dot: np.ndarray  # (n_prof, n_save)
+    theta: np.ndarray  # (n_prof, n_save) hub angle at the samples
+
+
+def forcing_tables(
+    profiles: Sequence[tuple] | np.ndarray, with_theta: bool = True
+) -> ForcingTables:
+    """Build the forcing tables of ``profiles``, each a row of PROFILE_KEYS values.
+
+    One kernel call for the whole list (``kernels.profile_tables``). ``theta`` at the
+    samples (only the modal coordinates and the state need it) is left zero unless
+    ``with_theta``.
+    """
+    columns_of = np.array(profiles, dtype=float).reshape(-1, len(PROFILE_KEYS)).T
+    gamma0, T, t_end, save_dt, dt = (np.ascontiguousarray(c) for c in columns_of)
+    return ForcingTables(
+        *profile_tables(gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE, with_theta)
+    )
+
+
+def run_batch(
+    cases: Sequence[Mapping],
+    fields: Sequence[str],
+    models: Sequence[modal.RodModel] | None = None,
+    monitor: bool | np.ndarray = True,
+) -> dict[str, np.ndarray]:
+    """Run prescribed-scene cases in one call.
+
+    Parameters
+    ----------
+    cases : sequence of Mapping, or Mapping of str to ndarray
+        Inputs of each case (as ``scenes.simulate_prescribed``), or the same as columns
+        (``columns``); ``method`` is not read.
+    fields : sequence of str
+        Outputs to return: any of tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, c, e,
+        state, tau, the ``*_max`` summaries and status.
+    models : sequence of RodModel, optional
+        Rod models replacing the ones the inputs describe (for tests).
+    monitor : bool or ndarray of bool, shape (n_cases,)
+        Watch the outputs at every step (peaks, divergence, the linear-range flag), for
+        every case or for each. Without it (tolerance mode's probe runs, which only
+        compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite
+        state from OK.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
+        Cases may differ in t_end and save_dt: the sample axis is then that of the case
+        with the most samples, and the others' rows after their own last are NaN.
+    """
+    if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
+        raise ValueError("the *_max summaries need monitor=True")
+    if not isinstance(cases, Mapping):
+        cases = columns.from_inputs(cases)
+    bases, basis_of = _bases(cases, models)
+    first, profile_of = columns.distinct(cases, PROFILE_KEYS)
+    values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
+    delta = np.asarray(cases["delta"], dtype=float)
+    want_samples = any(f in fields for f in scenes.MONITORED)
+    want_states = any(f in fields for f in STATE_FIELDS)
+    tables = forcing_tables(np.column_stack(values), with_theta=want_states)
+    m = basis_of.shape[0]
+    n = bases.omega.shape[1]
+    n_save = tables.tau.shape[1]
+    samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
+    states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
+    peaks = np.zeros((m, 2 * N_ROWS))
+    status = np.zeros(m, dtype=np.int64)
+    if np.ndim(monitor) == 0:  # (np.full: broadcast_to costs several microseconds)
+        n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
+    else:
+        n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
+    modal_batch_solve(
+        bases.n_modes,
+        bases.omega,
+        bases.phi_a,
+        bases.out_rows,
+        basis_of,
+        profile_of,
+        delta,
+        tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
+        tables.data, tables.rot, tables.gam,
+        n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
+    )  # fmt: skip
+    speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
+    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    if want_states:
+        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
+    return {f: out[f] for f in fields}
+
+
+def solve_galerkin(
+    alpha: float,
+    beta: float,
+    n_modes: np.ndarray,
+    basis_of: np.ndarray,
+    profiles: np.ndarray,
+    profile_of: np.ndarray,
+    delta: float,
+    fields: Sequence[str],
+    monitor: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Runs of one Galerkin rod at several N and time grids, in one kernel call.
+
+    What ``run_batch`` computes for such cases, bit for bit (``kernels.galerkin_runs``: the
+    same kernels in one call), without its grouping of the cases and its allocations in
+    numpy: tolerance mode makes several such calls per case, where that glue cost as much
+    as the kernels.
+
+    Parameters
+    ----------
+    alpha, beta, delta : float
+        The case's rod and eccentricity.
+    n_modes : ndarray of int, shape (n_basis,)
+        The distinct N.
+    basis_of : ndarray of int, shape (n_cases,)
+        Index into ``n_modes`` of each run.
+    profiles : ndarray, shape (n_prof, len(PROFILE_KEYS))
+        The distinct profiles and time grids.
+    profile_of : ndarray of int, shape (n_cases,)
+        Profile of each run.
+    fields : sequence of str
+        Outputs: any of the monitored samples, their ``*_max``, status, gamma, gamma_dot,
+        tau (not the modal coordinates or the state).
+    monitor : ndarray of bool, shape (n_cases,)
+        Runs whose outputs are watched at every step (as ``run_batch``).
+
+    Returns
+    -------
+    dict of str to ndarray
+        As ``run_batch``.
+    """
+    n_max = int(max(n_modes))
+    gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
+    samples, peaks, status, tau, gamma, gamma_dot = galerkin_runs(
+        alpha, beta, np.asarray(n_modes, dtype=np.int64),
+        *modal.mode_constants(n_max), *modal.bare_rod(n_max)[:2], bare_rows(n_max),
+        gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE,
+        basis_of, profile_of, delta, np.asarray(monitor, dtype=np.bool_),
+        scenes.DIVERGENCE_BOUND, any(f in fields for f in scenes.MONITORED),
+    )  # fmt: skip
+    speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
+    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    return {f: out[f] for f in fields}
+
+
+def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
+    """The kernels' arrays as outputs: samples and peaks by name, the status with the
+    linear-range flag, the profile samples asked for (``speeds``: tau, gamma, gamma_dot by
+    profile)."""
+    out: dict[str, np.ndarray] = {}
+    for i, name in enumerate(scenes.MONITORED):
+        out[f"{name}_max"] = peaks[:, i]
+        if samples.shape[1]:
+            out[name] = samples[:, :, i]
+    # the linear-range flag of the other methods (scenes.flag_linear_limit), vectorised
+    beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > scenes.LINEAR_BOUND
+    out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
+    for name in PROFILE_FIELDS:
+        if name in fields:
+            out[name] = speeds[name][profile_of]
+    return out
+
+
+def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:
+    """c, e and the state (c, e, c', e') from the fixed-axes modal states."""
+    phi = bases.phi[basis_of]  # (m, N, N)
+    rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
+    gamma = tables.gamma[profile_of][:, :, None]
+    # the kernel leaves the padding of a basis of fewer modes NaN: those modes are zero
+    real = np.arange(phi.shape[-1]) < bases.n_modes[basis_of][:, None, None]
+    states = np.where(real[:, :, None], states, 0.0)
+    eta = states[:, :, 0] + 1j * states[:, :, 1]
+    deta = states[:, :, 2] + 1j * states[:, :, 3]
+    # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}
+    pos = np.einsum("msk,mjk->msj", eta, phi) * rot
+    vel = np.einsum("msk,mjk->msj", deta - 1j * gamma * eta, phi) * rot
+    return {
+        "c": pos.real,
+        "e": pos.imag,
+        "state": np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1),
+    }
+
+
+def simulate_prescribed_modal(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: modal.RodModel | None = None,
+) -> dict:
+    """One case of the prescribed scene by exact modal propagation in fixed axes.
+
+    Same inputs and outputs as ``scenes.simulate_prescribed``; ``inputs['dt']`` is the
+    largest step (any size is stable; steps also land on every sample time and on T, 2T,
+    3T), so ``scenes.step_size``'s RK4 limit does not apply. ``inputs['method']`` is not
+    read. The ``*_max`` peaks are those of the continuous solution (cubic Hermite between
+    steps, ``kernels.modal_batch``).
+
+    Returns
+    -------
+    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma,
+    gamma_dot (n_save,), their ``*_max`` summaries (scalars), ``status``; with
+    ``with_modal`` also c, e (n_save, N); with ``full_state`` the state y = (c, e, c', e')
+    as ``state`` (n_save, 4N).
+    """
+    fields = (
+        *scenes.CASE_FIELDS,
+        *(("c", "e") if with_modal else ()),
+        *(("state",) if full_state else ()),
+    )
+    out = run_batch([inputs], fields, None if model is None else [model])
+    return case_outputs(out, 0)
+
+
+def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = None) -> dict:
+    """Case ``i`` of a ``run_batch`` result as ``scenes.simulate_prescribed`` gives it.
+
+    Plain scalars for the status and the ``*_max`` summaries; ``n_save`` cuts the sample
+    axis to the case's own samples (in a batch of different grids it is the longest).
+    """
+    case = {}
+    for name, value in out.items():
+        if name == "status":
+            case[name] = int(value[i])
+        elif name.endswith("_max"):
+            case[name] = float(value[i])
+        else:
+            case[name] = value[i] if n_save is None else value[i][:n_save]
+    return case

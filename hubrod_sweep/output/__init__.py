@@ -1,0 +1,1 @@
+"""The labelled output: Dataset assembly, NetCDF writing, plots."""

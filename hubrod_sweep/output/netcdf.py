@@ -1,0 +1,159 @@
+"""Write a finished study to NetCDF-4: compressed, chunked, and atomically.
+
+The file is written under a temporary name in the target directory and renamed over the
+target with ``os.replace`` only once it is complete, so a reader never sees half a file and
+a failed write leaves nothing behind. Data is copied from the case store in slabs of at
+most ``SLAB_BYTES``, so writing needs little memory however large the grid.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import netCDF4
+import numpy as np
+
+from hubrod_sweep.output.dataset import Layout, coordinate_attrs, variable_attrs
+
+# zlib compression level of every variable (1 fastest .. 9 smallest).
+ZLIB_LEVEL = 4
+# Target size of one HDF5 chunk [bytes].
+CHUNK_BYTES = 1 << 20
+# Largest block copied from the case store into the file at once [bytes].
+SLAB_BYTES = 64 << 20
+
+
+def chunk_shape(shape: tuple[int, ...], itemsize: int, target: int = CHUNK_BYTES) -> tuple:
+    """HDF5 chunk shape of about ``target`` bytes, filled from the last dimension.
+
+    Returns
+    -------
+    tuple of int
+        Full trailing dimensions, at most one partial dimension, ones before it.
+    """
+    budget = max(1, target // itemsize)
+    chunk = [1] * len(shape)
+    size = 1
+    for d in reversed(range(len(shape))):
+        chunk[d] = max(1, min(shape[d], budget // size))
+        size *= chunk[d]
+        if chunk[d] < shape[d]:
+            break
+    return tuple(chunk)
+
+
+def slabs(
+    grid_shape: tuple[int, ...], case_bytes: int, chunk: tuple[int, ...] = ()
+) -> Iterator[tuple[tuple, int, int]]:
+    """Blocks of cases that are contiguous in flat order and rectangular in the grid.
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        Shape of the swept dimensions.
+    case_bytes : int
+        Bytes of one case's part of the variable.
+    chunk : tuple of int, optional
+        HDF5 chunk shape over the swept dimensions; steps are whole chunks where possible.
+
+    Yields
+    ------
+    (key, start, stop)
+        Index into the variable's swept dimensions and the flat case range it covers.
+    """
+    if not grid_shape:
+        yield (), 0, 1
+        return
+    per_slab = max(1, SLAB_BYTES // max(1, case_bytes))
+    g = len(grid_shape)
+    k = next(
+        (d for d in range(g) if math.prod(grid_shape[d + 1 :]) <= per_slab),
+        g - 1,
+    )
+    inner = math.prod(grid_shape[k + 1 :])
+    step = max(1, per_slab // inner)
+    if chunk and chunk[k] <= step:
+        step -= step % chunk[k]
+    for lead in np.ndindex(*grid_shape[:k]):
+        base = int(np.ravel_multi_index(lead + (0,) * (g - k), grid_shape)) if lead else 0
+        for j in range(0, grid_shape[k], step):
+            stop = min(grid_shape[k], j + step)
+            yield (*lead, slice(j, stop)), base + j * inner, base + stop * inner
+
+
+def temporary_path(path: Path) -> Path:
+    """A hidden name next to ``path`` for writing before the rename."""
+    return path.with_name(f".{path.stem}.{os.getpid()}.tmp.nc")
+
+
+def _coordinate(nc: Any, name: str, values: np.ndarray) -> None:
+    if values.dtype == object:
+        var = nc.createVariable(name, str, (name,))
+    else:
+        var = nc.createVariable(name, values.dtype, (name,), fill_value=False)
+    var.setncatts(coordinate_attrs(name))
+    var[:] = values
+
+
+def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
+    shape, dtype = layout.shape(name), layout.dtype(name)
+    options: dict[str, Any] = {}
+    if shape:
+        chunk = chunk_shape(shape, dtype.itemsize)
+        options = {"zlib": True, "complevel": ZLIB_LEVEL, "shuffle": True, "chunksizes": chunk}
+    fill = np.nan if dtype.kind == "f" else False
+    var = nc.createVariable(name, dtype, layout.dims(name), fill_value=fill, **options)
+    var.setncatts(variable_attrs(name))
+    tail = layout.tail_shape(name)
+    case_bytes = math.prod(tail) * dtype.itemsize
+    grid_shape = layout.grid.shape
+    grid_chunk = chunk_shape(shape, dtype.itemsize)[: len(grid_shape)] if shape else ()
+    for key, start, stop in slabs(grid_shape, case_bytes, grid_chunk):
+        block = store.read(name, start, stop)
+        if not grid_shape:
+            var[...] = block[0]
+            continue
+        k = len(key) - 1
+        rows = key[k].stop - key[k].start
+        var[key] = block.reshape(rows, *grid_shape[k + 1 :], *tail)
+
+
+def write_netcdf(layout: Layout, store: Any, path: str | os.PathLike) -> Path:
+    """Write a finished study to ``path`` (temporary name, then ``os.replace``).
+
+    Parameters
+    ----------
+    layout : Layout
+        What the file holds.
+    store : MemoryStore or DiskStore
+        Filled case store (``read(name, start, stop)``).
+    path : str or PathLike
+        Target file; its directory must exist.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    path = Path(path)
+    tmp = temporary_path(path)
+    try:
+        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+            nc.setncatts(dict(layout.attrs))
+            for name, values in layout.coords.items():
+                nc.createDimension(name, values.size)
+            for name, values in layout.coords.items():
+                _coordinate(nc, name, values)
+            for name in layout.variables:
+                _variable(nc, layout, store, name)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    return path

@@ -1,0 +1,1 @@
+"""The case table of a study: grid axes, chunks and shortcut families."""

@@ -1,0 +1,228 @@
+"""Frequencies at steady rotation (eqs. 29-31): an eigenproblem, no time stepping.
+
+M x'' + 2 gamma G x' + (K0 - gamma^2 M) x = 0, x = (c, e), G = [[0, -M], [M, 0]].
+Its state-space eigenvalues are +-i mu; for the isotropic rod the mu are exactly
+|omega_k - gamma| and omega_k + gamma (MODEL.md), which the tests use as the check and
+``shortcut_frequencies`` evaluates from one eigen-solve of (K0, M) for any gamma.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+
+import numpy as np
+from scipy.linalg import cho_factor
+from scipy.optimize import linear_sum_assignment
+
+from hubrod_sweep.model.recent import RecentValues
+from hubrod_sweep.model.rod import RodModel
+
+
+def orthonormal_stiffness(model: RodModel) -> np.ndarray:
+    """K0 in M-orthonormal coordinates: L^-1 K0 L^-T with M = L L^T, symmetrised. (N, N)."""
+    L = np.tril(cho_factor(model.M, lower=True)[0])
+    Linv = np.linalg.inv(L)  # tiny and well-conditioned (M = I + rank one)
+    K = Linv @ model.K0 @ Linv.T
+    return 0.5 * (K + K.T)
+
+
+def state_matrix(model: RodModel, gamma: float) -> np.ndarray:
+    """First-order form y' = S y of eq. (29), y = (x, x'), in M-orthonormal coordinates.
+
+    With M = L L^T and x = L^-T z the mass matrix becomes I, G becomes [[0, -I], [I, 0]],
+    and the stiffness K = L^-1 K0 L^-T - gamma^2 I stays symmetric.
+
+    Returns
+    -------
+    S : ndarray, shape (4N, 4N)
+    """
+    n = model.n
+    K = orthonormal_stiffness(model) - gamma**2 * np.eye(n)
+    zero = np.zeros((n, n))
+    eye = np.eye(n)
+    stiff = np.block([[K, zero], [zero, K]])
+    gyro = np.block([[zero, -eye], [eye, zero]])
+    return np.block([[np.zeros((2 * n, 2 * n)), np.eye(2 * n)], [-stiff, -2.0 * gamma * gyro]])
+
+
+def rotating_frequencies(model: RodModel, gamma: float) -> np.ndarray:
+    """All 2N rotating-frame frequencies mu >= 0 at speed ``gamma``, ascending.
+
+    Returns
+    -------
+    mu : ndarray, shape (2N,)
+    """
+    lam = np.linalg.eigvals(state_matrix(model, gamma))  # LAPACK geev, balanced
+    mu = np.sort(np.abs(lam.imag))
+    return mu[1::2]  # each mu appears as the pair +-i mu
+
+
+# Whirl labels: in the direction of the hub's rotation (seen from fixed axes) or against it.
+FORWARD, BACKWARD = 1, -1
+# Eigenvalues closer than this times ||S||_1 are one repeated eigenvalue. At exact crossings
+# LAPACK splits them by at most 4e-17 ||S||; crossings missed by 1e-7 of gamma are apart by
+# at least 7e-15 ||S|| (rods of N = 4, 8, 40).
+DOUBLE_RTOL = 5e-16
+
+
+def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...]:
+    """Rotating-frame frequencies with the branch each belongs to, from the eigenvectors.
+
+    Each eigenvector is projected on the modes of the rod at rest; the modes are assigned
+    two eigenvectors each, one to one, maximising the total share
+    (``linear_sum_assignment``), which names the mode k. The phase between the radial and
+    tangential parts of that mode gives the direction of its whirl in the rotating frame;
+    adding gamma gives the direction in fixed axes: forward (with the hub,
+    mu = |omega_k - gamma|) or backward (mu = omega_k + gamma). The labels follow a branch
+    through crossings, where sorting by value would swap them; exactly at a crossing the
+    one-to-one assignment keeps both branches (naming each vector by its largest share
+    alone could name one of them twice).
+
+    Returns
+    -------
+    mu : ndarray, shape (2N,)
+        Frequencies, ascending.
+    mode : ndarray of int, shape (2N,)
+        Mode number k (1-based) of each frequency.
+    whirl : ndarray of int, shape (2N,)
+        FORWARD or BACKWARD.
+    """
+    n = model.n
+    S = state_matrix(model, gamma)
+    lam, vec = np.linalg.eig(S)
+    keep = lam.imag > 0  # one of each pair +-i mu; mu = 0 (gamma = omega_k) handled below
+    if np.count_nonzero(keep) < 2 * n:
+        keep = np.argsort(-lam.imag)[: 2 * n]
+    lam, vec = lam[keep], vec[:, keep]
+    vec = _split_double_frequencies(S, lam, vec)
+    _, V = np.linalg.eigh(orthonormal_stiffness(model))
+    zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
+    share = np.abs(zc) ** 2 + np.abs(ze) ** 2  # (mode, eigenvector)
+    # two eigenvectors per mode, one to one, the total share largest: at a crossing the two
+    # vectors of the double frequency are any mix of the two branches, and the largest
+    # share alone may name one mode twice (and lose the other)
+    slots, cols = linear_sum_assignment(np.vstack([share, share]), maximize=True)
+    mode = np.empty(lam.size, dtype=np.int64)
+    mode[cols] = slots % n + 1
+    k = mode - 1
+    cols = np.arange(lam.size)
+    # e = -i c: the deflection c + i e turns forward (with the hub) in the rotating frame;
+    # a mixed vector's part in its own mode is that branch's (the other branch is another
+    # mode's), so the turn is read there
+    turn = -np.sign(np.imag(np.conj(zc[k, cols]) * ze[k, cols]))
+    mu = np.abs(lam.imag)
+    whirl = np.where(turn * mu + gamma > 0, FORWARD, BACKWARD)
+    for kk in range(1, n + 1):
+        pair = np.nonzero(mode == kk)[0]
+        if pair.size == 2 and whirl[pair[0]] == whirl[pair[1]]:
+            # a degenerate pair (gamma = 0: any mix of the two whirls is an eigenvector):
+            # the lower frequency is the forward one, |omega_k - gamma| <= omega_k + gamma
+            lo, hi = pair[np.argsort(mu[pair], kind="stable")]
+            whirl[lo], whirl[hi] = FORWARD, BACKWARD
+    mu = np.abs(lam.imag)
+    order = np.argsort(mu, kind="stable")
+    return mu[order], mode[order], whirl[order]
+
+
+def _split_double_frequencies(S: np.ndarray, lam: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """``vec`` with the eigenvectors of each repeated eigenvalue replaced by an orthonormal
+    basis of its eigenspace (the null space of S - lam I, by SVD).
+
+    Where two branches cross, LAPACK's eigenvectors of the double eigenvalue can come out
+    nearly parallel (measured: both 97-99.8 % in one mode, the other branch's mode all but
+    absent), so no labelling could find both branches in them.
+    """
+    scale = np.linalg.norm(S, 1)
+    order = np.argsort(lam.imag)
+    vec = vec.copy()
+    start = 0
+    while start < order.size:
+        stop = start + 1
+        while (
+            stop < order.size
+            and lam[order[stop]].imag - lam[order[stop - 1]].imag <= DOUBLE_RTOL * scale
+        ):
+            stop += 1
+        if stop - start > 1:
+            cluster = order[start:stop]
+            shift = lam[cluster].mean()
+            _, _, vh = np.linalg.svd(S - shift * np.eye(S.shape[0]))
+            vec[:, cluster] = vh[-cluster.size :].conj().T
+        start = stop
+    return vec
+
+
+def rest_frequencies(model: RodModel) -> np.ndarray:
+    """omega_k, square roots of the eigenvalues of (K0, M), ascending. Shape (N,)."""
+    return model.frequencies()
+
+
+def shortcut_frequencies(omega: np.ndarray, gamma: float) -> tuple[np.ndarray, ...]:
+    """What ``labelled_frequencies`` returns, from the rest frequencies alone (closed form).
+
+    For the isotropic rod mode k whirls forward at mu = |omega_k - gamma| and backward at
+    mu = |omega_k + gamma| (= omega_k + gamma for gamma >= 0), MODEL.md. The labels are
+    those of ``labelled_frequencies``: the whirl is the sign of the frequency seen from
+    fixed axes, +omega_k for FORWARD and -omega_k for BACKWARD, so |omega_k - gamma| stays
+    FORWARD past gamma = omega_k (where it is 0) and a branch keeps its label through
+    crossings. Equal frequencies (gamma = 0, crossings) keep the order mode 1 forward,
+    mode 1 backward, mode 2 forward, ...: at gamma = 0 the forward one comes first.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Rest frequencies omega_k, mode k = 1..N in this order.
+    gamma : float
+        Steady speed ratio.
+
+    Returns
+    -------
+    mu, mode, whirl : ndarray, shape (2N,), as ``labelled_frequencies``.
+    """
+    omega = np.asarray(omega, dtype=float)
+    n = omega.size
+    mu = np.empty(2 * n)
+    mu[0::2] = np.abs(omega - gamma)
+    mu[1::2] = np.abs(omega + gamma)
+    mode = np.repeat(np.arange(1, n + 1), 2)
+    whirl = np.tile(np.array([FORWARD, BACKWARD]), n)
+    order = np.argsort(mu, kind="stable")
+    return mu[order], mode[order], whirl[order]
+
+
+class RestFrequencyCache(RecentValues):
+    """Rest frequencies of the last ``size`` rod models: one eigen-solve serves a gamma axis.
+
+    Entries are looked up by a key that determines the model (the model object's identity,
+    or its name and inputs) and hold the model, so an ``id`` is not reused while cached.
+    Safe to share between threads; the arrays returned are read-only.
+    """
+
+    def get(self, key: Hashable, build: Callable[[], RodModel]) -> np.ndarray:
+        """omega_k of the model ``key`` names; ``build()`` makes it on a miss. Shape (N,)."""
+        return super().get(key, lambda: _with_frequencies(build()))[1]
+
+
+def _with_frequencies(model: RodModel) -> tuple[RodModel, np.ndarray]:
+    omega = np.array(rest_frequencies(model), dtype=float)
+    omega.setflags(write=False)
+    return model, omega
+
+
+def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray:
+    """Steady centrifugal deflection c solving (K0 - gamma^2 M) c = gamma^2 delta a."""
+    K = model.K0 - gamma**2 * model.M
+    return np.linalg.solve(K, gamma**2 * delta * model.a)
+
+
+__all__ = [
+    "BACKWARD",
+    "FORWARD",
+    "RestFrequencyCache",
+    "labelled_frequencies",
+    "rest_frequencies",
+    "rotating_frequencies",
+    "shortcut_frequencies",
+    "state_matrix",
+    "steady_deflection",
+]

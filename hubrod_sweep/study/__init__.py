@@ -1,0 +1,1 @@
+"""The study file: its vocabulary, loading and validation, SI conversion, frozen types."""

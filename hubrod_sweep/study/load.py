@@ -1,0 +1,413 @@
+"""Study files: read, validate and sweep the inputs of a hub-rod study.
+
+A study is a TOML file (or a dict with the same structure) whose keys are described in
+``CONTRACT.md``. :func:`load_study` turns it into a frozen :class:`Study`; every problem is
+reported as one :class:`ConfigError` naming the file, the dotted key, the value and what is
+wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import numbers
+import os
+import tomllib
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hubrod_sweep.study.si_units import SI_TIMES, system_from_si, times_from_si
+from hubrod_sweep.study.types import Modes, Motion, Study, StudyInfo, System, Time, Torque
+from hubrod_sweep.study.vocabulary import (
+    FIELDS,
+    INPUT_UNITS_AND_NAMES,
+    METHODS,
+    MODELS,
+    OVERRIDABLE,
+    SCENE_INPUTS,
+    SCENE_METHODS,
+    SCENE_MODELS,
+    SCENES,
+    SECTIONS,
+    SET_BY_PHYSICAL,
+    SPECS,
+    STORES,
+    SWEEPABLE,
+    TIME_KEYS,
+    ConfigError,
+    check_keys,
+    coerce,
+    sub_table,
+    suggest,
+)
+
+# The vocabulary's public names are part of this module's interface (imported from here).
+__all__ = [
+    "INPUT_UNITS_AND_NAMES",
+    "METHODS",
+    "MODELS",
+    "OVERRIDABLE",
+    "SCENES",
+    "SCENE_INPUTS",
+    "SCENE_METHODS",
+    "SCENE_MODELS",
+    "STORES",
+    "SWEEPABLE",
+    "TOLERANCE_METHODS",
+    "ConfigError",
+    "Study",
+    "input_value",
+    "load_study",
+    "with_inputs",
+]
+
+
+def _check_used(name: str, scene: str, source: str, key: str, value: Any) -> None:
+    if name not in SCENE_INPUTS[scene]:
+        used = ", ".join(SCENE_INPUTS[scene])
+        raise ConfigError(source, key, value, f"not used by scene {scene!r} (it uses {used})")
+
+
+def _check_model(model: str, scene: str, source: str, key: str) -> None:
+    if model not in SCENE_MODELS[scene]:
+        valid = ", ".join(map(repr, SCENE_MODELS[scene]))
+        raise ConfigError(source, key, model, f"not a model of scene {scene!r} (valid: {valid})")
+
+
+def _time_problem(t_end: float, dt: float, save_dt: float, chosen_dt: bool = False) -> str | None:
+    ratio = save_dt / dt
+    # with time.tolerance the step is chosen per case (a whole fraction of save_dt)
+    if not chosen_dt and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio):
+        return f"save_dt = {save_dt!r} is not a whole multiple of dt = {dt!r}"
+    if save_dt > t_end:
+        return f"save_dt = {save_dt!r} must be <= t_end = {t_end!r}"
+    return None
+
+
+def _field(name: str, scene: str, source: str) -> tuple[str, str]:
+    if name == "T":
+        if scene not in ("prescribed", "torque"):
+            raise ConfigError(source, "T", None, f"T is not an input of scene {scene!r}")
+        return ("motion" if scene == "prescribed" else "torque"), "T"
+    return FIELDS[name]
+
+
+def _dotted(name: str, scene: str) -> str:
+    if name == "T" and scene in ("prescribed", "torque"):
+        return ("motion" if scene == "prescribed" else "torque") + ".T"
+    section = FIELDS[name][0] if name in FIELDS else ""
+    return f"{'study' if section == 'info' else section}.{name}".lstrip(".")
+
+
+def _build_system(table: Mapping, source: str) -> System:
+    kw = {k: coerce(k, v, source, f"system.{k}") for k, v in table.items() if k != "physical"}
+    if "d_over_l" in kw:
+        if "eta_1" in kw:
+            problem = "give either eta_1 or d_over_l, not both"
+            raise ConfigError(source, "system.d_over_l", kw["d_over_l"], problem)
+        kw["eta_1"] = kw.pop("d_over_l") ** 2 / 8
+    if "physical" in table:
+        phys = sub_table(table, "physical", source, "system.")
+        for k in SET_BY_PHYSICAL:
+            if k in table:
+                problem = "not allowed together with [system.physical], which sets it"
+                raise ConfigError(source, f"system.{k}", table[k], problem)
+        kw.update(system_from_si(phys, source, "beta" in table))
+    return System(**kw)
+
+
+def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
+    check_keys(data, SECTIONS, "", source)
+    tables = {s: sub_table(data, s, source) for s in SECTIONS}
+    for s, keys in SECTIONS.items():
+        if s != "sweep":
+            check_keys(tables[s], keys, f"{s}.", source)
+    for k in ("name", "scene"):
+        if k not in tables["study"]:
+            raise ConfigError(source, f"study.{k}", None, "required key is missing")
+
+    def coerced(s: str) -> dict[str, Any]:
+        kw = {k: coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"}
+        return kw
+
+    system = _build_system(tables["system"], source)
+    time_kw, motion_kw = coerced("time"), coerced("motion")
+    time_kw.update(times_from_si(tables["time"], "time", system.time_scale, source))
+    motion_kw.update(times_from_si(tables["motion"], "motion", system.time_scale, source))
+    time = Time(**time_kw)
+    given = _given(tables)
+    problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="tolerance" in given)
+    if problem:
+        key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
+        raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
+    info = StudyInfo(**coerced("study"))
+    _check_model(info.model, info.scene, source, "study.model")
+    if time.method not in SCENE_METHODS[info.scene]:
+        valid = ", ".join(map(repr, SCENE_METHODS[info.scene]))
+        problem = f"not a method of scene {info.scene!r} (valid: {valid})"
+        raise ConfigError(source, "time.method", time.method, problem)
+    parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
+    study = Study(info, system, *parts, time, (), text, source, tuple(given.items()))
+    if "tolerance" in given:
+        study = _tolerance_mode(study, given)
+    return study, tables["sweep"]
+
+
+def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
+    """Bare name -> dotted key of every input the file gives (its tables and its sweep)."""
+    given: dict[str, str] = {}
+    for section, table in tables.items():
+        for key in table:
+            if section == "sweep":
+                given[str(key)] = f"sweep.{key}"
+            elif key != "physical":
+                given[str(key)] = f"{section}.{key}"
+            elif section in SI_TIMES and isinstance(table[key], Mapping):
+                for sub in table[key]:
+                    if sub in SI_TIMES[section]:
+                        given[SI_TIMES[section][sub][0]] = f"{section}.physical.{sub}"
+    return given
+
+
+# Inputs that time.tolerance chooses per case: giving one explicitly is an error.
+CHOSEN_BY_TOLERANCE = ("N", "dt")
+# Method of each time-stepped scene in tolerance mode unless the study names one.
+TOLERANCE_METHODS = {"prescribed": "modal", "torque": "exponential"}
+
+
+def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
+    """Check and apply what time.tolerance implies (``given``: as :func:`_given`).
+
+    N and dt must not be given (they are chosen per case); the modes scene has no time
+    steps; the prescribed scene defaults to the modal method, the torque scene to the
+    exponential one; substep is set, so that the
+    nominal dt the grid carries never meets RK4's stability check (the chosen steps
+    respect it themselves).
+    """
+    src, scene, key = study.source, study.info.scene, given["tolerance"]
+    if scene not in TOLERANCE_METHODS:
+        problem = (
+            f"tolerance applies to the time-stepped scenes ({', '.join(TOLERANCE_METHODS)}),"
+            f" not to scene {scene!r}"
+        )
+        raise ConfigError(src, key, study.time.tolerance, problem)
+    for name in CHOSEN_BY_TOLERANCE:
+        if name in given:
+            where = given[name]
+            value = None if where.startswith("sweep.") else input_value(study, name)
+            problem = f"{key} chooses N and dt itself; remove {where}"
+            raise ConfigError(src, where, value, problem)
+    changes: dict[str, Any] = {"substep": True}
+    if "method" not in given:
+        changes["method"] = TOLERANCE_METHODS[scene]
+    return dataclasses.replace(study, time=dataclasses.replace(study.time, **changes))
+
+
+def _aliases(names: Iterable[str]) -> set[str]:
+    names = set(names)
+    return names | {"eta_1", "d_over_l"} if names & {"eta_1", "d_over_l"} else names
+
+
+def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], str]) -> Study:
+    src, scene = study.source, study.info.scene
+    if "eta_1" in values and "d_over_l" in values:
+        raise ConfigError(src, key_of("d_over_l"), None, "give either eta_1 or d_over_l")
+    physical = dict(study.system.physical or ())
+    groups: dict[str, dict[str, Any]] = {}
+    for name, raw in values.items():
+        key = key_of(name)
+        if name not in OVERRIDABLE:
+            raise ConfigError(src, key, raw, "unknown input" + suggest(name, OVERRIDABLE))
+        if name in SWEEPABLE:
+            _check_used(name, scene, src, key, raw)
+        if (name in SET_BY_PHYSICAL and physical) or (name == "beta" and "b" in physical):
+            problem = "set by [system.physical]; remove that table to give it directly"
+            raise ConfigError(src, key, raw, problem)
+        if name == "output" and (raw is None or isinstance(raw, os.PathLike)):
+            value = None if raw is None else coerce(name, os.fspath(raw), src, key)
+        else:
+            value = coerce(name, raw, src, key)
+        if name == "model":
+            _check_model(value, scene, src, key)
+        if name == "method" and value not in SCENE_METHODS[scene]:
+            valid = ", ".join(map(repr, SCENE_METHODS[scene]))
+            raise ConfigError(src, key, value, f"not a method of scene {scene!r} (valid: {valid})")
+        attr, field = _field(name, scene, src)
+        groups.setdefault(attr, {})[field] = value**2 / 8 if name == "d_over_l" else value
+    new = {attr: dataclasses.replace(getattr(study, attr), **kw) for attr, kw in groups.items()}
+    given = dict(study.given)
+    given.update({name: key_of(name) for name in values})
+    if "time" in new:
+        t = new["time"]
+        problem = _time_problem(t.t_end, t.dt, t.save_dt, chosen_dt="tolerance" in given)
+        if problem:
+            name = [n for n in values if n in TIME_KEYS][-1]
+            raise ConfigError(src, key_of(name), values[name], problem)
+    gone = _aliases(values)
+    sweep = tuple(axis for axis in study.sweep if axis[0] not in gone)
+    out = dataclasses.replace(study, **new, sweep=sweep, given=tuple(given.items()))
+    return _tolerance_mode(out, given) if "tolerance" in given else out
+
+
+def _axis_values(name: str, raw: Any, source: str, key: str) -> list[Any]:
+    kind = SPECS[name][0]
+    if isinstance(raw, Mapping):
+        if kind == "str":
+            raise ConfigError(source, key, dict(raw), "give a list of values for this input")
+        check_keys(raw, ("start", "stop", "num"), key + ".", source)
+        for k in ("start", "stop", "num"):
+            if k not in raw:
+                raise ConfigError(source, f"{key}.{k}", None, "required key is missing")
+        # any finite number (the values themselves are checked below)
+        ends = [coerce("gamma0", raw[k], source, f"{key}.{k}") for k in ("start", "stop")]
+        num = raw["num"]
+        if isinstance(num, bool) or not isinstance(num, numbers.Integral) or num < 1:
+            raise ConfigError(source, f"{key}.num", num, "must be an integer >= 1")
+        values = [float(x) for x in np.linspace(ends[0], ends[1], int(num))]
+        if kind == "int":
+            for x in values:
+                if abs(x - round(x)) > 1e-9 * max(1.0, abs(x)):
+                    problem = f"{name} takes whole numbers; start/stop/num give {x!r}"
+                    raise ConfigError(source, key, dict(raw), problem)
+            values = [round(x) for x in values]
+    elif isinstance(raw, list | tuple | np.ndarray):
+        values = raw.tolist() if isinstance(raw, np.ndarray) else list(raw)
+        if not values:
+            raise ConfigError(source, key, values, "empty list; give at least one value")
+    else:
+        problem = "must be a list of values or a table {start, stop, num}"
+        raise ConfigError(source, key, raw, problem)
+    out = [coerce(name, v, source, key) for v in values]
+    seen: set[Any] = set()
+    for v in out:
+        if v in seen:
+            raise ConfigError(source, key, v, "duplicate value in the sweep axis")
+        seen.add(v)
+    return out
+
+
+def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
+    src, scene = base.source, base.info.scene
+    axes: list[tuple[str, tuple]] = []
+    for name, raw in table.items():
+        key = f"sweep.{name}"
+        if name not in SWEEPABLE:
+            raise ConfigError(src, key, None, "unknown sweep key" + suggest(name, SWEEPABLE))
+        _check_used(name, scene, src, key, None)
+        if name in skip:
+            continue
+        values = _axis_values(name, raw, src, key)
+        for v in values:
+            _replace(base, {name: v}, lambda n, key=key: key)
+        axes.append((name, tuple(values)))
+    names = [n for n, _ in axes]
+    if "eta_1" in names and "d_over_l" in names:
+        raise ConfigError(src, "sweep.d_over_l", None, "sweep either eta_1 or d_over_l")
+    timed = [(n, v) for n, v in axes if n in TIME_KEYS]
+    if len(timed) > 1:
+        for combo in itertools.product(*(v for _, v in timed)):
+            t = {k: getattr(base.time, k) for k in TIME_KEYS}
+            t.update(zip((n for n, _ in timed), combo, strict=True))
+            chosen = "tolerance" in dict(base.given)
+            problem = _time_problem(t["t_end"], t["dt"], t["save_dt"], chosen_dt=chosen)
+            if problem:
+                raise ConfigError(src, f"sweep.{timed[-1][0]}", combo[-1], problem)
+    return dataclasses.replace(base, sweep=tuple(axes))
+
+
+def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
+    if isinstance(study, Mapping):
+        return "<dict>", repr(dict(study)), study
+    if not isinstance(study, str | os.PathLike):
+        raise TypeError(f"study must be a path or a dict, not {type(study).__name__}")
+    source = str(os.fspath(study))
+    try:
+        text = Path(source).read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(source, "", None, "study file does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(source, "", None, f"study file is not UTF-8 text ({exc})") from None
+    except OSError as exc:  # a directory, no permission, ...
+        raise ConfigError(
+            source, "", None, f"cannot read study file: {exc.strerror or exc}"
+        ) from None
+    try:
+        return source, text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "", None, f"malformed TOML: {exc}") from None
+
+
+def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:
+    """Read and validate a study.
+
+    Parameters
+    ----------
+    study : str, os.PathLike or dict
+        Path of a TOML study file, or a dict with the same structure.
+    **overrides
+        Inputs replaced by bare name (any sweepable input, ``output``, ``name``, ``store``),
+        validated like the file's own values. Overriding a swept input drops that axis.
+
+    Returns
+    -------
+    Study
+        The validated study.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, is not TOML, or any key or value is invalid.
+    """
+    source, text, data = _read(study)
+    base, sweep_table = _build(data, source, text)
+    if overrides:
+        base = _replace(base, overrides, lambda n: f"overrides.{n}")
+    return _with_sweep(base, sweep_table, _aliases(overrides))
+
+
+def with_inputs(study: Study, **values: Any) -> Study:
+    """Return a new study with inputs replaced by bare name and re-validated.
+
+    Used to build one case of a sweep: the replaced inputs are removed from ``sweep``.
+
+    Parameters
+    ----------
+    study : Study
+        The study to start from.
+    **values
+        New values by bare name (as for :func:`load_study` overrides).
+
+    Returns
+    -------
+    Study
+        The new study.
+    """
+    return _replace(study, values, lambda n: _dotted(n, study.info.scene))
+
+
+def input_value(study: Study, name: str) -> Any:
+    """Read an input by its bare name (``"alpha"``, ``"T"``, ``"method"``, ...).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    name : str
+        A bare input name; ``T`` is the motion or torque phase duration depending on the scene.
+
+    Returns
+    -------
+    object
+        The value (``d_over_l`` is computed from ``eta_1``).
+    """
+    if name == "scene":
+        return study.info.scene
+    if name not in FIELDS and name != "T":
+        raise ConfigError(study.source, name, None, "unknown input" + suggest(name, OVERRIDABLE))
+    attr, field = _field(name, study.info.scene, study.source)
+    value = getattr(getattr(study, attr), field)
+    return math.sqrt(8 * value) if name == "d_over_l" else value

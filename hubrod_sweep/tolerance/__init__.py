@@ -1,0 +1,1 @@
+"""Tolerance mode: N and dt chosen per case to meet a target error."""
