@@ -66,10 +66,8 @@ def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
     a, b = xr.open_dataset(a_path).load(), xr.open_dataset(b_path).load()
     names_a, names_b = set(a.variables), set(b.variables)
     if names_a != names_b:
-        return (
-            np.inf,
-            f"variables differ: only old {sorted(names_a - names_b)}, only new {sorted(names_b - names_a)}",
-        )
+        only_a, only_b = sorted(names_a - names_b), sorted(names_b - names_a)
+        return np.inf, f"variables differ: only in A {only_a}, only in B {only_b}"
     worst, where = 0.0, ""
     for name in sorted(names_a):
         va, vb = a[name], b[name]
@@ -90,9 +88,8 @@ def compare(a_dir: Path, b_dir: Path, rtol: float) -> int:
     for key in sorted(set(ref_a) | set(ref_b)):
         same = ref_a.get(key) == ref_b.get(key)
         bad += not same
-        print(
-            f"{key}: refused {'alike' if same else 'DIFFERENTLY'}: {ref_a.get(key)!r} / {ref_b.get(key)!r}"
-        )
+        verdict = "alike" if same else "DIFFERENTLY"
+        print(f"{key}: refused {verdict}: {ref_a.get(key)!r} / {ref_b.get(key)!r}")
     for a_path in sorted(a_dir.glob("*.nc")):
         b_path = b_dir / a_path.name
         if not b_path.exists():

@@ -67,7 +67,7 @@ import numpy as np  # noqa: E402
 import precision_common as pc  # noqa: E402
 
 from hubrod_sweep.scenes import common as scenes  # noqa: E402
-from hubrod_sweep.tolerance import controller as tolerance
+from hubrod_sweep.tolerance import controller as tolerance  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"

@@ -118,7 +118,8 @@ def test_worker_module_stays_light():
 
     code = (
         "import sys, hubrod_sweep.execute.worker;"
-        "bad = [m for m in ('xarray', 'netCDF4', 'hubrod_sweep.output.dataset') if m in sys.modules];"
+        "bad = [m for m in ('xarray', 'netCDF4', 'hubrod_sweep.output.dataset')"
+        " if m in sys.modules];"
         "print(bad); sys.exit(bool(bad))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -72,7 +72,7 @@ class Time:
     method: str = "rk4"
     save_dt: float = 0.05
     substep: bool = False  # take smaller steps when dt is beyond RK4's stability limit
-    # target relative tip error: N and dt are then chosen per case (hubrod_sweep.tolerance.controller)
+    # target relative tip error: N and dt are then chosen per case (hubrod_sweep/tolerance)
     tolerance: float | None = None
 
 
