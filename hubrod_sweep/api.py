@@ -19,10 +19,11 @@ from hubrod_sweep.execute import casestore
 from hubrod_sweep.execute import cluster as sweep
 from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.output import netcdf
 from hubrod_sweep.output.dataset import Layout, build_dataset, make_layout
-from hubrod_sweep.plan.grid import Grid, make_grid, plan_chunks
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.plan.chunks import plan_chunks
+from hubrod_sweep.plan.grid import Grid, make_grid
 from hubrod_sweep.study.load import ConfigError, Study, load_study
 
 # Directory of the default output file results/<name>.nc (relative to the working directory).
@@ -227,7 +228,7 @@ def execute(
         bar = Progress(grid.n_cases, enabled=progress, done=reused)
         try:
             sweep.execute(client, layout, store, bar.advance)
-        except scenes.StabilityError as exc:  # an input error that a worker found
+        except StabilityError as exc:  # an input error that a worker found
             bar.close()
             store.close(remove=True)
             raise ConfigError(study.source, exc.key, exc.value, exc.problem) from None

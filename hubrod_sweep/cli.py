@@ -13,7 +13,8 @@ from collections.abc import Callable, Sequence
 
 from hubrod_sweep import __version__, api, numba_cache
 from hubrod_sweep.execute.progress import format_seconds
-from hubrod_sweep.plan.grid import describe, estimate_seconds
+from hubrod_sweep.plan.chunks import estimate_seconds
+from hubrod_sweep.plan.grid import describe
 from hubrod_sweep.study.load import ConfigError
 
 PROG = "python -m hubrod_sweep"

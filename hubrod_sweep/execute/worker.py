@@ -5,11 +5,12 @@ Kept apart from ``sweep`` so that a worker process imports only the model and th
 
 Two of the grid's exact structures are used here (``[study] shortcuts``, on by default):
 
-- a method with a batch runner (``BATCH_RUNNERS``) runs the whole chunk in one kernel call,
-  sharing rod bases and speed-profile tables between cases;
-- in the prescribed scene the response from rest is proportional to delta (MODEL.md: delta
-  only scales the forcing), so cases that differ only in delta share one solve at
-  delta = 1 whose outputs are scaled (``DELTA_LINEAR_METHODS``).
+- a method whose record says ``batch`` runs the whole chunk in one call of its
+  ``run_batch``, sharing rod bases and speed-profile tables between cases;
+- in the prescribed scene the response from rest is proportional to delta
+  (``docs/model.md``, "Invariants": delta only scales the forcing), so with a
+  ``delta_linear`` method cases that differ only in delta share one solve at delta = 1
+  whose outputs are scaled (``plan.chunks.shares_delta``).
 """
 
 from __future__ import annotations
@@ -19,30 +20,17 @@ from typing import Any
 
 import numpy as np
 
+from hubrod_sweep import tolerance
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
-from hubrod_sweep.methods import modal as fixed_axes
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.methods import case as methods
+from hubrod_sweep.model import rod
 from hubrod_sweep.plan import columns
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.plan.chunks import shares_delta
+from hubrod_sweep.scenes import SCENES, common
+from hubrod_sweep.scenes.outputs import STATUS_DTYPE
 
-# Data type of the status codes a chunk returns (matches the output's status variable).
-STATUS_DTYPE = np.dtype(np.int32)
-
-# Runners of a whole chunk of one scene and method in one call: (cases, fields) -> arrays.
-BATCH_RUNNERS = {("prescribed", "modal"): fixed_axes.run_batch}
-
-# Methods whose prescribed-scene result is a linear map of the forcing, hence exactly
-# (to round-off) proportional to delta. Newmark is not among them: its Newton iteration
-# stops on an absolute tolerance, which does not scale with delta.
-DELTA_LINEAR_METHODS = ("rk4", "modal")
 # The unit-delta solve: delta = 1 keeps the response in the range the kernels monitor.
 UNIT_DELTA = 1.0
-# Outputs proportional to delta (every other output does not depend on it).
-DELTA_SCALED = (
-    *scenes.MONITORED,
-    *(f"{name}_max" for name in scenes.MONITORED),
-    "c", "e", "state",
-)  # fmt: skip
 # Statuses of a unit-delta solve that scaling preserves (failures are rerun directly).
 SCALABLE_STATUS = (OK, LINEAR_LIMIT)
 
@@ -51,17 +39,11 @@ def _model_key(inputs: Mapping[str, Any]) -> tuple:
     return (inputs.get("model", "galerkin"), inputs["alpha"], inputs.get("beta"), inputs["N"])
 
 
-def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
-    """Whether cases like ``inputs`` that differ only in delta may share one solve.
-
-    Tolerance mode too: its error is relative, hence the same for every delta, so one
-    choice of N and dt (and its run) serves the whole family.
-    """
-    return (
-        scene == "prescribed"
-        and bool(inputs.get("shortcuts", True))
-        and inputs.get("method", "rk4") in DELTA_LINEAR_METHODS
-    )
+def simulate(scene: str, inputs: Mapping[str, Any], **options: Any) -> dict:
+    """One case: in tolerance mode N and dt chosen for it (``tolerance``), else as given."""
+    if inputs.get("tolerance"):
+        return tolerance.simulate(scene, inputs, **options)
+    return methods.simulate(scene, inputs, **options)
 
 
 def run_chunk(
@@ -79,10 +61,10 @@ def run_chunk(
     cases : sequence of Mapping, or columns.CaseTable
         Inputs of each case (``Grid.case_inputs``); all have the same shapes.
     fields : sequence of str
-        Outputs of ``scenes.simulate`` to return.
+        Outputs of ``simulate`` to return.
     share_delta : bool
         Let cases that differ only in delta share one solve (when ``shares_delta`` allows
-        it). Decided per grid (``grid.delta_family_size``), not per chunk, so that results
+        it). Decided per grid (``plan.chunks.delta_family_size``), not per chunk, so that results
         do not depend on the chunking.
 
     Returns
@@ -102,9 +84,9 @@ def run_chunk(
 def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dict:
     """Every case solved on its own: by the method's batch runner, or one by one."""
     first = columns.row(table, 0)
-    runner = BATCH_RUNNERS.get((scene, first.get("method", "rk4")))
-    if runner is not None and first.get("shortcuts", True) and not first.get("tolerance"):
-        out = runner(table, fields)
+    method = methods.method_of(first)
+    if method.batch and first.get("shortcuts", True) and not first.get("tolerance"):
+        out = method.code().run_batch(table, fields)
         out["status"] = out["status"].astype(STATUS_DTYPE)
         return out
     cases = columns.to_inputs(table)
@@ -114,9 +96,9 @@ def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dic
     for i, inputs in enumerate(cases):
         key = _model_key(inputs)
         if key not in models:
-            known = inputs.get("model", "galerkin") in modal.MODELS
-            models[key] = scenes.build_model(inputs) if known else None
-        result = scenes.simulate(scene, inputs, with_modal=with_modal, model=models[key])
+            known = inputs.get("model", "galerkin") in rod.MODELS
+            models[key] = common.build_model(inputs) if known else None
+        result = simulate(scene, inputs, with_modal=with_modal, model=models[key])
         if not out:
             out = {
                 f: np.empty(
@@ -139,20 +121,21 @@ def _run_delta_families(scene: str, table: columns.Columns, fields: Sequence[str
     first, family_of = columns.distinct(table, [k for k in table if k != "delta"])
     units = columns.take(table, first)
     units["delta"] = np.full(first.size, UNIT_DELTA)
-    peaks = [f"{name}_max" for name in scenes.MONITORED]
+    peaks = [f"{name}_max" for name in common.MONITORED]
+    scaled_outputs = SCENES[scene].delta_scaled
     unit = _run_cases(scene, units, list(dict.fromkeys([*fields, *peaks, "status"])))
     factor = np.asarray(table["delta"], dtype=float) / UNIT_DELTA
     out = {}
     for f in fields:
         value = unit[f][family_of]
-        if f in DELTA_SCALED:
+        if f in scaled_outputs:
             value = value * factor.reshape((-1,) + (1,) * (value.ndim - 1))
         out[f] = value
     scaled = np.stack([unit[p][family_of] * factor for p in peaks], axis=1)
     direct = ~np.isin(unit["status"][family_of], SCALABLE_STATUS) | (
-        scaled.max(axis=1) > scenes.DIVERGENCE_BOUND
+        scaled.max(axis=1) > common.DIVERGENCE_BOUND
     )
-    beyond = np.maximum(scaled[:, 0], scaled[:, 1]) > scenes.LINEAR_BOUND
+    beyond = np.maximum(scaled[:, 0], scaled[:, 1]) > common.LINEAR_BOUND
     out["status"] = np.where(beyond, LINEAR_LIMIT, OK).astype(STATUS_DTYPE)
     if direct.any():
         rows = np.flatnonzero(direct)

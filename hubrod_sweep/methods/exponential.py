@@ -2,13 +2,12 @@
 
 Numpy side of ``kernels.torque_exponential``: the rod's M-orthonormal modes, the stability
 check of the step, and the packing of the kernel's samples into the outputs of
-``scenes.simulate_torque`` (same keys and shapes), so that the method sits next to rk4 and
-newmark in the scene's method table.
+the other methods' outputs (same keys and shapes).
 
 The step has no limit from the highest mode (the oscillators are propagated exactly). It
 has one from the hub-rod coupling, which the stages treat explicitly: the map of one step
 linearised at rest (``kernels.torque_exponential.linear_step_map``) must not grow over the
-run, checked before the run (``check_step``).
+run, checked before the run (``check_growth``).
 """
 
 from __future__ import annotations
@@ -27,8 +26,7 @@ from hubrod_sweep.kernels.torque_exponential import (
     linear_step_map,
     torque_exponential_solve,
 )
-
-# scenes is imported as a module (names looked up at call time): scenes imports this module
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.model.recent import RecentValues
 from hubrod_sweep.scenes import common as scenes
@@ -117,9 +115,9 @@ def coupling_bound(delta: float, eta: float, m_t: float) -> float:
 def stable_at_any_n(
     h: float, n_steps: int, e0: float, t_pulse: float, eta: float, coupling: float
 ) -> bool:
-    """Whether ``check_step`` passes the step h at every N, without building any modes.
+    """Whether ``check_growth`` passes the step h at every N, without building any modes.
 
-    The turn limit does not depend on N (the speed bound of ``check_step`` is at most
+    The turn limit does not depend on N (the speed bound of ``check_growth`` is at most
     |E0| T / (pi eta)), and if the coupling's bound (``coupling_bound``) is within the
     weak-coupling skip, no N needs the eigenvalues.
     """
@@ -134,8 +132,8 @@ def _weak_enough(g: float, n_steps: int) -> bool:
     return g <= COUPLING_SKIP and n_steps * RATE_FACTOR * g**2 <= math.log(GROWTH_MAX)
 
 
-def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
-    """Raise ``scenes.StabilityError`` if the step h would grow over n_steps steps, or if
+def check_growth(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
+    """Raise ``StabilityError`` if the step h would grow over n_steps steps, or if
     it would turn the hub by more than MAX_TURN per step at the largest speed the torque
     can give it (|E0| T / pi over J_eff, as ``scenes.fastest_rate``)."""
     speed = abs(prm[layout.P_AMP]) * prm[layout.P_T] / (math.pi * prm[layout.P_JEFF])
@@ -145,7 +143,7 @@ def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
             f"{speed:.4g}), more than the exponential method's {MAX_TURN} rad; the largest "
             f"dt is {MAX_TURN / speed:.6g}"
         )
-        raise scenes.StabilityError("time.dt", h, problem)
+        raise StabilityError("time.dt", h, problem)
     weak = coupling_strength(h, omega, pa, prm[layout.P_DELTA], prm[layout.P_JEFF])
     if _weak_enough(weak, n_steps):
         return
@@ -157,7 +155,7 @@ def check_step(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
         f"against the rod's inertia: eta_h + eta_1 + delta^2 m_t = {j0:.4g}, J_eff = "
         f"{prm[layout.P_JEFF]:.4g}); use a smaller dt or method = 'rk4'"
     )
-    raise scenes.StabilityError("time.dt", h, problem)
+    raise StabilityError("time.dt", h, problem)
 
 
 @dataclass(frozen=True)
@@ -194,12 +192,12 @@ def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
 
 def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=None):
     """The time grid of a run with step dt (``grid`` if given), after its step check
-    (``check_step``; raises ``scenes.StabilityError``)."""
+    (``check_growth``; raises ``StabilityError``)."""
     if grid is None:
         grid = scenes.time_grid(t_end, save_dt, dt, (float(prep.prm[layout.P_T]),))
     spans = np.diff(grid.nodes)
     n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
-    check_step(min(dt, float(spans.max())), n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
+    check_growth(min(dt, float(spans.max())), n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
     return grid
 
 
@@ -228,12 +226,13 @@ def solve(
 
 
 def preflight(inputs: Mapping, model: modal.RodModel | None = None) -> None:
-    """Check a case's step before running it (``check_step``); raises StabilityError."""
+    """Check a case's step before running it (``check_growth``); raises StabilityError."""
     prep = prepare(inputs, model or scenes.build_model(inputs))
     checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"]))
 
 
-def simulate_torque_exponential(
+def simulate(
+    scene: str,
     inputs: Mapping,
     with_modal: bool = False,
     full_state: bool = False,
@@ -241,13 +240,13 @@ def simulate_torque_exponential(
 ) -> dict:
     """One case of the torque scene by the exponential method (module docstring).
 
-    Same inputs and outputs as ``scenes.simulate_torque``; ``inputs['dt']`` is the largest
-    step (steps also land on every sample time and on T).
+    Same inputs and outputs as the other methods' (``stepped.simulate_torque``);
+    ``inputs['dt']`` is the largest step (steps also land on every sample time and on T).
 
     Raises
     ------
-    scenes.StabilityError
-        If the step would grow (``check_step``).
+    StabilityError
+        If the step would grow (``check_growth``).
     """
     model = model or scenes.build_model(inputs)
     prep = prepare(inputs, model)
@@ -276,3 +275,8 @@ def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=Fa
     out["status"] = status
     out["tau"] = grid.tau
     return scenes.flag_linear_limit(out)
+
+
+def check_step(scene: str, inputs: Mapping, model: modal.RodModel | None = None) -> None:
+    """Raise StabilityError if the case's step would grow (``check_growth``)."""
+    preflight(inputs, model)

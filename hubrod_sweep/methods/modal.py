@@ -1,9 +1,8 @@
-"""The prescribed scene by the "modal" method: exact modal propagation in fixed axes.
+"""The "modal" method: the prescribed scene by exact modal propagation in fixed axes.
 
 Numpy side of ``kernels.fixed_axes`` and ``kernels.modal_batch``: the rods' modal bases
-(``modal_bases``), the forcing tables of the speed profiles, and the packing of the
-kernel's arrays into the outputs of ``scenes.simulate_prescribed`` (same keys and shapes),
-so that the method can sit next to rk4 and newmark in the scene's method table.
+(``model.bases``), the forcing tables of the speed profiles, and the packing of the
+kernel's arrays into the same outputs as the other methods give (same keys and shapes).
 
 :func:`run_batch` runs a whole chunk of cases in one kernel call: cases with the same rod
 (alpha, beta, N) share one eigen-decomposition, cases with the same profile (gamma0, T and
@@ -23,11 +22,9 @@ from hubrod_sweep.kernels.profile_tables import profile_tables
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
-
-# scenes is imported as a module (names looked up at call time) so that scenes itself may
-# import this module at its top for its method table without a circular-import failure
 from hubrod_sweep.plan import columns
 from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 
 # Inputs that fix a speed profile's forcing table.
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
@@ -267,7 +264,8 @@ def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.n
     }
 
 
-def simulate_prescribed_modal(
+def simulate(
+    scene: str,
     inputs: Mapping,
     with_modal: bool = False,
     full_state: bool = False,
@@ -275,9 +273,9 @@ def simulate_prescribed_modal(
 ) -> dict:
     """One case of the prescribed scene by exact modal propagation in fixed axes.
 
-    Same inputs and outputs as ``scenes.simulate_prescribed``; ``inputs['dt']`` is the
-    largest step (any size is stable; steps also land on every sample time and on T, 2T,
-    3T), so ``scenes.step_size``'s RK4 limit does not apply. ``inputs['method']`` is not
+    Same inputs and outputs as the other methods' (``stepped.simulate_prescribed``);
+    ``inputs['dt']`` is the largest step (any size is stable; steps also land on every
+    sample time and on T, 2T, 3T). ``inputs['method']`` is not
     read. The ``*_max`` peaks are those of the continuous solution (cubic Hermite between
     steps, ``kernels.modal_batch``).
 
@@ -289,7 +287,7 @@ def simulate_prescribed_modal(
     as ``state`` (n_save, 4N).
     """
     fields = (
-        *scenes.CASE_FIELDS,
+        *CASE_FIELDS,
         *(("c", "e") if with_modal else ()),
         *(("state",) if full_state else ()),
     )
@@ -312,3 +310,7 @@ def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = Non
         else:
             case[name] = value[i] if n_save is None else value[i][:n_save]
     return case
+
+
+def check_step(scene: str, inputs: Mapping, model: modal.RodModel | None = None) -> None:
+    """Any step is stable."""

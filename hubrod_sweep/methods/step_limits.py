@@ -1,9 +1,9 @@
-"""Step limits of the time-stepped scenes: RK4's stability limit and the error it raises.
+"""RK4's stability limit and the error a step beyond a method's limit raises.
 
-The rotating-frame system's fastest rate is omega_max + max|gamma| (MODEL.md); RK4 is
-stable while dt times it stays within RK4_STABILITY. ``scenes`` checks a case's step with
-``step_size`` before it runs (``scenes.preflight``), and so do ``grid.preflight`` and
-tolerance mode's step choice.
+The rotating-frame system's fastest rate is omega_max + max|gamma| (``docs/model.md``,
+"Steady rotation"); RK4 is stable while dt times it stays within RK4_STABILITY. The rk4
+method checks a case's step with ``rk4_step`` before it runs, and so do the plan's check
+of a grid (``plan.checks.preflight``) and tolerance mode's step choice.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import numpy as np
 
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.model import rod as modal
+from hubrod_sweep.scenes.torque import j_eff as torque_j_eff
 
 # RK4's stability interval on the imaginary axis is |h lambda| <= 2 sqrt(2); keep a margin.
 RK4_STABILITY = 2.8
@@ -51,7 +52,7 @@ def fastest_rate(
 ) -> float:
     """Largest |eigenvalue| of the linearised rotating-frame system over the run.
 
-    The rotating-frame frequencies are omega_k +- gamma (MODEL.md), so the fastest is
+    The rotating-frame frequencies are omega_k +- gamma (``docs/model.md``), so the fastest is
     omega_max + max|gamma|; for the torque scene max|gamma| is bounded by the torque's largest
     impulse |E0| T / pi over the constant part J_eff of the hub's inertia. ``omega_max`` is
     the model's largest rest frequency if the caller has it (else it is solved for).
@@ -66,21 +67,19 @@ def fastest_rate(
     return omega_max + abs(float(inputs["E0"])) * float(inputs["T"]) / (np.pi * j_eff)
 
 
-def step_size(
+def rk4_step(
     scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
 ) -> float:
-    """The largest step the integrator may take: dt, checked against RK4's stability limit.
+    """The largest step RK4 may take: dt, checked against its stability limit.
 
     ``omega_max`` as in ``fastest_rate``.
 
     Raises
     ------
     StabilityError
-        If the method is RK4, dt is beyond the limit and ``substep`` is not set.
+        If dt is beyond the limit and ``substep`` is not set.
     """
     dt = float(inputs["dt"])
-    if inputs.get("method", "rk4") != "rk4":
-        return dt
     rate = fastest_rate(scene, inputs, model, omega_max)
     stable = RK4_STABILITY / rate
     if dt <= stable:
@@ -93,9 +92,3 @@ def step_size(
         f"{stable:.6g}. Use a smaller dt, method = 'newmark', or time.substep = true"
     )
     raise StabilityError("time.dt", dt, problem)
-
-
-def torque_j_eff(model: modal.RodModel, eta_h: float, eta_1: float, delta: float) -> float:
-    """eta_H + eta_1 + delta^2 (m_t - a^T M^-1 a): the constant coefficient of gamma'."""
-    _, b = model.derived()
-    return eta_h + eta_1 + delta**2 * (model.m_t - model.a @ b)

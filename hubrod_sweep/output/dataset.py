@@ -1,7 +1,9 @@
 """What a study's output holds: variables, dimensions, coordinates and their metadata.
 
-The metadata of every output variable and coordinate is declared once, in ``VARIABLES`` and
-``COORDINATES`` (swept inputs take theirs from ``config.INPUT_UNITS_AND_NAMES``). A
+The metadata of every output variable is declared once, by its scene
+(``scenes.outputs``; tolerance mode's choice by ``tolerance.OUTPUTS``), of every other
+coordinate in ``COORDINATES`` (swept inputs take theirs from the study vocabulary's
+``INPUT_UNITS_AND_NAMES``). A
 :class:`Layout` fixes, before anything runs, which variables a study stores and their full
 shapes; :func:`build_dataset` turns a filled case store into the labelled
 ``xarray.Dataset`` and ``netcdf.write_netcdf`` writes the same content to disk.
@@ -17,93 +19,16 @@ import numpy as np
 import xarray as xr
 
 import hubrod_sweep
-from hubrod_sweep.execute.worker import STATUS_DTYPE  # the status variable (and its flag_values)
+from hubrod_sweep import tolerance
 from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.plan.grid import Grid
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import SCENES, common, modes, outputs
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES, ConfigError, Study
 
 # CF conventions version the attributes follow.
 CONVENTIONS = "CF-1.10"
-# Data type of every other output variable.
-FLOAT_DTYPE = np.dtype(np.float64)
-
-# How the *_max summaries are taken (the modal method also looks between its long steps).
-PEAK_DESCRIPTION = (
-    "checked at every time step; method modal: the maximum of the cubic Hermite "
-    "interpolant between steps (continuous peak)"
-)
-# name -> (units, long_name, description) of every output variable.
-VARIABLES: dict[str, tuple[str, str, str]] = {
-    "tip_v": (
-        "1",
-        "radial tip deflection / L",
-        "deflection of the rod tip along the undeformed rod axis, rotating frame, over L",
-    ),
-    "tip_w": (
-        "1",
-        "tangential tip deflection / L",
-        "deflection of the rod tip normal to the rod axis in the plane of rotation, over L",
-    ),
-    "root_mv": (
-        "1",
-        "bending moment at the clamp, radial direction, in units of EI/L",
-        "sum_i c_i phi_i''(0)",
-    ),
-    "root_mw": (
-        "1",
-        "bending moment at the clamp, tangential direction, in units of EI/L",
-        "sum_i e_i phi_i''(0)",
-    ),
-    "gamma": ("1", "hub speed ratio", "hub angular speed in units of the time scale"),
-    "gamma_dot": ("1", "hub angular acceleration ratio", "d gamma / d tau of the speed profile"),
-    "theta": ("rad", "hub angle", "hub rotation angle from the start of the run"),
-    "c": ("1", "radial modal coordinates", "c_i: v(xi) / L = sum_i c_i phi_i(xi)"),
-    "e": ("1", "tangential modal coordinates", "e_i: w(xi) / L = sum_i e_i phi_i(xi)"),
-    "tip_v_max": ("1", "largest |tip_v| over the run", PEAK_DESCRIPTION),
-    "tip_w_max": ("1", "largest |tip_w| over the run", PEAK_DESCRIPTION),
-    "root_mv_max": ("1", "largest |root_mv| over the run", PEAK_DESCRIPTION),
-    "root_mw_max": ("1", "largest |root_mw| over the run", PEAK_DESCRIPTION),
-    "frequency": (
-        "1",
-        "rotating-frame natural frequency mu",
-        "frequencies at steady speed gamma, ascending; NaN beyond those the model has",
-    ),
-    "branch_frequency": (
-        "1",
-        "rotating-frame frequency of each branch",
-        "mu of rest mode k (branch_mode) whirling forward (whirl = 1: with the hub, "
-        "|omega_k - gamma|) or backward (whirl = -1: omega_k + gamma), labelled from the "
-        "eigenvectors so that a branch can be followed through crossings",
-    ),
-    "omega": (
-        "1",
-        "natural frequency at rest",
-        "omega_k of the non-rotating rod, ascending; NaN beyond those the model has",
-    ),
-    "status": (
-        "1",
-        "outcome of the case",
-        "0 = ran to t_end; other codes name what went wrong (flag_meanings)",
-    ),
-    "N_chosen": (
-        "1",
-        "number of modes per direction chosen by time.tolerance",
-        "the N this case ran with, chosen to meet the study's tolerance at least cost",
-    ),
-    "dt_chosen": (
-        "1",
-        "time step chosen by time.tolerance (dimensionless time)",
-        "the largest step this case ran with (save_dt over a whole number)",
-    ),
-    "error_estimate": (
-        "1",
-        "estimated relative tip error",
-        "the engine's estimate of max |tip - tip_converged| / max |tip_converged| over the "
-        "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
-        "failed",
-    ),
-}
+FLOAT_DTYPE = outputs.FLOAT_DTYPE
+STATUS_DTYPE = outputs.STATUS_DTYPE
 
 # name -> (units, long_name, description) of every coordinate that is not a swept input.
 COORDINATES: dict[str, tuple[str, str, str]] = {
@@ -114,42 +39,14 @@ COORDINATES: dict[str, tuple[str, str, str]] = {
     "whirl": ("1", "whirl direction", "1: forward (with the hub), -1: backward"),
 }
 
-# Dimensions that follow the swept ones, for each variable.
-TAIL_DIMS: dict[str, tuple[str, ...]] = {
-    **{name: ("tau",) for name in (*scenes.MONITORED, "gamma", "gamma_dot", "theta")},
-    "c": ("tau", "mode_index"),
-    "e": ("tau", "mode_index"),
-    **{f"{name}_max": () for name in scenes.MONITORED},
-    "frequency": ("mode",),
-    "omega": ("mode",),
-    "branch_frequency": ("branch_mode", "whirl"),
-    "status": (),
-    "N_chosen": (),
-    "dt_chosen": (),
-    "error_estimate": (),
-}
-
-_SUMMARIES = (*(f"{name}_max" for name in scenes.MONITORED), "status")
 # Values of the whirl coordinate: forward (with the hub), backward.
-WHIRLS = (1, -1)
-# Variables stored, by scene and store mode.
-STORED: dict[tuple[str, str], tuple[str, ...]] = {
-    ("prescribed", "full"): (*scenes.MONITORED, "gamma", "gamma_dot", "c", "e", *_SUMMARIES),
-    ("prescribed", "summary"): _SUMMARIES,
-    ("torque", "full"): (*scenes.MONITORED, "gamma", "theta", "c", "e", *_SUMMARIES),
-    ("torque", "summary"): _SUMMARIES,
-    ("modes", "full"): ("frequency", "omega", "branch_frequency", "status"),
-    ("modes", "summary"): ("frequency", "omega", "branch_frequency", "status"),
-}
+WHIRLS = modes.WHIRLS
 
 # Value of a global input attribute whose input is a sweep axis.
 SWEPT_ATTR = "swept (see the coordinate of that name)"
-# With time.tolerance: the choice recorded per case, and the variables not stored (the
-# modal coordinates' shape depends on the N chosen per case).
-TOLERANCE_VARIABLES = ("N_chosen", "dt_chosen", "error_estimate")
+# With time.tolerance: the variables not stored (the modal coordinates' shape depends on
+# the N chosen per case).
 NOT_WITH_TOLERANCE = ("c", "e")
-# Integer variables other than status (same data type and padding as status).
-INTEGER_VARIABLES = ("N_chosen",)
 # Value of the global attributes N and dt with time.tolerance.
 CHOSEN_ATTR = "chosen per case (see the variable {name}_chosen)"
 
@@ -196,10 +93,22 @@ def status_attrs() -> dict[str, Any]:
     }
 
 
+def declaration(name: str) -> outputs.Output:
+    """The declaration of output variable ``name`` (by its scene, or tolerance mode)."""
+    for out in tolerance.OUTPUTS:
+        if out.name == name:
+            return out
+    for scene in SCENES.values():
+        for out in scene.outputs:
+            if out.name == name:
+                return out
+    raise KeyError(name)
+
+
 def variable_attrs(name: str) -> dict[str, Any]:
-    """Attributes of output variable ``name`` from ``VARIABLES`` (plus flags for status)."""
-    units, long_name, description = VARIABLES[name]
-    attrs = {"long_name": long_name, "units": units, "description": description}
+    """Attributes of output variable ``name`` from its declaration (plus flags for status)."""
+    out = declaration(name)
+    attrs = {"long_name": out.long_name, "units": out.units, "description": out.description}
     if name == "status":
         attrs.update(status_attrs())
     return clean_attrs(attrs)
@@ -226,13 +135,11 @@ def axis_array(values: tuple) -> np.ndarray:
 
 def case_tails(scene: str, inputs: Mapping[str, Any]) -> dict[str, int]:
     """Sizes of the tail dimensions of one case's arrays (tau, mode_index, mode)."""
-    if scene == "modes":
+    if not SCENES[scene].time_stepped:
         count = int(inputs["count"])
         return {"mode": count, "branch_mode": count, "whirl": len(WHIRLS)}
-    n_save = scenes.time_grid(
-        float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"])
-    ).tau.size
-    return {"tau": n_save, "mode_index": scenes.build_model(inputs).n}
+    n_save = common.n_samples(float(inputs["t_end"]), float(inputs["save_dt"]))
+    return {"tau": n_save, "mode_index": common.model_size(inputs)}
 
 
 @dataclass(frozen=True)
@@ -261,11 +168,11 @@ class Layout:
 
     def dims(self, name: str) -> tuple[str, ...]:
         """Dimensions of variable ``name``: the swept keys in study order, then its tail."""
-        return (*self.grid.names, *TAIL_DIMS[name])
+        return (*self.grid.names, *declaration(name).dims)
 
     def tail_shape(self, name: str) -> tuple[int, ...]:
         """Shape of one case's part of variable ``name``."""
-        return tuple(self.tails[d] for d in TAIL_DIMS[name])
+        return tuple(self.tails[d] for d in declaration(name).dims)
 
     def shape(self, name: str) -> tuple[int, ...]:
         """Full shape of variable ``name``."""
@@ -273,11 +180,11 @@ class Layout:
 
     def dtype(self, name: str) -> np.dtype:
         """Data type of variable ``name``."""
-        return STATUS_DTYPE if name in ("status", *INTEGER_VARIABLES) else FLOAT_DTYPE
+        return declaration(name).dtype
 
     def fill(self, name: str) -> Any:
         """Value of unfilled (padding) entries of ``name``: NaN, or -1 for integers."""
-        return -1 if name in ("status", *INTEGER_VARIABLES) else np.nan
+        return declaration(name).fill
 
 
 def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
@@ -325,11 +232,11 @@ def make_layout(study: Study, grid: Grid) -> Layout:
         differ from case to case).
     """
     scene, store = study.info.scene, study.info.store
-    variables = STORED[(scene, store)]
+    variables = SCENES[scene].stored(store)
     if tolerance_mode(grid):
         kept = [v for v in variables if v not in (*NOT_WITH_TOLERANCE, "status")]
-        variables = (*kept, *TOLERANCE_VARIABLES, "status")
-    tail_dims = {d for v in variables for d in TAIL_DIMS[v]}
+        variables = (*kept, *(o.name for o in tolerance.OUTPUTS), "status")
+    tail_dims = {d for v in variables for d in declaration(v).dims}
     if "tau" in tail_dims and "save_dt" in grid.names:
         problem = (
             "save_dt cannot be swept with study.store = 'full' (the samples would differ "
@@ -346,7 +253,7 @@ def make_layout(study: Study, grid: Grid) -> Layout:
     coords = {name: axis_array(values) for name, values in grid.axes}
     if "tau" in tails:
         t = longest["tau"]
-        coords["tau"] = scenes.time_grid(
+        coords["tau"] = common.time_grid(
             float(t["t_end"]), float(t["save_dt"]), float(t["dt"])
         ).tau.astype(FLOAT_DTYPE)
     for dim in ("mode", "mode_index", "branch_mode"):

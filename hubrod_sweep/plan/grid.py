@@ -9,7 +9,6 @@ results stack into plain arrays and its cases share compiled kernels and rod mat
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -18,47 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep.execute import worker
+from hubrod_sweep.plan.checks import check_grid
 from hubrod_sweep.plan.columns import CaseTable
-from hubrod_sweep.scenes import common as scenes
-from hubrod_sweep.study.load import SCENE_INPUTS, ConfigError, Study, input_value, with_inputs
+from hubrod_sweep.study.load import SCENE_INPUTS, Study, input_value, with_inputs
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
 GROUP_KEYS = ("N", "model", "method", "t_end", "save_dt", "count")
-# Wall time one chunk should take on one worker [s]: large against the ~1 ms per-task cost.
-TASK_SECONDS = 0.25
-# Keep at least this many chunks per worker in a group, so that workers finish together.
-MIN_CHUNKS_PER_WORKER = 4
-# Largest number of cases in one chunk, whatever the estimate says.
-MAX_CHUNK_CASES = 5000
-# Measured cost of one RK4 step at N = 4 on one core [s]; the estimate scales with N^2.
-RK4_STEP_SECONDS = 2.5e-7
-# Python work around the kernel of one time-stepped case (model, time grid, outputs) [s].
-CASE_OVERHEAD_SECONDS = 5e-4
-# A Newmark step (Newton iteration, LU solves) costs about this many RK4 steps.
-NEWMARK_STEP_FACTOR = 1.5
-# Modal method in a batch (one kernel call per chunk): cost of one step [s], fixed part and
-# per mode, and the Python work per case (keys, basis share) [s]; measured at N = 4.
-MODAL_STEP_SECONDS = 3e-8
-MODAL_MODE_STEP_SECONDS = 8e-9
-MODAL_CASE_SECONDS = 1e-5
-# Cost of one modes case (a 4N x 4N eigenproblem) at N = 8 [s]; scales with N^3.
-MODES_CASE_SECONDS = 6e-4
 # Values printed per axis by describe() before eliding the middle.
 DESCRIBE_VALUES = 10
-# Inputs the RK4 stability check (scenes.preflight) reads.
-STABILITY_KEYS = (
-    "model", "alpha", "beta", "N", "dt", "method", "substep",
-    "gamma0", "E0", "T", "eta_h", "eta_1", "delta",
-)  # fmt: skip
-
-
-# Methods whose step a study's cases are checked for before anything runs.
-STEP_CHECKED = {"rk4", "exponential"}
 
 
 def base_inputs(study: Study) -> dict[str, Any]:
-    """The study's inputs by bare name, as ``scenes.simulate`` takes them (no sweep applied).
+    """The study's inputs by bare name, as ``methods.simulate`` takes them (no sweep applied).
 
     Parameters
     ----------
@@ -190,7 +160,7 @@ def make_grid(study: Study) -> Grid:
     ------
     ConfigError
         If a combination of inputs cannot run: Liu's model with ``alpha <= 0``, or a time
-        step beyond RK4's stability limit (``scenes.preflight``) in some case.
+        step beyond its method's limit in some case (``checks.check_grid``).
     """
     base = base_inputs(study)
     updates = []
@@ -209,94 +179,8 @@ def make_grid(study: Study) -> Grid:
         axes=tuple(study.sweep),
         updates=tuple(updates),
     )
-    _check_cases(study, grid)
-    preflight(study, grid)
+    check_grid(study, grid)
     return grid
-
-
-def _values_of(grid: Grid, name: str) -> tuple:
-    """Every value ``name`` takes in the grid."""
-    for updates in grid.updates:
-        if any(name in upd for upd in updates):
-            return tuple(upd.get(name, grid.base[name]) for upd in updates)
-    return (grid.base[name],)
-
-
-def _check_cases(study: Study, grid: Grid) -> None:
-    if "liu" in _values_of(grid, "model") and min(_values_of(grid, "alpha")) <= 0.0:
-        key = "sweep.alpha" if "alpha" in grid.names else "system.alpha"
-        problem = "Liu's massless-rod model (study.model = 'liu') needs alpha > 0"
-        raise ConfigError(study.source, key, min(_values_of(grid, "alpha")), problem)
-
-
-def _worst_case(grid: Grid) -> dict[str, Any] | None:
-    """Inputs whose stability implies every case's, or None if there is no such bound.
-
-    Adding mass only lowers the rod's frequencies (M >= I), so alpha = 0 bounds the Galerkin
-    model from above; the rate grows with N, |gamma0|, |E0| T and falls with eta_h + eta_1.
-    """
-    models = set(_values_of(grid, "model"))
-    if len(models) != 1:
-        return None
-    worst = dict(grid.base)
-    worst["alpha"] = 0.0 if models == {"galerkin"} else min(_values_of(grid, "alpha"))
-    worst["method"] = "rk4"
-    worst["substep"] = all(_values_of(grid, "substep"))
-    for name, pick in (("N", max), ("dt", max), ("T", max), ("eta_h", min), ("eta_1", min)):
-        if name in worst:
-            worst[name] = pick(_values_of(grid, name))
-    for name in ("gamma0", "E0"):
-        if name in worst:
-            worst[name] = max(_values_of(grid, name), key=abs)
-    if "delta" in worst and grid.scene == "torque":
-        worst["delta"] = 0.0
-    return worst
-
-
-def preflight(study: Study, grid: Grid) -> None:
-    """Check every case's time step against its method's limit before anything runs
-    (RK4's stability limit, the exponential method's ``torque_exponential.check_step``).
-
-    One check of a worst case (:func:`_worst_case`) usually covers the grid; otherwise each
-    distinct combination of the inputs the check reads is checked.
-
-    Raises
-    ------
-    ConfigError
-        Naming the input, the limit and the case.
-    """
-    if grid.scene == "modes":
-        return  # no time steps
-    methods = set(_values_of(grid, "method"))
-    if not methods & STEP_CHECKED:
-        return  # only RK4 and the exponential method have a step limit
-    # (the worst case is RK4's: the exponential method's limit is not monotone in the
-    # inputs, so its cases are checked one combination at a time)
-    worst = _worst_case(grid) if "exponential" not in methods else None
-    if worst is not None:
-        try:
-            scenes.preflight(grid.scene, worst)
-            return
-        except scenes.StabilityError:
-            pass
-    axes = [
-        k
-        for k, updates in enumerate(grid.updates)
-        if any(key in upd for upd in updates for key in STABILITY_KEYS)
-    ]
-    for combo in itertools.product(*(range(len(grid.axes[k][1])) for k in axes)):
-        inputs = dict(grid.base)
-        for k, j in zip(axes, combo, strict=True):
-            inputs.update(grid.updates[k][j])
-        try:
-            scenes.preflight(grid.scene, inputs)
-        except scenes.StabilityError as exc:
-            case = ", ".join(
-                f"{grid.axes[k][0]} = {grid.axes[k][1][j]!r}"
-                for k, j in zip(axes, combo, strict=True)
-            )
-            problem = exc.problem + (f" (in the case {case})" if case else "")
-            raise ConfigError(study.source, exc.key, exc.value, problem) from None
 
 
 def case_inputs(study: Study, index: int) -> dict[str, Any]:
@@ -312,105 +196,9 @@ def case_inputs(study: Study, index: int) -> dict[str, Any]:
     Returns
     -------
     dict
-        Bare input name -> scalar, as ``scenes.simulate`` takes them.
+        Bare input name -> scalar, as ``methods.simulate`` takes them.
     """
     return make_grid(study).case_inputs(index)
-
-
-def estimate_case_seconds(scene: str, inputs: Mapping[str, Any]) -> float:
-    """Rough wall time of one case on one core [s], for choosing chunk sizes."""
-    n = int(inputs["N"]) if inputs.get("model", "galerkin") == "galerkin" else 1
-    if scene == "modes":
-        return MODES_CASE_SECONDS * max(1.0, (n / 8.0) ** 3)
-    # steps land on every sample, so a step is at most save_dt long
-    steps = float(inputs["t_end"]) / min(float(inputs["dt"]), float(inputs["save_dt"]))
-    if inputs.get("method") == "modal":
-        return MODAL_CASE_SECONDS + steps * (MODAL_STEP_SECONDS + MODAL_MODE_STEP_SECONDS * n)
-    factor = NEWMARK_STEP_FACTOR if inputs.get("method") == "newmark" else 1.0
-    return CASE_OVERHEAD_SECONDS + RK4_STEP_SECONDS * factor * steps * max(1.0, (n / 4.0) ** 2)
-
-
-def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> int:
-    """Cases that share one solve because they differ only in delta (1 if none do)."""
-    if "delta" not in grid.names or not worker.shares_delta(grid.scene, inputs):
-        return 1
-    return len(dict(grid.axes)["delta"])
-
-
-def estimate_seconds(grid: Grid) -> float:
-    """Rough wall time of the whole grid on one core [s] (one estimate per group)."""
-    total = 0.0
-    for members in grid.groups():
-        inputs = grid.case_inputs(int(members[0]))
-        family = delta_family_size(grid, inputs)
-        total += members.size / family * estimate_case_seconds(grid.scene, inputs)
-    return total
-
-
-def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
-    """``members`` reordered so that cases differing only in delta are adjacent."""
-    k = grid.names.index("delta")
-    pos = np.array(np.unravel_index(members, grid.shape))
-    rest = np.delete(pos, k, axis=0)
-    family = np.ravel_multi_index(rest, np.delete(grid.shape, k)) if rest.size else pos[k] * 0
-    return members[np.lexsort((pos[k], family))]
-
-
-def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers: int) -> int:
-    """Cases per chunk: about TASK_SECONDS of work, yet enough chunks to keep workers busy.
-
-    Parameters
-    ----------
-    scene : str
-    inputs : Mapping
-        Inputs of one case of the group.
-    n_group : int
-        Number of cases in the group.
-    workers : int
-        Number of parallel workers.
-
-    Returns
-    -------
-    int
-        Chunk size, >= 1.
-    """
-    by_time = max(1, int(TASK_SECONDS / estimate_case_seconds(scene, inputs)))
-    by_balance = max(1, math.ceil(n_group / (MIN_CHUNKS_PER_WORKER * max(1, workers))))
-    return min(by_time, by_balance, MAX_CHUNK_CASES)
-
-
-def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> list[np.ndarray]:
-    """Split the grid into chunks of cases of one group each.
-
-    Parameters
-    ----------
-    grid : Grid
-    workers : int
-        Number of parallel workers (only used to size chunks automatically).
-    chunk_size : int, optional
-        Cases per chunk; by default :func:`auto_chunk_size` per group.
-
-    Returns
-    -------
-    list of ndarray of int64
-        Flat case numbers of each chunk, increasing within a chunk; every case appears once.
-    """
-    if chunk_size is not None and chunk_size < 1:
-        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
-    chunks = []
-    for members in grid.groups():
-        inputs = grid.case_inputs(int(members[0]))
-        family = delta_family_size(grid, inputs)
-        if family > 1:
-            # whole delta families per chunk: each family is one solve (worker.run_chunk)
-            members = _family_order(grid, members)
-            per_family = auto_chunk_size(grid.scene, inputs, members.size // family, workers)
-            size = chunk_size or per_family * family
-            chunks.extend(np.sort(members[i : i + size]) for i in range(0, members.size, size))
-            continue
-        size = chunk_size or auto_chunk_size(grid.scene, inputs, members.size, workers)
-        chunks.extend(members[i : i + size] for i in range(0, members.size, size))
-    return chunks
 
 
 def _format_values(values: tuple) -> str:

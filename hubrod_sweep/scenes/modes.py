@@ -2,20 +2,23 @@
 
 M x'' + 2 gamma G x' + (K0 - gamma^2 M) x = 0, x = (c, e), G = [[0, -M], [M, 0]].
 Its state-space eigenvalues are +-i mu; for the isotropic rod the mu are exactly
-|omega_k - gamma| and omega_k + gamma (MODEL.md), which the tests use as the check and
+|omega_k - gamma| and omega_k + gamma (``docs/model.md``), which the tests use as the check and
 ``shortcut_frequencies`` evaluates from one eigen-solve of (K0, M) for any gamma.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Mapping
 
 import numpy as np
 from scipy.linalg import cho_factor
 from scipy.optimize import linear_sum_assignment
 
+from hubrod_sweep.model import exact
 from hubrod_sweep.model.recent import RecentValues
 from hubrod_sweep.model.rod import RodModel
+from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes import outputs as o
 
 
 def orthonormal_stiffness(model: RodModel) -> np.ndarray:
@@ -215,14 +218,91 @@ def steady_deflection(model: RodModel, gamma: float, delta: float) -> np.ndarray
     return np.linalg.solve(K, gamma**2 * delta * model.a)
 
 
-__all__ = [
-    "BACKWARD",
-    "FORWARD",
-    "RestFrequencyCache",
-    "labelled_frequencies",
-    "rest_frequencies",
-    "rotating_frequencies",
-    "shortcut_frequencies",
-    "state_matrix",
-    "steady_deflection",
-]
+# Values of the whirl coordinate: forward (with the hub), backward.
+WHIRLS = (1, -1)
+SCENE = o.Scene(
+    name="modes",
+    outputs=(
+        o.Output(
+            "frequency", ("mode",), "1", "rotating-frame natural frequency mu",
+            "frequencies at steady speed gamma, ascending; NaN beyond those the model has",
+        ),
+        o.Output(
+            "omega", ("mode",), "1", "natural frequency at rest",
+            "omega_k of the non-rotating rod, ascending; NaN beyond those the model has",
+        ),
+        o.Output(
+            "branch_frequency", ("branch_mode", "whirl"), "1",
+            "rotating-frame frequency of each branch",
+            "mu of rest mode k (branch_mode) whirling forward (whirl = 1: with the hub, "
+            "|omega_k - gamma|) or backward (whirl = -1: omega_k + gamma), labelled from the "
+            "eigenvectors so that a branch can be followed through crossings",
+        ),
+        o.STATUS,
+    ),
+    time_stepped=False,
+)  # fmt: skip
+
+
+# Rest frequencies of the modes scene's recent rod models (shortcuts on): a worker running a
+# gamma axis for one model does one eigen-solve of (K0, M).
+MODES_REST_CACHE = RestFrequencyCache(size=32)
+
+
+def _modes_rest_frequencies(inputs: Mapping, model: RodModel | None) -> np.ndarray:
+    """omega_k of the case's rod from ``MODES_REST_CACHE``, by model object or by inputs."""
+    if model is not None:  # the worker passes one object per (model, alpha, beta, N)
+        return MODES_REST_CACHE.get(("object", id(model)), lambda: model)
+    key = (
+        "inputs",
+        inputs.get("model", "galerkin"),
+        float(inputs["alpha"]),
+        float(inputs["beta"]),
+        int(inputs["N"]),
+    )
+    return MODES_REST_CACHE.get(key, lambda: common.build_model(inputs))
+
+
+def simulate(
+    inputs: Mapping,
+    with_modal: bool = False,
+    full_state: bool = False,
+    model: RodModel | None = None,
+) -> dict:
+    """Rotating-frame frequencies at steady speed ``gamma`` and the rest frequencies.
+
+    With ``inputs['shortcuts']`` (default true) they come from the closed form
+    |omega_k - gamma|, omega_k + gamma of the isotropic rod (``shortcut_frequencies``)
+    with omega_k solved once per model; with it false, from the 4N x 4N state-space
+    eigenproblem of each case (``labelled_frequencies``).
+
+    Returns
+    -------
+    dict: frequency (count,), omega (count,) (NaN beyond what the model has),
+    branch_frequency (count, 2): the frequency of mode k's forward [k - 1, 0] and backward
+    [k - 1, 1] whirl branch, and status.
+    """
+    count = int(inputs["count"])
+    gamma = float(inputs["gamma"])
+    if inputs.get("model") == "exact":
+        # isotropic rod: mu = |omega_k - gamma|, omega_k + gamma exactly (docs/model.md)
+        omega = exact.point_mass_frequencies(float(inputs["alpha"]), float(inputs["beta"]), count)
+        mu, mode_k, whirl = shortcut_frequencies(omega, gamma)
+    elif inputs.get("shortcuts", True):
+        omega = _modes_rest_frequencies(inputs, model)
+        mu, mode_k, whirl = shortcut_frequencies(omega, gamma)
+    else:
+        model = model or common.build_model(inputs)
+        mu, mode_k, whirl = labelled_frequencies(model, gamma)
+        omega = rest_frequencies(model)
+    order = np.argsort(mu, kind="stable")
+    frequency = np.full(count, np.nan)
+    rest = np.full(count, np.nan)
+    frequency[: min(count, mu.size)] = mu[order][:count]
+    rest[: min(count, omega.size)] = omega[:count]
+    # branch_frequency[k - 1, 0] forward (whirl +1), [k - 1, 1] backward (whirl -1)
+    branch = np.full((count, 2), np.nan)
+    for f, k, w in zip(mu, mode_k, whirl, strict=True):
+        if k <= count:
+            branch[k - 1, 0 if w == FORWARD else 1] = f
+    return {"frequency": frequency, "omega": rest, "branch_frequency": branch, "status": 0}

@@ -1,7 +1,7 @@
 """Study files: read, validate and sweep the inputs of a hub-rod study.
 
 A study is a TOML file (or a dict with the same structure) whose keys are described in
-``CONTRACT.md``. :func:`load_study` turns it into a frozen :class:`Study`; every problem is
+``docs/study-file.md``. :func:`load_study` turns it into a frozen :class:`Study`; every problem is
 reported as one :class:`ConfigError` naming the file, the dotted key, the value and what is
 wrong.
 """
@@ -20,16 +20,15 @@ from typing import Any
 
 import numpy as np
 
+from hubrod_sweep.methods import registry
 from hubrod_sweep.study.si_units import SI_TIMES, system_from_si, times_from_si
 from hubrod_sweep.study.types import Modes, Motion, Study, StudyInfo, System, Time, Torque
 from hubrod_sweep.study.vocabulary import (
     FIELDS,
     INPUT_UNITS_AND_NAMES,
-    METHODS,
     MODELS,
     OVERRIDABLE,
     SCENE_INPUTS,
-    SCENE_METHODS,
     SCENE_MODELS,
     SCENES,
     SECTIONS,
@@ -38,9 +37,11 @@ from hubrod_sweep.study.vocabulary import (
     STORES,
     SWEEPABLE,
     TIME_KEYS,
+    TIME_STEPPED,
     ConfigError,
     check_keys,
     coerce,
+    scene_methods,
     sub_table,
     suggest,
 )
@@ -48,16 +49,13 @@ from hubrod_sweep.study.vocabulary import (
 # The vocabulary's public names are part of this module's interface (imported from here).
 __all__ = [
     "INPUT_UNITS_AND_NAMES",
-    "METHODS",
     "MODELS",
     "OVERRIDABLE",
     "SCENES",
     "SCENE_INPUTS",
-    "SCENE_METHODS",
     "SCENE_MODELS",
     "STORES",
     "SWEEPABLE",
-    "TOLERANCE_METHODS",
     "ConfigError",
     "Study",
     "input_value",
@@ -146,8 +144,8 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
     info = StudyInfo(**coerced("study"))
     _check_model(info.model, info.scene, source, "study.model")
-    if time.method not in SCENE_METHODS[info.scene]:
-        valid = ", ".join(map(repr, SCENE_METHODS[info.scene]))
+    if time.method not in scene_methods(info.scene):
+        valid = ", ".join(map(repr, scene_methods(info.scene)))
         problem = f"not a method of scene {info.scene!r} (valid: {valid})"
         raise ConfigError(source, "time.method", time.method, problem)
     parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
@@ -175,8 +173,6 @@ def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
 
 # Inputs that time.tolerance chooses per case: giving one explicitly is an error.
 CHOSEN_BY_TOLERANCE = ("N", "dt")
-# Method of each time-stepped scene in tolerance mode unless the study names one.
-TOLERANCE_METHODS = {"prescribed": "modal", "torque": "exponential"}
 
 
 def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
@@ -189,9 +185,9 @@ def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
     respect it themselves).
     """
     src, scene, key = study.source, study.info.scene, given["tolerance"]
-    if scene not in TOLERANCE_METHODS:
+    if scene not in TIME_STEPPED:
         problem = (
-            f"tolerance applies to the time-stepped scenes ({', '.join(TOLERANCE_METHODS)}),"
+            f"tolerance applies to the time-stepped scenes ({', '.join(TIME_STEPPED)}),"
             f" not to scene {scene!r}"
         )
         raise ConfigError(src, key, study.time.tolerance, problem)
@@ -203,7 +199,7 @@ def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
             raise ConfigError(src, where, value, problem)
     changes: dict[str, Any] = {"substep": True}
     if "method" not in given:
-        changes["method"] = TOLERANCE_METHODS[scene]
+        changes["method"] = registry.default_for(scene)
     return dataclasses.replace(study, time=dataclasses.replace(study.time, **changes))
 
 
@@ -233,8 +229,8 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
             value = coerce(name, raw, src, key)
         if name == "model":
             _check_model(value, scene, src, key)
-        if name == "method" and value not in SCENE_METHODS[scene]:
-            valid = ", ".join(map(repr, SCENE_METHODS[scene]))
+        if name == "method" and value not in scene_methods(scene):
+            valid = ", ".join(map(repr, scene_methods(scene)))
             raise ConfigError(src, key, value, f"not a method of scene {scene!r} (valid: {valid})")
         attr, field = _field(name, scene, src)
         groups.setdefault(attr, {})[field] = value**2 / 8 if name == "d_over_l" else value

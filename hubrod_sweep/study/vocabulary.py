@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from hubrod_sweep.methods import registry
+
 SCENES = ("prescribed", "torque", "modes")
 MODELS = ("galerkin", "liu", "exact")
 #: Structural models each scene can use ("exact": the two-segment frequency equation).
@@ -27,15 +29,21 @@ SCENE_MODELS: dict[str, tuple[str, ...]] = {
     "modes": ("galerkin", "liu", "exact"),
 }
 STORES = ("full", "summary")
-METHODS = ("rk4", "newmark", "modal", "exponential")
-#: Time integration methods each time-stepped scene can use ("modal": exact propagation of
-#: the fixed-axes oscillators, prescribed scene only; "exponential": Krogstad's exponential
-#: RK4 in fixed axes, torque scene only).
-SCENE_METHODS: dict[str, tuple[str, ...]] = {
-    "prescribed": ("rk4", "newmark", "modal"),
-    "torque": ("rk4", "newmark", "exponential"),
-    "modes": METHODS,
-}
+#: Scenes that step in time (the modes scene solves an eigenproblem).
+TIME_STEPPED = ("prescribed", "torque")
+
+
+def scene_methods(scene: str) -> tuple[str, ...]:
+    """The time integration methods ``scene`` can use (``methods.registry``: each method's
+    record names its scenes); the modes scene does not step in time and accepts any."""
+    if scene in TIME_STEPPED:
+        return registry.for_scene(scene)
+    return registry.names()
+
+
+def _methods_problem() -> str:
+    return f"unknown method; valid: {', '.join(map(repr, registry.names()))}"
+
 
 _TIME_INPUTS = ("t_end", "dt", "save_dt", "method", "tolerance")
 _TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
@@ -90,7 +98,7 @@ def _one_of(choices: tuple[str, ...], what: str) -> tuple[Callable[[Any], bool],
 
 _ANY: tuple[None, str] = (None, "")
 # bare name -> (kind, test, problem when the test fails)
-SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
+SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str | Callable[[], str]]] = {
     "alpha": ("float", *at_least(0)),
     "beta": ("float", lambda x: 0 <= x <= 1, "must be in [0, 1]"),
     "delta": ("float", *at_least(0)),
@@ -106,7 +114,7 @@ SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str]] = {
     "t_end": ("float", *greater_than(0)),
     "dt": ("float", *greater_than(0)),
     "save_dt": ("float", *greater_than(0)),
-    "method": ("str", *_one_of(METHODS, "method")),
+    "method": ("str", lambda s: s in registry.names(), _methods_problem),
     "model": ("str", *_one_of(MODELS, "model")),
     "tolerance": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
     "store": ("str", *_one_of(STORES, "store")),
@@ -187,7 +195,7 @@ def coerce(name: str, value: Any, source: str, key: str, specs: Mapping = SPECS)
         if not math.isfinite(value):
             raise ConfigError(source, key, value, "must be finite")
     if test is not None and not test(value):
-        raise ConfigError(source, key, value, problem)
+        raise ConfigError(source, key, value, problem() if callable(problem) else problem)
     return value
 
 

@@ -12,7 +12,7 @@ Both errors are estimated a posteriori from runs of the case itself, kept few an
 from one step halving at a small N (``N_TIME``): the time error is that of the low modes,
 which carry the response, so it barely depends on N (the difference of the two runs is
 1 - 2^-p of the coarser one's error). RK4's steps stay within its stability limit
-(``scenes.step_size``), which at large N usually sets dt. Every step is the sample spacing
+(``methods.step_limits``), which at large N usually sets dt. Every step is the sample spacing
 over a whole number, so the recorded choice can be rerun as an ordinary study.
 
 **Space.** How the Galerkin error depends on N is known from the model itself, before any
@@ -49,7 +49,7 @@ so each run counts: the order comes from two halved steps where the hub-rod coup
 weak (``WEAK_COUPLING``), from three elsewhere; the rungs take a time probe's step where
 its time error is small against their differences (``RUNG_SHARE``; the coarse probe's
 first, where the rung below says it will do); and the next N is aimed where the guard of
-FREE_GUARD will accept it too (``predicted_free``, ``PREDICT_SPAN``; the prediction scaled
+FREE_GUARD will accept it too (``predicted_free``, ``predict_span``; the prediction scaled
 by how far the guard of the runs aimed so far exceeded it, ``_free_scale``), not one N at
 a time.
 RK4 and Newmark runs (cost set by the steps) use the study's grid throughout, so an
@@ -58,7 +58,7 @@ modes of N are the first N of any larger set, bit for bit).
 
 A run is accepted when its estimated space + time error is at most ``ACCEPT`` times the
 tolerance. A case that fails (status 1-3) is returned as it is, with a NaN estimate; one
-needing more than ``N_MAX_OF[method]`` modes is returned at that N with its (too large)
+needing more than its method's ``n_cap`` modes is returned at that N with its (too large)
 estimate.
 """
 
@@ -70,10 +70,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hubrod_sweep.methods import registry
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.study.load import TOLERANCE_METHODS
+from hubrod_sweep.scenes.outputs import Output
 from hubrod_sweep.tolerance.error_model import (
-    error_shapes,  # noqa: F401 (part of the API: the tests use tolerance.error_shapes)
     fit_model,
     relative_difference,
     space_bounds,
@@ -84,27 +84,31 @@ from hubrod_sweep.tolerance.first_runs import (
     AIM,
     FAILED,
     N_FIRST,
-    N_TIME_OF,  # noqa: F401 (the tests read it from here)
     FirstRuns,
 )
 from hubrod_sweep.tolerance.runs import Run
 
-#: Method of each scene in tolerance mode unless the study names one.
-DEFAULT_METHOD = TOLERANCE_METHODS
 #: Outputs tolerance mode adds to a case (its choice and its error estimate).
-OUTPUTS = ("N_chosen", "dt_chosen", "error_estimate")
-#: Largest tolerance accepted (config checks the same range).
+OUTPUTS = (
+    Output(
+        "N_chosen", (), "1", "number of modes per direction chosen by time.tolerance",
+        "the N this case ran with, chosen to meet the study's tolerance at least cost",
+        integer=True,
+    ),
+    Output(
+        "dt_chosen", (), "1", "time step chosen by time.tolerance (dimensionless time)",
+        "the largest step this case ran with (save_dt over a whole number)",
+    ),
+    Output(
+        "error_estimate", (), "1", "estimated relative tip error",
+        "the engine's estimate of max |tip - tip_converged| / max |tip_converged| over the "
+        "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
+        "failed",
+    ),
+)  # fmt: skip
+#: Largest tolerance accepted (the study's vocabulary checks the same range).
 MAX_TOLERANCE = 0.1
 
-# Largest N tolerance mode uses, by method (the modal method's cost barely grows with N,
-# the exponential one's like N, RK4's and Newmark's like N^4 at the stability limit); a
-# case needing more is returned at that N with its larger estimate.
-N_MAX_OF = {"modal": 128, "rk4": 64, "newmark": 64, "exponential": 96}
-N_MAX = max(N_MAX_OF.values())
-# N of the one rod model the stepped methods' runs are truncated from (a larger one is
-# built if a run needs it), by method if not N_MAX_OF's: the exponential method rarely
-# needs more than 32 modes (a model of 96 costs 80 us, of 32 57 us).
-N_MODEL_OF = {"exponential": 32}
 # A fit whose estimate of the largest N run moves by a fraction f when any one run below
 # it is left out (its misfit) widens the spatial estimates by 1 + MISFIT_FACTOR * f.
 MISFIT_FACTOR = 1.0
@@ -122,13 +126,11 @@ EXTRAPOLATE = 12.0
 # to 1.9x) with the prescribed scene's (2.5, 4); with (4, 2.5) none did ((4, 3) still
 # missed one at 1.01, (4, 2) costs a case of ``benchmarks/tolerance_cost.py`` N 7 for 6).
 MIN_RATIO = 1.5
-# The next N is aimed where the guard too will accept it, if that is at most PREDICT_SPAN
-# times the N the model alone asks for, by method: where a run's cost barely grows with
-# N (the torque case of ``benchmarks/tolerance_cost.py`` at 1e-4: the model asked for 5,
-# the guard then for 6, then 7; aimed at 7 at once it took one final run, not 3). Not for
-# RK4 and Newmark, whose runs at the stability limit cost like N^4 (a torque case at 1e-5
-# took N 19 for 17), nor (not measured) the modal method.
-PREDICT_SPAN = {"exponential": 2.0}
+# The next N is aimed where the guard too will accept it, if that is at most the record's
+# ``probing.predict_span`` times the N the model alone asks for: where a run's cost barely
+# grows with N (the torque case of ``benchmarks/tolerance_cost.py`` at 1e-4: the model
+# asked for 5, the guard then for 6, then 7; aimed at 7 at once it took one final run, not
+# 3). Not for RK4 and Newmark, whose runs at the stability limit cost like N^4.
 FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.5)}  # (FREE_REACH, Q_FREE)
 # Runs per case at most (a guard: the ladder normally stops after 4-6).
 MAX_RUNS = 16
@@ -151,11 +153,9 @@ class _Chooser(FirstRuns):
     fit of the spatial error, the ladder's next N."""
 
     def __init__(self, scene: str, inputs: Mapping) -> None:
-        method = method_of(scene, inputs)
-        # the modal method builds only the first rungs' models (its final runs build their
-        # own bases); the stepped methods truncate every run's model from one
-        size = max(N_FIRST) if method == "modal" else N_MODEL_OF.get(method, N_MAX_OF[method])
-        super().__init__(scene, inputs, method, size, N_MAX_OF[method])
+        method = registry.get(method_of(scene, inputs))
+        size = method.probing.model_size or method.n_cap
+        super().__init__(scene, inputs, method, size, method.n_cap)
         self.misfit = 0.0  # of the last fit of G, H
         self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
         self.free_scale = 1.0  # (``_free_scale``)
@@ -205,10 +205,10 @@ class _Chooser(FirstRuns):
     def _target(self, ns: list[int], e_ns: list[float]) -> int:
         """The next N: the first of ``ns`` (model errors ``e_ns`` within AIM * tolerance)
         whose error, time error included, is within AIM * tolerance, also as the guard
-        will have it (``predicted_free``) if that is at most PREDICT_SPAN times the N of
+        will have it (``predicted_free``) if that is at most ``predict_span`` times the N of
         the model alone (beyond, intermediate runs make the guard's reference nearer)."""
         budget = AIM * self.tol
-        span = PREDICT_SPAN.get(self.method, 1.0)
+        span = self.info.probing.predict_span
         by_model = None
         for n, e in zip(ns, e_ns, strict=True):
             e_t = self.time_error(self.step(n, final=True))
@@ -227,7 +227,7 @@ class _Chooser(FirstRuns):
         The difference to the nearest run below (``free_estimate``) as the model has it,
         max |E_below - E_n|, so that the next N is aimed where the guard will not send
         the ladder one N further (each final run costs about a whole case). (0 beyond
-        FREE_REACH, as the guard's: PREDICT_SPAN keeps that from drawing the aim past it.)
+        FREE_REACH, as the guard's: ``predict_span`` keeps that from drawing the aim past it.)
         """
         guard = self._guard_below(n)
         gh, scale = self._fit  # (not widened by the misfit: the guard is not)
@@ -311,10 +311,10 @@ class _Chooser(FirstRuns):
             bound = bounds()
             clear = np.flatnonzero((bound <= AIM * self.tol) & (np.arange(bound.size) >= 2))
             last = int(clear[0]) if clear.size else self.n_max
-            # ... and on to where the guard may accept (``_target``: within PREDICT_SPAN of
+            # ... and on to where the guard may accept (``_target``: within ``predict_span`` of
             # the model's N; the validation's torque cases went N 9, 10, ..., 13 one run
             # at a time when the aim stopped at the bound's N)
-            span = PREDICT_SPAN.get(self.method, 1.0)
+            span = self.info.probing.predict_span
             reach = min(self.n_max, max(last, math.ceil(span * last)))
             ns = np.arange(2, reach + 1)
             e_ns = errors(ns)
@@ -352,7 +352,7 @@ class _Chooser(FirstRuns):
 
 def method_of(scene: str, inputs: Mapping) -> str:
     """The method tolerance mode runs ``inputs`` with (the scene's default if not named)."""
-    return str(inputs.get("method") or DEFAULT_METHOD[scene])
+    return str(inputs.get("method") or registry.default_for(scene))
 
 
 def choose(scene: str, inputs: Mapping) -> Choice:
@@ -370,7 +370,7 @@ def choose(scene: str, inputs: Mapping) -> Choice:
     -------
     Choice
     """
-    if scene not in DEFAULT_METHOD:
+    if registry.default_for(scene) is None:
         raise ValueError(f"tolerance mode applies to the time-stepped scenes, not {scene!r}")
     tol = inputs.get("tolerance")
     if tol is None or not 0.0 < float(tol) <= MAX_TOLERANCE:

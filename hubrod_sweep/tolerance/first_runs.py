@@ -1,12 +1,11 @@
 """Tolerance mode's first runs: the time error's model and the first rungs of the N ladder.
 
-``FirstRuns`` is the part of a case's choice (``tolerance._Chooser``) made before the
-spatial error is fitted: the step halving that gives the time error D dt^p (with p
-measured for the methods of MEASURED_ORDER where the hub-rod coupling is not weak), the
-step of every run (stable, its time error within the time share), the first rungs N_FIRST
-that the fit of G, H starts from, and the modal method's guess of the final N made in the
-same call. ``tolerance``'s module docstring describes the whole method; the constants
-here are its error budget and first-run settings.
+``FirstRuns`` is the part of a case's choice (``controller._Chooser``) made before the spatial error
+is fitted: the step halving that gives the time error D dt^p (with p measured where the method's
+record says ``measured_order`` and the hub-rod coupling is not weak), the step of every run (stable,
+its time error within the time share), the first rungs N_FIRST that the fit of G, H starts from, and
+the modal method's guess of the final N made in the same call. ``controller``'s module docstring
+describes the whole method; the constants here are its error budget and first-run settings.
 """
 
 from __future__ import annotations
@@ -17,36 +16,29 @@ from collections.abc import Mapping
 import numpy as np
 
 from hubrod_sweep.kernels import status as status_codes
+from hubrod_sweep.methods import registry
 from hubrod_sweep.tolerance.error_model import error_shapes, relative_difference
 from hubrod_sweep.tolerance.runs import MAX_SUBSTEPS, Run, RunLadder
 
-#: Order of the time error of each method.
-METHOD_ORDER = {"rk4": 4, "newmark": 2, "modal": 6, "exponential": 4}
 # First rungs of the N ladder (they fix G and H), and the one of them the time estimate
 # (step halving) is made at. (2, 3, 4) makes RK4 cheaper where 4 modes do, but on 75
 # random torque case/tolerance pairs it missed once (1.02 of the tolerance) and came within
 # 0.84-0.86 three times, with estimates 1.5x low: (2, 3, 5) had no miss, worst 0.86.
 N_FIRST = (2, 3, 5)
-N_TIME = 2
-# ... except for the exponential method (torque scene), whose time error grows with N where
-# the rod's inertia is not small against the hub's (order reduction from the explicit
-# coupling through the fast modes; on a random case with delta = 0.28, eta_h = 1.05, the
-# step-halving difference at dt = 0.0125 was 2e-6 at N = 2, 3.5e-5 at N = 5, 5.4e-5 at
-# N = 17): it halves at the highest first rung, at little cost (its runs' cost barely
-# grows with N).
-N_TIME_OF = {"exponential": max(N_FIRST)}
-# Methods whose order is measured (a third, finer run at N_TIME) rather than assumed: the
-# exponential method's drops from 4 towards 2.5 in the same cases (N = 48 there: step
-# halving differences 5.8e-4, 1.1e-4, 1.9e-5); the order used is the one seen, at least
-# MIN_ORDER.
-MEASURED_ORDER = ("exponential",)
+# The step is halved at the record's ``probing.n_time`` (2 unless the method's time error
+# grows with N, as the exponential method's does where the rod's inertia is not small
+# against the hub's: order reduction from the explicit coupling through the fast modes;
+# it halves at the highest first rung, at little cost, its runs' cost barely growing
+# with N). Where the record says ``measured_order``, the order is measured from a third,
+# finer run: the exponential method's drops from 4 towards 2.5 in such cases; the order
+# used is the one seen, at least MIN_ORDER.
 MIN_ORDER = 2.0
 # ... but not where the coupling is weak: the rod's inertia against the hub's, bounded by
 # delta^2 m_t / (eta_h + eta_1) (``torque_exponential.stable_at_any_n``), at most
 # WEAK_COUPLING. The order falls through the coupling (the case above: 0.15); where it is
 # weak the order is taken as 4 from two halved steps (the torque case of
 # ``benchmarks/tolerance_cost.py``, 1.1e-3: differences 3.88e-5, 1.69e-6, 1.28e-7 at dt =
-# 0.25 / 2^k, N 5). Still at N_TIME_OF: the time error grows with N there too (the
+# 0.25 / 2^k, N 5). Still at n_time: the time error grows with N there too (the
 # untuned torque case of tests/test_tolerance.py, 6e-3: 2.7e-7 at N 2 and 3, 5.9e-7 at
 # N 5, 6.5e-7 at N 24, dt = 0.05).
 WEAK_COUPLING = 1e-2
@@ -61,20 +53,19 @@ TIME_SHARE = 0.2
 # Factor on the step-halving time estimate (it extrapolates from a coarser step).
 TIME_SAFETY = 2.0
 # Where the coupling is not weak, the time error of an accepted run at N >= RECHECK_FROM
-# times N_TIME_OF is measured on it (its step halved, once per case): it grows with N
+# times n_time is measured on it (its step halved, once per case): it grows with N
 # beyond the first rungs' (a random case, seed 9 of ``benchmarks/tolerance_validation.py``
 # with the mass near the clamp, delta = 0.27, eta_h = 1.5: estimated 3e-7 from N 5, 8e-6
 # at N 89, which then missed 1e-5 by 1.07x).
 RECHECK_FROM = 3
 # Time error the first rungs may have, relative (their differences are far larger).
 RUNG_TIME_FLOOR = 1e-6
-# ... or, for the methods of SHARED_RUNGS, RUNG_SHARE of the rung's difference to the
-# final runs (its time error moves the fit of G, H by about that share of it): for the
-# rungs below the highest, their difference to the highest; for the highest, its error as
-# the model fitted to them has it. The exponential method's rungs at 1e-6 then take the
-# time probe's step, not a half or a quarter of it.
+# ... or, for a method whose record says ``shared_rungs``, RUNG_SHARE of the rung's difference to
+# the final runs (its time error moves the fit of G, H by about that share of it): for the rungs
+# below the highest, their difference to the highest; for the highest, its error as the model fitted
+# to them has it. The exponential method's rungs at 1e-6 then take the time probe's step, not a half
+# or a quarter of it.
 RUNG_SHARE = 0.1
-SHARED_RUNGS = ("exponential",)
 # The modal method's first rungs store about this many samples (every k-th stored one).
 PROBE_SAMPLES = 150
 # The modal method's first call also runs a guess of the final N (``first_guess``), from
@@ -107,7 +98,7 @@ class FirstRuns(RunLadder):
 
     Parameters
     ----------
-    scene, inputs, method : as ``RunLadder``
+    scene, inputs, method : as ``RunLadder`` (``method`` its record)
     model_size : int
         N of the one rod model the stepped methods' runs are truncated from.
     n_max : int
@@ -115,11 +106,16 @@ class FirstRuns(RunLadder):
     """
 
     def __init__(
-        self, scene: str, inputs: Mapping, method: str, model_size: int, n_max: int
+        self,
+        scene: str,
+        inputs: Mapping,
+        method: registry.Method,
+        model_size: int,
+        n_max: int,
     ) -> None:
         super().__init__(scene, inputs, method, model_size, PROBE_SAMPLES)
         self.tol = float(inputs["tolerance"])
-        self.p = METHOD_ORDER[self.method]
+        self.p = self.info.order
         self.fixed_n = 1 if self.models.kind == "liu" else None
         self.d_time = 0.0  # time error = d_time * dt^p (relative) ...
         # ... = dt^p * k_time (series on the ladder's samples)
@@ -184,18 +180,18 @@ class FirstRuns(RunLadder):
         return None
 
     def first_runs(self) -> Run | None:
-        """The time estimate (step halving at N_TIME) and the first rungs N_FIRST.
+        """The time estimate (step halving at n_time) and the first rungs N_FIRST.
 
         Sets d_time; returns a failed run, if any. The modal method runs them all in one
-        call (``run_probes``): N_TIME and the smaller other first rung at the ladder's
-        spacing P, N_TIME and the larger at P / 2.
+        call (``run_probes``): n_time and the smaller other first rung at the ladder's
+        spacing P, n_time and the larger at P / 2.
         """
         weak = self._weak_coupling()
-        n = self.fixed_n or N_TIME_OF.get(self.method, N_TIME)
+        n = self.fixed_n or self.info.probing.n_time
         spacing = self.stride * self.save_dt
-        paired = self.method == "modal" and self.fixed_n is None and self.scene == "prescribed"
+        paired = self.info.probing.batched_first_runs and self.fixed_n is None
         if paired:
-            low_n, high_n = (k for k in N_FIRST if k != N_TIME)
+            low_n, high_n = (k for k in N_FIRST if k != n)
             probes = [(n, spacing), (low_n, spacing), (n, spacing / 2)]
             guess = self.first_guess()
             if guess != high_n:  # the highest first rung is needed on the ladder's grid
@@ -213,14 +209,14 @@ class FirstRuns(RunLadder):
             if r.out["status"] in FAILED:
                 return r
         self._time_model(coarse, fine)
-        if self.method in MEASURED_ORDER and not weak:
+        if self.info.probing.measured_order and not weak:
             # the order from three halved steps, unless the lowest order allowed already
             # lets the study's step through (the estimate from the finer two)
             self.p = MIN_ORDER
             self._time_model(coarse, fine)
             final_m = self.stable_substeps(n, self.save_dt)
             if self.step(n, final=True) < self.save_dt / final_m * (1.0 - 1e-12):
-                self.p = METHOD_ORDER[self.method]
+                self.p = self.info.order
                 finer = self.run(n, fine.dt / 2, final=False)
                 if finer.out["status"] in FAILED:
                     return finer
@@ -233,14 +229,14 @@ class FirstRuns(RunLadder):
         """The first rungs N_FIRST at a step within the time share (those made by the
         time estimate if they are); returns a failed run, if any.
 
-        For the methods of SHARED_RUNGS the rungs may take a time probe's step instead
-        (``_rung_at``): the lower ones if their time error is within RUNG_SHARE of their
-        difference to the highest, the highest (if it is the probe's N) if within
-        RUNG_SHARE of its own error as the model fitted to them has it. The lower ones
-        are made from the lowest up, so that the difference of the one below tells
-        whether the coarse probe's step may do (``_coarse_may_do``).
+        For a method whose record says ``shared_rungs`` the rungs may take a time probe's step
+        instead (``_rung_at``): the lower ones if their time error is within RUNG_SHARE of their
+        difference to the highest, the highest (if it is the probe's N) if within RUNG_SHARE of its
+        own error as the model fitted to them has it. The lower ones are made from the lowest up, so
+        that the difference of the one below tells whether the coarse probe's step may do
+        (``_coarse_may_do``).
         """
-        shared = self.method in SHARED_RUNGS
+        shared = self.info.probing.shared_rungs
         top_n = max(N_FIRST)
         dt_top = self.step(top_n, final=False, first=True)
         made = [r for r in self.runs if r.n == top_n and r.dt <= dt_top]
@@ -277,14 +273,14 @@ class FirstRuns(RunLadder):
     def time_recheck(self, run: Run) -> bool:
         """Measure the time error of an accepted run where it may exceed the model's.
 
-        For the methods of MEASURED_ORDER with the coupling not weak, once per case, a run
-        at N >= RECHECK_FROM N_TIME_OF is rerun at half its step (on the ladder's grid).
+        For a method whose order is measured, with the coupling not weak, once per case, a run
+        at N >= RECHECK_FROM n_time is rerun at half its step (on the ladder's grid).
         If the time error so seen is more than the model gave, the model is taken from
         this pair (d_time, K) and True returned: the run is to be judged again.
         """
-        n_time = N_TIME_OF.get(self.method, N_TIME)
+        n_time = self.info.probing.n_time
         if (
-            self.method not in MEASURED_ORDER
+            not self.info.probing.measured_order
             or self._rechecked
             or run.n < RECHECK_FROM * n_time
             or self._weak_coupling()
@@ -304,7 +300,7 @@ class FirstRuns(RunLadder):
     def _weak_coupling(self) -> bool:
         """Whether the hub-rod coupling is too weak to lower the exponential method's
         order (WEAK_COUPLING): its order is then taken as 4, from two halved steps."""
-        return self.method == "exponential" and self.coupling_bound() <= WEAK_COUPLING
+        return self.info.probing.measured_order and self.coupling_bound() <= WEAK_COUPLING
 
     def _time_model(self, coarse: Run, fine: Run) -> None:
         """d_time and the time error's series K from two runs at halved steps, order p."""

@@ -1,0 +1,118 @@
+"""Checks of a whole grid before anything runs: inputs that cannot run together.
+
+Liu's massless-rod model needs a mass; a time step beyond its method's limit in any case
+is refused with the case named.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING, Any
+
+from hubrod_sweep.methods import case as methods
+from hubrod_sweep.methods import registry
+from hubrod_sweep.methods.step_limits import StabilityError
+from hubrod_sweep.scenes import SCENES
+from hubrod_sweep.study.load import ConfigError, Study
+
+if TYPE_CHECKING:
+    from hubrod_sweep.plan.grid import Grid
+
+# Inputs a step check (``methods.check_step``) reads.
+STABILITY_KEYS = (
+    "model", "alpha", "beta", "N", "dt", "method", "substep",
+    "gamma0", "E0", "T", "eta_h", "eta_1", "delta",
+)  # fmt: skip
+
+
+def _values_of(grid: Grid, name: str) -> tuple:
+    """Every value ``name`` takes in the grid."""
+    for updates in grid.updates:
+        if any(name in upd for upd in updates):
+            return tuple(upd.get(name, grid.base[name]) for upd in updates)
+    return (grid.base[name],)
+
+
+def _check_liu(study: Study, grid: Grid) -> None:
+    if "liu" in _values_of(grid, "model") and min(_values_of(grid, "alpha")) <= 0.0:
+        key = "sweep.alpha" if "alpha" in grid.names else "system.alpha"
+        problem = "Liu's massless-rod model (study.model = 'liu') needs alpha > 0"
+        raise ConfigError(study.source, key, min(_values_of(grid, "alpha")), problem)
+
+
+def _worst_case(grid: Grid, method: str) -> dict[str, Any] | None:
+    """Inputs whose stability implies every case's, or None if there is no such bound.
+
+    Adding mass only lowers the rod's frequencies (M >= I), so alpha = 0 bounds the Galerkin
+    model from above; the rate grows with N, |gamma0|, |E0| T and falls with eta_h + eta_1.
+    """
+    models = set(_values_of(grid, "model"))
+    if len(models) != 1:
+        return None
+    worst = dict(grid.base)
+    worst["alpha"] = 0.0 if models == {"galerkin"} else min(_values_of(grid, "alpha"))
+    worst["method"] = method
+    worst["substep"] = all(_values_of(grid, "substep"))
+    for name, pick in (("N", max), ("dt", max), ("T", max), ("eta_h", min), ("eta_1", min)):
+        if name in worst:
+            worst[name] = pick(_values_of(grid, name))
+    for name in ("gamma0", "E0"):
+        if name in worst:
+            worst[name] = max(_values_of(grid, name), key=abs)
+    if "delta" in worst and grid.scene == "torque":
+        worst["delta"] = 0.0
+    return worst
+
+
+def preflight(study: Study, grid: Grid) -> None:
+    """Check every case's time step against its method's limit before anything runs
+    (``methods.check_step``: RK4's stability limit, the exponential method's coupling).
+
+    Where the one method's limit is monotone in the inputs (``worst_case_checkable``),
+    one check of a worst case (:func:`_worst_case`) usually covers the grid; otherwise
+    each distinct combination of the inputs the check reads is checked.
+
+    Raises
+    ------
+    ConfigError
+        Naming the input, the limit and the case.
+    """
+    if not SCENES[grid.scene].time_stepped:
+        return
+    limited = [registry.get(m) for m in set(_values_of(grid, "method"))]
+    limited = [m for m in limited if m.step_limit]
+    if not limited:
+        return
+    worst = None
+    if len(limited) == 1 and limited[0].worst_case_checkable:
+        worst = _worst_case(grid, limited[0].name)
+    if worst is not None:
+        try:
+            methods.check_step(grid.scene, worst)
+            return
+        except StabilityError:
+            pass
+    axes = [
+        k
+        for k, updates in enumerate(grid.updates)
+        if any(key in upd for upd in updates for key in STABILITY_KEYS)
+    ]
+    for combo in itertools.product(*(range(len(grid.axes[k][1])) for k in axes)):
+        inputs = dict(grid.base)
+        for k, j in zip(axes, combo, strict=True):
+            inputs.update(grid.updates[k][j])
+        try:
+            methods.check_step(grid.scene, inputs)
+        except StabilityError as exc:
+            case = ", ".join(
+                f"{grid.axes[k][0]} = {grid.axes[k][1][j]!r}"
+                for k, j in zip(axes, combo, strict=True)
+            )
+            problem = exc.problem + (f" (in the case {case})" if case else "")
+            raise ConfigError(study.source, exc.key, exc.value, problem) from None
+
+
+def check_grid(study: Study, grid: Grid) -> None:
+    """Refuse a grid some case of which cannot run (ConfigError naming it)."""
+    _check_liu(study, grid)
+    preflight(study, grid)

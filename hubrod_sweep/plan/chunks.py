@@ -1,0 +1,131 @@
+"""The chunks of a grid: cases grouped by shape, sized by their estimated cost.
+
+Cases that differ only in delta (a delta family, ``shares_delta``) stay in one chunk, where
+the worker solves them once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from hubrod_sweep.methods import registry
+from hubrod_sweep.plan.grid import Grid
+from hubrod_sweep.scenes import SCENES
+
+# Wall time one chunk should take on one worker [s]: large against the ~1 ms per-task cost.
+TASK_SECONDS = 0.25
+# Keep at least this many chunks per worker in a group, so that workers finish together.
+MIN_CHUNKS_PER_WORKER = 4
+# Largest number of cases in one chunk, whatever the estimate says.
+MAX_CHUNK_CASES = 5000
+# Cost of one modes case (a 4N x 4N eigenproblem) at N = 8 [s]; scales with N^3.
+MODES_CASE_SECONDS = 6e-4
+
+
+def estimate_case_seconds(scene: str, inputs: Mapping[str, Any]) -> float:
+    """Rough wall time of one case on one core [s], for choosing chunk sizes."""
+    n = int(inputs["N"]) if inputs.get("model", "galerkin") == "galerkin" else 1
+    if not SCENES[scene].time_stepped:
+        return MODES_CASE_SECONDS * max(1.0, (n / 8.0) ** 3)
+    method = registry.get(str(inputs.get("method") or "rk4"))
+    t_end, dt, save_dt = (float(inputs[k]) for k in ("t_end", "dt", "save_dt"))
+    return method.cost_seconds(t_end, dt, save_dt, n)
+
+
+def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
+    """Whether cases like ``inputs`` that differ only in delta may share one solve.
+
+    In the prescribed scene the response of a ``delta_linear`` method is proportional to
+    delta. Tolerance mode too: its error is relative, hence the same for every delta, so
+    one choice of N and dt (and its run) serves the whole family.
+    """
+    if scene != "prescribed" or not inputs.get("shortcuts", True):
+        return False
+    return registry.get(str(inputs.get("method") or "rk4")).delta_linear
+
+
+def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> int:
+    """Cases that share one solve because they differ only in delta (1 if none do)."""
+    if "delta" not in grid.names or not shares_delta(grid.scene, inputs):
+        return 1
+    return len(dict(grid.axes)["delta"])
+
+
+def estimate_seconds(grid: Grid) -> float:
+    """Rough wall time of the whole grid on one core [s] (one estimate per group)."""
+    total = 0.0
+    for members in grid.groups():
+        inputs = grid.case_inputs(int(members[0]))
+        family = delta_family_size(grid, inputs)
+        total += members.size / family * estimate_case_seconds(grid.scene, inputs)
+    return total
+
+
+def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
+    """``members`` reordered so that cases differing only in delta are adjacent."""
+    k = grid.names.index("delta")
+    pos = np.array(np.unravel_index(members, grid.shape))
+    rest = np.delete(pos, k, axis=0)
+    family = np.ravel_multi_index(rest, np.delete(grid.shape, k)) if rest.size else pos[k] * 0
+    return members[np.lexsort((pos[k], family))]
+
+
+def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers: int) -> int:
+    """Cases per chunk: about TASK_SECONDS of work, yet enough chunks to keep workers busy.
+
+    Parameters
+    ----------
+    scene : str
+    inputs : Mapping
+        Inputs of one case of the group.
+    n_group : int
+        Number of cases in the group.
+    workers : int
+        Number of parallel workers.
+
+    Returns
+    -------
+    int
+        Chunk size, >= 1.
+    """
+    by_time = max(1, int(TASK_SECONDS / estimate_case_seconds(scene, inputs)))
+    by_balance = max(1, math.ceil(n_group / (MIN_CHUNKS_PER_WORKER * max(1, workers))))
+    return min(by_time, by_balance, MAX_CHUNK_CASES)
+
+
+def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> list[np.ndarray]:
+    """Split the grid into chunks of cases of one group each.
+
+    Parameters
+    ----------
+    grid : Grid
+    workers : int
+        Number of parallel workers (only used to size chunks automatically).
+    chunk_size : int, optional
+        Cases per chunk; by default :func:`auto_chunk_size` per group.
+
+    Returns
+    -------
+    list of ndarray of int64
+        Flat case numbers of each chunk, increasing within a chunk; every case appears once.
+    """
+    if chunk_size is not None and chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+    chunks = []
+    for members in grid.groups():
+        inputs = grid.case_inputs(int(members[0]))
+        family = delta_family_size(grid, inputs)
+        if family > 1:
+            # whole delta families per chunk: each family is one solve (worker.run_chunk)
+            members = _family_order(grid, members)
+            per_family = auto_chunk_size(grid.scene, inputs, members.size // family, workers)
+            size = chunk_size or per_family * family
+            chunks.extend(np.sort(members[i : i + size]) for i in range(0, members.size, size))
+            continue
+        size = chunk_size or auto_chunk_size(grid.scene, inputs, members.size, workers)
+        chunks.extend(members[i : i + size] for i in range(0, members.size, size))
+    return chunks

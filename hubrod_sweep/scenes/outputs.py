@@ -1,0 +1,157 @@
+"""Every output variable declared once: its dimensions, units, names and traits.
+
+A scene lists the outputs its cases give (``prescribed.SCENE``, ``torque.SCENE``,
+``modes.SCENE``); the Dataset takes their dimensions and metadata from here
+(``output/dataset.py``), the worker its delta scaling, the kernels' probe rows the order
+of the monitored ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+# Data type of the status codes (and of every other integer output).
+STATUS_DTYPE = np.dtype(np.int32)
+# Data type of every other output variable.
+FLOAT_DTYPE = np.dtype(np.float64)
+
+FULL, SUMMARY = "full", "summary"
+BOTH = (FULL, SUMMARY)
+
+# How the *_max summaries are taken (the modal method also looks between its long steps).
+PEAK_DESCRIPTION = (
+    "checked at every time step; method modal: the maximum of the cubic Hermite "
+    "interpolant between steps (continuous peak)"
+)
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output variable of a case.
+
+    Attributes
+    ----------
+    name : str
+    dims : tuple of str
+        Its dimensions after the sweep's (``tau``, ``mode_index``, ``mode`` ...).
+    units, long_name, description : str
+        Its metadata in the Dataset.
+    stores : tuple of str
+        The ``[study] store`` modes that keep it (empty: never written to the file).
+    monitored : bool
+        Watched at every step for divergence, with a ``*_max`` summary (probe-row order).
+    delta_scaled : bool
+        Proportional to delta in the prescribed scene (every other output does not
+        depend on delta there).
+    integer : bool
+        Stored as an integer (padding -1) rather than a float (padding NaN).
+    """
+
+    name: str
+    dims: tuple[str, ...]
+    units: str
+    long_name: str
+    description: str
+    stores: tuple[str, ...] = BOTH
+    monitored: bool = False
+    delta_scaled: bool = False
+    integer: bool = False
+
+    @property
+    def dtype(self) -> np.dtype:
+        return STATUS_DTYPE if self.integer else FLOAT_DTYPE
+
+    @property
+    def fill(self) -> Any:
+        """Value of unfilled (padding) entries: NaN, or -1 for integers."""
+        return -1 if self.integer else np.nan
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A scene: its outputs and, for a time-stepped one, the forcing's breakpoints."""
+
+    name: str
+    outputs: tuple[Output, ...]
+    time_stepped: bool = True
+    breakpoints: Callable[[Mapping], tuple[float, ...]] = field(default=lambda inputs: ())
+
+    def output(self, name: str) -> Output:
+        return next(o for o in self.outputs if o.name == name)
+
+    def stored(self, store: str) -> tuple[str, ...]:
+        """Names of the outputs a study with ``[study] store = store`` keeps, in order."""
+        return tuple(o.name for o in self.outputs if store in o.stores)
+
+    @property
+    def monitored(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.outputs if o.monitored)
+
+    @property
+    def delta_scaled(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.outputs if o.delta_scaled)
+
+
+def _sample(name: str, long_name: str, description: str) -> Output:
+    return Output(name, ("tau",), "1", long_name, description, (FULL,), True, True)
+
+
+TIP_V = _sample(
+    "tip_v",
+    "radial tip deflection / L",
+    "deflection of the rod tip along the undeformed rod axis, rotating frame, over L",
+)
+TIP_W = _sample(
+    "tip_w",
+    "tangential tip deflection / L",
+    "deflection of the rod tip normal to the rod axis in the plane of rotation, over L",
+)
+ROOT_MV = _sample(
+    "root_mv",
+    "bending moment at the clamp, radial direction, in units of EI/L",
+    "sum_i c_i phi_i''(0)",
+)
+ROOT_MW = _sample(
+    "root_mw",
+    "bending moment at the clamp, tangential direction, in units of EI/L",
+    "sum_i e_i phi_i''(0)",
+)
+SAMPLES = (TIP_V, TIP_W, ROOT_MV, ROOT_MW)
+#: Monitored outputs, in the kernels' probe-row order; each has a ``*_max`` summary.
+MONITORED = tuple(o.name for o in SAMPLES)
+PEAKS = tuple(
+    Output(f"{o.name}_max", (), "1", f"largest |{o.name}| over the run", PEAK_DESCRIPTION,
+           delta_scaled=True)
+    for o in SAMPLES
+)  # fmt: skip
+GAMMA = Output(
+    "gamma", ("tau",), "1", "hub speed ratio", "hub angular speed in units of the time scale",
+    (FULL,),
+)  # fmt: skip
+GAMMA_DOT = Output(
+    "gamma_dot", ("tau",), "1", "hub angular acceleration ratio",
+    "d gamma / d tau of the speed profile", (FULL,),
+)  # fmt: skip
+THETA = Output(
+    "theta", ("tau",), "rad", "hub angle", "hub rotation angle from the start of the run", (FULL,)
+)
+C = Output(
+    "c", ("tau", "mode_index"), "1", "radial modal coordinates",
+    "c_i: v(xi) / L = sum_i c_i phi_i(xi)", (FULL,), delta_scaled=True,
+)  # fmt: skip
+E = Output(
+    "e", ("tau", "mode_index"), "1", "tangential modal coordinates",
+    "e_i: w(xi) / L = sum_i e_i phi_i(xi)", (FULL,), delta_scaled=True,
+)  # fmt: skip
+STATE = Output(
+    "state", ("tau", "state_index"), "1", "the whole state y", "not written to the file",
+    (), delta_scaled=True,
+)  # fmt: skip
+STATUS = Output(
+    "status", (), "1", "outcome of the case",
+    "0 = ran to t_end; other codes name what went wrong (flag_meanings)", integer=True,
+)  # fmt: skip
