@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.execute.worker import simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "benchmarks" / "core_timing.json"
@@ -54,12 +54,12 @@ FIG08 = {
 COMPILE_SNIPPET = """
 import time
 t0 = time.perf_counter()
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.execute.worker import simulate
 inp = dict(alpha=0.1, beta=1.0, delta=0.1, gamma0=0.2, T=15.0, t_end=1.0, save_dt=0.05,
            dt=0.01, N=4, model="galerkin")
 for m in ("rk4", "newmark"):
-    scenes.simulate("prescribed", dict(inp, method=m))
-    scenes.simulate("torque", dict(inp, method=m, E0=1.0, eta_h=1.0, eta_1=0.0))
+    simulate("prescribed", dict(inp, method=m))
+    simulate("torque", dict(inp, method=m, E0=1.0, eta_h=1.0, eta_1=0.0))
 print(time.perf_counter() - t0)
 """
 
@@ -76,10 +76,10 @@ def timed(fn) -> float:
 
 def step_figures(scene: str, base: dict, n: int, method: str, dt: float) -> dict:
     inputs = {**base, "N": n, "method": method, "dt": dt}
-    ref = scenes.simulate(scene, {**inputs, "method": "rk4", "dt": dt / 8, "substep": True})
-    out = scenes.simulate(scene, inputs)
+    ref = simulate(scene, {**inputs, "method": "rk4", "dt": dt / 8, "substep": True})
+    out = simulate(scene, inputs)
     err = max(np.abs(out[k] - ref[k]).max() / np.abs(ref[k]).max() for k in ("tip_v", "tip_w"))
-    seconds = timed(lambda: scenes.simulate(scene, inputs))
+    seconds = timed(lambda: simulate(scene, inputs))
     steps = round(inputs["t_end"] / dt)
     return {
         "scene": scene,

@@ -9,7 +9,7 @@ Run on demand from the repository root:
 a few rounds each, and compare the minima: this machine has slow spells.
 
 "kernel" times ``torque_exponential.solve`` on a rod prepared once (the integrator's
-cost); "case" times ``scenes.simulate`` (model, set-up and outputs included). The case
+cost); "case" times ``execute.worker.simulate`` (model, set-up and outputs included). The case
 is the torque case of ``tolerance_cost.py`` at dt = save_dt = 0.05 (800 steps) for
 several N; the stored tip samples' checksums show that a change left the results unchanged
 beyond round-off.
@@ -23,6 +23,7 @@ import kernel_speed
 import tolerance_cost as tc
 from kernel_speed import timing_row, timings
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.methods import exponential as torque_exponential
 from hubrod_sweep.scenes import common as scenes
 
@@ -52,7 +53,7 @@ def measure(quick: bool) -> list[dict]:
             lambda prep=prep, grid=grid: torque_exponential.solve(prep, grid, DT), repeats
         )
         samples = torque_exponential.solve(prep, grid, DT)[0]
-        case_s, case_min = timings(lambda case=case: scenes.simulate(scene, case), repeats)
+        case_s, case_min = timings(lambda case=case: simulate(scene, case), repeats)
         kernel, case = (kernel_s, kernel_min), (case_s, case_min)
         rows.append({"N": n, "dt": DT, **timing_row(steps, kernel, case, samples)})
     return rows

@@ -9,7 +9,7 @@ Run on demand from the repository root:
 
 "kernel" times the scene's RK4 kernel on arguments prepared once (what the integrator
 costs: ``rk4.rk4_solve_decoupled`` and ``rk4_torque.rk4_solve_torque_decoupled``);
-"case" times ``scenes.simulate`` (what a user pays per case, model set-up and output
+"case" times ``execute.worker.simulate`` (what a user pays per case, model set-up and output
 packing included). Both after a warm-up call (compile excluded), as the median and the
 minimum of repeats (the minimum is the figure least disturbed by other load). Checksums
 of the stored tip samples are recorded so that a kernel change can be checked to leave the
@@ -28,7 +28,7 @@ import time
 import numpy as np
 import precision_common as pc
 
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.execute.worker import simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"
@@ -64,7 +64,7 @@ def measure(quick: bool) -> list[dict]:
         samples = call()
         inputs = pc.engine_inputs(case, "rk4", dt)
         case_s, case_min = timings(
-            lambda scene=case.scene, inputs=inputs: scenes.simulate(scene, inputs), repeats
+            lambda scene=case.scene, inputs=inputs: simulate(scene, inputs), repeats
         )
         rows.append(
             {

@@ -29,10 +29,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.methods import rk4 as rk4_method
+from hubrod_sweep.methods import step_limits
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import torque as torque_scene
 
 TWO_PI = 2.0 * math.pi
 # Sample spacing of every case (the paper's figures).
@@ -242,12 +247,12 @@ def engine_inputs(case: Case, method: str, dt: float) -> dict:
 
 
 def rk4_stable(case: Case, dt: float) -> bool:
-    """Whether RK4 accepts ``dt`` for this case (``scenes.step_size``'s stability check)."""
+    """Whether RK4 accepts ``dt`` for this case (``methods.step_limits.rk4_step``'s check)."""
     try:
-        scenes.step_size(
+        step_limits.rk4_step(
             case.scene, engine_inputs(case, "rk4", dt), scenes.build_model(case.inputs)
         )
-    except scenes.StabilityError:
+    except StabilityError:
         return False
     return True
 
@@ -261,20 +266,20 @@ def engine_steps(case: Case, dt: float) -> int:
 
 
 def run_engine(case: Case, method: str, dt: float) -> dict:
-    """One case through the public per-case entry point ``scenes.simulate``."""
-    return scenes.simulate(case.scene, engine_inputs(case, method, dt))
+    """One case through the public per-case entry point ``execute.worker.simulate``."""
+    return simulate(case.scene, engine_inputs(case, method, dt))
 
 
 def kernel_call(case: Case, dt: float):
     """A closure running the scene's RK4 kernel alone on arguments built once.
 
     No per-case set-up is timed. Both scenes' kernels run in modal coordinates, as
-    ``scenes.simulate`` runs them (``scenes.DECOUPLED_RK4``: ``rk4_solve_decoupled`` for the
+    the rk4 method runs them (``methods.rk4.DECOUPLED``: ``rk4_solve_decoupled`` for the
     prescribed scene, ``rk4_torque.rk4_solve_torque_decoupled`` for the torque scene).
     """
     inputs = engine_inputs(case, "rk4", dt)
     model = scenes.build_model(inputs)
-    solve, to_modal = scenes.DECOUPLED_RK4[case.scene]
+    solve, to_modal = rk4_method.DECOUPLED[case.scene]
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_T], prm[layout.P_DELTA] = inputs["T"], inputs["delta"]
@@ -284,7 +289,7 @@ def kernel_call(case: Case, dt: float):
         breaks, offset, nq = (T, 2 * T, 3 * T), 0, 2 * model.n
     else:
         prm[layout.P_AMP] = inputs["E0"]
-        prm[layout.P_JEFF] = scenes.torque_j_eff(
+        prm[layout.P_JEFF] = torque_scene.j_eff(
             model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
         )
         breaks, offset, nq = (T,), 1, 2 * model.n + 1

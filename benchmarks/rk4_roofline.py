@@ -37,6 +37,7 @@ from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.output import observe_support, row_support
 from hubrod_sweep.kernels.rk4 import forcing
 from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import torque as torque_scene
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"
@@ -166,7 +167,7 @@ def breakdown(case: pc.Case, dt: float, repeats: int) -> dict:
     prm[layout.P_AMP] = case.inputs["gamma0"] if prescribed else case.inputs["E0"]
     prm[layout.P_T], prm[layout.P_DELTA] = case.inputs["T"], case.inputs["delta"]
     if not prescribed:
-        prm[layout.P_JEFF] = scenes.torque_j_eff(
+        prm[layout.P_JEFF] = torque_scene.j_eff(
             model, case.inputs["eta_h"], case.inputs["eta_1"], case.inputs["delta"]
         )
     nq = 2 * n if prescribed else 2 * n + 1

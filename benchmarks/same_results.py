@@ -3,12 +3,18 @@
     python benchmarks/same_results.py write DIR          # run each study of studies/ and
                                                          # studies/hard/ into DIR/<name>.nc
     python benchmarks/same_results.py compare DIR_A DIR_B [--rtol 1e-12]
+    python benchmarks/same_results.py choices FILE.json  # tolerance mode's choices on the
+                                                         # random cases of the validation
+    python benchmarks/same_results.py compare-choices A.json B.json
 
 Run ``write`` once with the old code on ``PYTHONPATH`` and once with the new; ``compare``
 prints, per study, "identical" (bit for bit), the largest relative difference of any
 variable, or what differs in structure (names, dims, coordinates), and exits 1 if any
 study differs by more than ``--rtol``. A study the engine refuses is recorded as its
-refusal message, which must then be the same.
+refusal message, which must then be the same. ``choices`` records, for the random cases
+of ``tolerance_validation.py`` (its seeds, both scenes), what tolerance mode chose (N, dt,
+the estimate and the number of runs); ``compare-choices`` lists every case whose choice
+differs.
 """
 
 from __future__ import annotations
@@ -44,6 +50,59 @@ def write(out: Path) -> None:
         ds.load().to_netcdf(out / f"{key}.nc")
         print(f"{key}: {dict(ds.sizes)}", flush=True)
     (out / "refusals.json").write_text(json.dumps(refusals, indent=1, sort_keys=True))
+
+
+# Seeds and tolerances of the choices' cases (those of the validation's records).
+CHOICE_SEEDS = (0, 3, 5, 9, 11)
+CHOICE_COUNT = 40
+CHOICE_TOLERANCES = (1e-3, 1e-4, 1e-5, 1e-6)
+
+
+def _one_case():
+    """The engine's one-case entry on the path (``execute.worker.simulate``; versions of
+    the engine without an ``execute`` package had it as ``scenes.simulate``)."""
+    try:
+        from hubrod_sweep.execute.worker import simulate
+    except ImportError:
+        from hubrod_sweep.scenes import simulate
+    return simulate
+
+
+def choices(out: Path) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from random_cases import draw
+
+    simulate = _one_case()
+    rows = []
+    for seed in CHOICE_SEEDS:
+        rng = np.random.default_rng(seed)
+        for scene in ("prescribed", "torque"):
+            for i in range(CHOICE_COUNT):
+                inputs = draw(scene, rng)
+                for tol in CHOICE_TOLERANCES:
+                    r = simulate(scene, {**inputs, "tolerance": tol})
+                    rows.append({
+                        "seed": seed, "scene": scene, "case": i, "tolerance": tol,
+                        "N": int(r["N_chosen"]), "dt": float(r["dt_chosen"]),
+                        "estimate": float(r["error_estimate"]),
+                        "runs": int(r["tolerance_runs"]), "status": int(r["status"]),
+                    })  # fmt: skip
+        print(f"seed {seed}: {len(rows)} choices", flush=True)
+    out.write_text(json.dumps(rows, indent=0))
+
+
+def compare_choices(a: Path, b: Path) -> int:
+    rows_a, rows_b = json.loads(a.read_text()), json.loads(b.read_text())
+    key = ("seed", "scene", "case", "tolerance")
+    by_key = {tuple(r[k] for k in key): r for r in rows_b}
+    differ = 0
+    for r in rows_a:
+        other = by_key.get(tuple(r[k] for k in key))
+        if other != r:
+            differ += 1
+            print(f"differs: {r} / {other}")
+    print(f"{differ} of {len(rows_a)} choices differ")
+    return 1 if differ else 0
 
 
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
@@ -112,10 +171,20 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
     c.add_argument("--rtol", type=float, default=1e-12)
+    ch = sub.add_parser("choices")
+    ch.add_argument("file", type=Path)
+    cc = sub.add_parser("compare-choices")
+    cc.add_argument("a", type=Path)
+    cc.add_argument("b", type=Path)
     args = parser.parse_args(argv)
     if args.verb == "write":
         write(args.dir)
         return 0
+    if args.verb == "choices":
+        choices(args.file)
+        return 0
+    if args.verb == "compare-choices":
+        return compare_choices(args.a, args.b)
     return compare(args.a, args.b, args.rtol)
 
 

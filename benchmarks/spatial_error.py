@@ -34,6 +34,7 @@ import sys
 import numpy as np
 import precision_common as pc
 
+from hubrod_sweep.methods import step_limits
 from hubrod_sweep.scenes import common as scenes
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -72,8 +73,8 @@ RUN_FIELDS = ("case", "method", "N", "dt", "error", "seconds", "other_load")
 def smallest_stable_m(case: pc.Case) -> int:
     """The smallest m for which RK4 accepts dt = save_dt / m."""
     save_dt = case.inputs["save_dt"]
-    rate = scenes.fastest_rate(case.scene, case.inputs, scenes.build_model(case.inputs))
-    m = max(1, math.ceil(save_dt * rate / scenes.RK4_STABILITY))
+    rate = step_limits.fastest_rate(case.scene, case.inputs, scenes.build_model(case.inputs))
+    m = max(1, math.ceil(save_dt * rate / step_limits.RK4_STABILITY))
     while not pc.rk4_stable(case, save_dt / m):
         m += 1
     return m

@@ -33,6 +33,8 @@ import threading
 import time
 from pathlib import Path
 
+from hubrod_sweep.execute.worker import simulate
+
 ROOT = Path(__file__).resolve().parents[1]
 # Where the figures are written, relative to the repository root.
 RESULT_FILE = ROOT / "results" / "benchmarks" / "sweep_100k.json"
@@ -226,7 +228,6 @@ def check_accuracy(output: Path, count: int) -> dict:
 
     from hubrod_sweep import api
     from hubrod_sweep.methods import modal as fixed_axes
-    from hubrod_sweep.scenes import common as scenes
 
     with xr.open_dataset(output) as ds:
         ds = ds.load()
@@ -242,7 +243,7 @@ def check_accuracy(output: Path, count: int) -> dict:
     # the reference against an independent kernel (RK4 peaks are step maxima: O(dt^2))
     rk4_gap = 0.0
     for case in fine[:RK4_CHECKS]:
-        rk4 = scenes.simulate_prescribed({**case, "method": "rk4", "dt": RK4_CHECK_DT})
+        rk4 = simulate("prescribed", {**case, "method": "rk4", "dt": RK4_CHECK_DT})
         j = fine.index(case)
         gap = max(abs(rk4[n] - ref[n][j]) / ref[n][j] for n in SUMMARIES)
         rk4_gap = max(rk4_gap, float(gap))

@@ -15,8 +15,8 @@ paper's Fig. 5 and Fig. 8 cases and on random validation sets) and the tolerance
   N = 64: a torque case at N = 64 can still be 1e-7 off, too much to judge 1e-6), with the
   relative tip error of ``benchmarks/work_precision.py`` (largest |tip - tip_ref| over the
   stored samples over the largest |tip_ref|, tip = tip_v + i tip_w);
-- the cost of a tolerance-mode case (``scenes.simulate`` with ``tolerance``: the selection
-  and the chosen run) and of the chosen run alone (``scenes.simulate`` at N_chosen,
+- the cost of a tolerance-mode case (``execute.worker.simulate`` with ``tolerance``: the selection
+  and the chosen run) and of the chosen run alone (``execute.worker.simulate`` at N_chosen,
   dt_chosen);
 - the best hand-picked (N, dt): the cheapest pair of a grid (every N from 2, steps
   save_dt / m) that meets the tolerance against the reference, with the same method
@@ -66,8 +66,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import precision_common as pc  # noqa: E402
 
+from hubrod_sweep.execute.worker import simulate  # noqa: E402
+from hubrod_sweep.methods import step_limits  # noqa: E402
+from hubrod_sweep.methods.case import check_step  # noqa: E402
+from hubrod_sweep.methods.step_limits import StabilityError  # noqa: E402
 from hubrod_sweep.scenes import common as scenes  # noqa: E402
-from hubrod_sweep.tolerance import controller as tolerance  # noqa: E402
+from hubrod_sweep.tolerance import error_model  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"
@@ -162,13 +166,13 @@ def stable_m(scene: str, inputs: dict, n: int) -> int:
     """Smallest m for which RK4 accepts dt = save_dt / m at N = n."""
     case = {**inputs, "N": n, "method": "rk4", "substep": False}
     model = scenes.build_model(case)
-    rate = scenes.fastest_rate(scene, case, model)
-    m = max(1, math.ceil(case["save_dt"] * rate / scenes.RK4_STABILITY))
+    rate = step_limits.fastest_rate(scene, case, model)
+    m = max(1, math.ceil(case["save_dt"] * rate / step_limits.RK4_STABILITY))
     while True:
         try:
-            scenes.step_size(scene, {**case, "dt": case["save_dt"] / m}, model)
+            step_limits.rk4_step(scene, {**case, "dt": case["save_dt"] / m}, model)
             return m
-        except scenes.StabilityError:
+        except StabilityError:
             m += 1
 
 
@@ -182,9 +186,9 @@ def first_m(scene: str, inputs: dict, n: int) -> int:
         while True:
             case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": "exponential"}
             try:
-                scenes.preflight(scene, case)
+                check_step(scene, case)
                 return m
-            except scenes.StabilityError:
+            except StabilityError:
                 m += 1
     return stable_m(scene, inputs, n)
 
@@ -193,7 +197,7 @@ def run(scene: str, inputs: dict, n: int, m: int, method: str | None = None) -> 
     """One ordinary run at N = n, dt = save_dt / m, the scene's method (or ``method``)."""
     method = method or METHOD[scene]
     case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": method}
-    return scenes.simulate(scene, case)
+    return simulate(scene, case)
 
 
 def reference_m(scene: str, inputs: dict, n: int) -> int:
@@ -212,7 +216,7 @@ def reference(scene: str, inputs: dict, quick: bool) -> tuple[np.ndarray, dict]:
         "N": n_ref,
         "steps_per_sample": m_ref or "RK4 stability limit",
         "check_N": n_chk,
-        "check_difference": tolerance.relative_difference(chk, ref),
+        "check_difference": error_model.relative_difference(chk, ref),
         "seconds": time.perf_counter() - t0,
     }
     return ref, info
@@ -239,7 +243,7 @@ def hand_picked(scene, inputs, ref, tol, timed, n_max) -> dict:
         m0 = first_m(scene, inputs, n)
         for factor in M_FACTORS:
             m = m0 * factor
-            err = tolerance.relative_difference(tip(run(scene, inputs, n, m)), ref)
+            err = error_model.relative_difference(tip(run(scene, inputs, n, m)), ref)
             tried.append({"N": n, "m": m, "error": err})
             if err <= tol:
                 candidates.append((n, m, err))
@@ -299,18 +303,18 @@ def study(name, scene, inputs, tols, quick, wait) -> list[dict]:
     for tol in tols:
         pc.wait_for_idle(wait)
         case = {**inputs, "tolerance": tol, "method": METHOD[scene]}
-        out = scenes.simulate(scene, case)
-        achieved = tolerance.relative_difference(tip(out), ref)
-        t_tol, _, load_tol = timed(lambda case=case: scenes.simulate(scene, case))
+        out = simulate(scene, case)
+        achieved = error_model.relative_difference(tip(out), ref)
+        t_tol, _, load_tol = timed(lambda case=case: simulate(scene, case))
         n, dt = out["N_chosen"], out["dt_chosen"]
         chosen = {**inputs, "N": n, "dt": dt, "method": out["method_chosen"]}
-        t_one, _, _ = timed(lambda chosen=chosen: scenes.simulate(scene, chosen))
+        t_one, _, _ = timed(lambda chosen=chosen: simulate(scene, chosen))
         best = hand_picked(scene, inputs, ref, tol, timed, n_max)
         # the ratio's sides again, interleaved: tolerance mode, the chosen run, every
         # candidate of the hand-picked grid
         fns = {
-            "tolerance": lambda case=case: scenes.simulate(scene, case),
-            "chosen": lambda chosen=chosen: scenes.simulate(scene, chosen),
+            "tolerance": lambda case=case: simulate(scene, case),
+            "chosen": lambda chosen=chosen: simulate(scene, chosen),
         }
         for c in best.get("timed", []):
             m = round(inputs["save_dt"] / c["dt"])

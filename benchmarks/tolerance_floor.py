@@ -11,9 +11,9 @@ target of 2. This benchmark splits that case's cost, to show what any reworking 
 choice's Python could reach. For each tolerance, interleaved (``tolerance_cost
 .interleaved``, so that a slow spell of the machine hits every item alike):
 
-- ``tolerance``: the whole tolerance-mode case (``scenes.simulate`` with ``tolerance``);
+- ``tolerance``: the whole tolerance-mode case (``execute.worker.simulate`` with ``tolerance``);
 - ``chosen``: the chosen (N, dt) run alone, and ``best``: the best hand-picked one, both
-  as ordinary cases (``scenes.simulate``);
+  as ordinary cases (``execute.worker.simulate``);
 - ``other_kernels``: the kernel calls alone (``torque_exponential.solve`` on inputs
   prepared beforehand) of every run the choice made besides the chosen one (the time
   probes and the first rungs), and ``chosen_kernel``, ``best_kernel`` the same for those.
@@ -44,6 +44,7 @@ import sys
 
 import tolerance_cost as tc
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.methods import exponential as te
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.tolerance import controller as tolerance
@@ -93,10 +94,10 @@ def measure(inputs: dict, tol: float, best: tuple[int, float], rounds: int) -> d
 
     def ordinary(n: int, dt: float):
         one = {**inputs, "N": n, "dt": dt, "method": METHOD}
-        return lambda: scenes.simulate("torque", one)
+        return lambda: simulate("torque", one)
 
     fns = {
-        "tolerance": lambda: scenes.simulate("torque", case),
+        "tolerance": lambda: simulate("torque", case),
         "chosen": ordinary(chosen.n, chosen.dt),
         "best": ordinary(*best),
         "other_kernels": other_kernels,

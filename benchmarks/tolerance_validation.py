@@ -28,9 +28,10 @@ import time
 
 import numpy as np
 import tolerance_cost as tc
+from random_cases import draw
 
-from hubrod_sweep.scenes import common as scenes
-from hubrod_sweep.tolerance import controller as tolerance
+from hubrod_sweep.execute.worker import simulate
+from hubrod_sweep.tolerance import error_model
 
 print = functools.partial(print, flush=True)
 
@@ -42,39 +43,9 @@ REFERENCE = {"prescribed": (128, 2), "torque": (48, None)}
 # Quick mode: few short cases, small references.
 QUICK = {"count": 2, "t_end": 3.0, "reference": {"prescribed": (24, 2), "torque": (12, None)}}
 QUICK_TOLERANCES = (1e-3,)
-SAVE_DT = 0.05
 # Timed calls of each tolerance-mode case (after the one whose choice is checked): the
 # median is its cost, recorded per row and summed per scene and tolerance.
 COST_REPEATS = 3
-
-
-def draw(scene: str, rng: np.random.Generator) -> dict:
-    """One random case of ``scene`` (log-uniform mass ratio, the rest uniform)."""
-    alpha = float(10.0 ** rng.uniform(-1.5, 1.0)) if rng.random() > 0.1 else 0.0
-    common = {
-        "alpha": alpha,
-        "beta": float(rng.uniform(0.1, 1.0)),
-        "delta": float(rng.uniform(0.02, 0.3)),
-        "save_dt": SAVE_DT,
-        "model": "galerkin",
-    }
-    if scene == "prescribed":
-        T = float(rng.uniform(2.0, 15.0))
-        return {
-            **common,
-            "gamma0": float(rng.uniform(0.2, 2.5)),
-            "T": T,
-            "t_end": float(min(40.0, 3.0 * T + rng.uniform(0.0, 10.0))),
-        }
-    T = float(rng.uniform(2.0, 10.0))
-    return {
-        **common,
-        "eta_h": float(10.0 ** rng.uniform(0.0, 1.3)),
-        "eta_1": 1e-5,
-        "E0": float(rng.uniform(0.3, 3.0)),
-        "T": T,
-        "t_end": float(min(15.0, T + rng.uniform(0.0, 8.0))),
-    }
 
 
 def reference(scene: str, inputs: dict, n_ref: int, m_ref: int | None) -> np.ndarray:
@@ -116,12 +87,12 @@ def main(argv=None) -> int:
                 case = {**inputs, "tolerance": tol}
                 if scene in methods:
                     case["method"] = methods[scene]
-                out = scenes.simulate(scene, case)
-                achieved = tolerance.relative_difference(tc.tip(out), ref)
+                out = simulate(scene, case)
+                achieved = error_model.relative_difference(tc.tip(out), ref)
                 seconds = []  # (warm: the call above compiled or loaded what it needs)
                 for _ in range(COST_REPEATS):
                     t0 = time.perf_counter()
-                    scenes.simulate(scene, case)
+                    simulate(scene, case)
                     seconds.append(time.perf_counter() - t0)
                 rows.append(
                     {

@@ -19,7 +19,7 @@ figures are in the summary. The results directory is ``results/benchmarks`` unle
 
 Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, for the
 prescribed scene, modal, for the torque scene, exponential (ladders of dt; the latter only
-the steps its check accepts), all through ``scenes.simulate``; scipy's RK45,
+the steps its check accepts), all through ``execute.worker.simulate``; scipy's RK45,
 DOP853 and LSODA on a plain numpy right-hand side at a ladder of rtol (atol = rtol times
 the case's largest |tip|). The engine's steps land on every sample, so its dt is
 save_dt / m for whole m.

@@ -21,10 +21,11 @@ from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.output import netcdf
-from hubrod_sweep.output.dataset import Layout, build_dataset, make_layout
+from hubrod_sweep.output.dataset import build_dataset
 from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.plan.grid import Grid, make_grid
-from hubrod_sweep.study.load import ConfigError, Study, load_study
+from hubrod_sweep.plan.layout import Layout, make_layout
+from hubrod_sweep.study.load import ConfigError, Study, load_study, with_inputs
 
 # Directory of the default output file results/<name>.nc (relative to the working directory).
 RESULTS_DIR = "results"
@@ -110,7 +111,7 @@ def prepare(study: str | os.PathLike | Mapping | Study, **overrides: Any) -> Pre
         For any invalid input.
     """
     if isinstance(study, Study):
-        loaded = study.replace_inputs(**overrides) if overrides else study
+        loaded = with_inputs(study, **overrides) if overrides else study
     else:
         loaded = load_study(study, **overrides)
     grid = make_grid(loaded)

@@ -10,9 +10,9 @@ import xarray as xr
 
 import hubrod_sweep
 from hubrod_sweep import api
-from hubrod_sweep.execute import casestore
-from hubrod_sweep.plan.grid import plan_chunks
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.execute import casestore, worker
+from hubrod_sweep.methods.step_limits import StabilityError
+from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.study.load import ConfigError, load_study
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
@@ -164,9 +164,9 @@ def test_summary_line_flags_cases_beyond_the_linear_range_without_failing_them()
 
 def test_a_stability_error_from_a_worker_is_an_input_error(monkeypatch):
     def unstable(scene, inputs, **options):
-        raise scenes.StabilityError("time.dt", 0.5, "beyond the limit")
+        raise StabilityError("time.dt", 0.5, "beyond the limit")
 
-    monkeypatch.setattr(scenes, "simulate", unstable)
+    monkeypatch.setattr(worker, "simulate", unstable)
     with pytest.raises(ConfigError, match=r"time\.dt = 0\.5: beyond the limit"):
         hubrod_sweep.run(PRESCRIBED, workers=1)
 

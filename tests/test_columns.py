@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hubrod_sweep import api
-from hubrod_sweep.plan import columns
+from hubrod_sweep import api, columns
 from hubrod_sweep.plan.grid import case_table
 from tests.sweep_studies import PRESCRIBED, study
 

@@ -7,9 +7,9 @@ import pickle
 import numpy as np
 import pytest
 
+from hubrod_sweep.methods import registry
 from hubrod_sweep.study.load import (
     INPUT_UNITS_AND_NAMES,
-    METHODS,
     MODELS,
     SCENE_INPUTS,
     SCENES,
@@ -90,7 +90,7 @@ def test_defaults_match_contract(tmp_path):
     assert s.sweep == () and s.n_cases == 1
     assert s.source == str(write(tmp_path, "")) and s.text.startswith("[study]")
     assert SCENES == ("prescribed", "torque", "modes")
-    assert METHODS == ("rk4", "newmark", "modal", "exponential") and MODELS == (
+    assert registry.names() == ("rk4", "newmark", "modal", "exponential") and MODELS == (
         "galerkin",
         "liu",
         "exact",
@@ -430,7 +430,7 @@ def test_sweep_T_maps_by_scene(tmp_path):
     assert with_inputs(s, T=2.0).motion.T == 2.0
     assert with_inputs(s, T=2.0).torque.T == 40.0
     s = load_study(write(tmp_path, "[sweep]\nT = [1.0, 2.0]\n", scene="torque"))
-    case = s.replace_inputs(T=2.0)
+    case = with_inputs(s, T=2.0)
     assert case.torque.T == 2.0 and case.motion.T == 15.0
     err = error(tmp_path, "[sweep]\nT = [1.0, 2.0]\n", scene="modes")
     assert err.key == "sweep.T" and "not used by scene 'modes'" in err.problem
@@ -542,7 +542,7 @@ def test_sweep_with_physical(tmp_path):
 
 def test_sweep_d_over_l_torque(tmp_path):
     s = load_study(write(tmp_path, "[sweep]\nd_over_l = [0.01, 0.02]\n", scene="torque"))
-    case = s.replace_inputs(d_over_l=0.02)
+    case = with_inputs(s, d_over_l=0.02)
     assert case.system.eta_1 == pytest.approx(0.02**2 / 8)
     assert input_value(case, "d_over_l") == pytest.approx(0.02)
     assert case.sweep == ()
@@ -596,19 +596,19 @@ def test_override_d_over_l_drops_eta_1_axis(tmp_path):
     assert s.sweep == () and s.system.eta_1 == pytest.approx(0.1**2 / 8)
 
 
-def test_replace_inputs(tmp_path):
+def test_with_inputs(tmp_path):
     s = load_study(write(tmp_path, "[sweep]\nalpha = [0.1, 0.2]\nbeta = [0.5, 1.0]\n"))
-    case = s.replace_inputs(alpha=0.2)
+    case = with_inputs(s, alpha=0.2)
     assert case.system.alpha == 0.2 and case.system.beta == 1.0
     assert case.sweep == (("beta", (0.5, 1.0)),)
     assert s.system.alpha == 0.0 and len(s.sweep) == 2
     assert with_inputs(s, alpha=0.2, beta=0.5).sweep == ()
     assert case.text == s.text and case.source == s.source
     with pytest.raises(ConfigError) as info:
-        s.replace_inputs(beta=2.0)
+        with_inputs(s, beta=2.0)
     assert info.value.key == "system.beta" and info.value.value == 2.0
     with pytest.raises(ConfigError, match="not used by scene"):
-        s.replace_inputs(count=3)
+        with_inputs(s, count=3)
 
 
 def test_input_value(tmp_path):

@@ -5,30 +5,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import hubrod_sweep
 from hubrod_sweep import api
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import status
-from hubrod_sweep.output.dataset import (
-    COORDINATES,
-    STORED,
-    TAIL_DIMS,
-    VARIABLES,
-    clean_attrs,
-    status_attrs,
-)
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.output.dataset import COORDINATES, status_attrs
+from hubrod_sweep.plan.layout import clean_attrs
+from hubrod_sweep.scenes import SCENES
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES, ConfigError
+from hubrod_sweep.version import __version__
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 
 def test_every_stored_variable_has_metadata_and_dims():
-    for names in STORED.values():
-        for name in names:
-            units, long_name, description = VARIABLES[name]
-            assert long_name and description and isinstance(units, str)
-            assert name in TAIL_DIMS
-    for dims in TAIL_DIMS.values():
-        assert set(dims) <= set(COORDINATES)
+    for scene in SCENES.values():
+        for store in ("full", "summary"):
+            for name in scene.stored(store):
+                out = scene.output(name)
+                assert out.long_name and out.description and isinstance(out.units, str)
+                assert set(out.dims) <= set(COORDINATES)
 
 
 def test_dims_and_coords_named_by_swept_keys_in_study_order():
@@ -42,7 +36,7 @@ def test_dims_and_coords_named_by_swept_keys_in_study_order():
         units, long_name = INPUT_UNITS_AND_NAMES[name]
         assert ds[name].attrs["units"] == units and ds[name].attrs["long_name"] == long_name
     # the values sit where the coordinates say
-    one = scenes.simulate("prescribed", {**api.prepare(PRESCRIBED).grid.base, "beta": 0.5})
+    one = simulate("prescribed", {**api.prepare(PRESCRIBED).grid.base, "beta": 0.5})
     assert np.array_equal(ds.tip_w.sel(beta=0.5, gamma0=0.2).values, one["tip_w"])
     assert ds.tip_w_max.sel(beta=0.5, gamma0=0.2).item() == one["tip_w_max"]
 
@@ -50,9 +44,10 @@ def test_dims_and_coords_named_by_swept_keys_in_study_order():
 def test_variables_carry_units_long_name_and_status_flags():
     ds = api.run(PRESCRIBED, workers=1)
     for name in ds.data_vars:
-        units, long_name, description = VARIABLES[name]
-        assert ds[name].attrs["units"] == units and ds[name].attrs["long_name"] == long_name
-        assert ds[name].attrs["description"] == description
+        out = SCENES["prescribed"].output(name)
+        assert ds[name].attrs["units"] == out.units
+        assert ds[name].attrs["long_name"] == out.long_name
+        assert ds[name].attrs["description"] == out.description
     for name in ("tau", "mode_index"):
         assert ds[name].attrs["long_name"] == COORDINATES[name][1]
     flags = ds.status.attrs
@@ -68,7 +63,7 @@ def test_single_case_has_only_tail_dims_and_global_attributes():
     assert ds.tip_v.dims == ("tau",) and ds.tip_v_max.dims == () and ds.status.dims == ()
     assert ds.tau.size == 61 and ds.tau.values[-1] == pytest.approx(3.0)
     attrs = ds.attrs
-    assert attrs["hubrod_sweep_version"] == hubrod_sweep.__version__
+    assert attrs["hubrod_sweep_version"] == __version__
     assert attrs["scene"] == "prescribed" and attrs["method"] == "rk4" and attrs["dt"] == 0.01
     assert attrs["model"] == "galerkin" and attrs["study_file"] == "<dict>"
     assert attrs["study_text"] and "swept_inputs" not in attrs
@@ -89,7 +84,7 @@ def test_sweep_over_n_pads_modal_coordinates_and_matches_single_runs():
     base = api.prepare(PRESCRIBED).grid.base
     for alpha in (0.0, 0.2):
         for n in (2, 5, 3):
-            one = scenes.simulate("prescribed", {**base, "alpha": alpha, "N": n}, with_modal=True)
+            one = simulate("prescribed", {**base, "alpha": alpha, "N": n}, with_modal=True)
             part = ds.sel(alpha=alpha, N=n)
             for name in ("tip_v", "tip_w", "root_mv", "root_mw", "gamma", "tip_v_max", "status"):
                 assert np.array_equal(part[name].values, one[name]), name

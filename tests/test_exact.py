@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.model import exact
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
 
 
 def test_reduces_to_tip_mass_equation_as_beta_tends_to_one():
@@ -55,8 +55,8 @@ def test_galerkin_slope_about_minus_three(beta):
 
 def test_modes_scene_exact_model():
     inputs = {"alpha": 0.1, "beta": 1.0, "N": 4, "gamma": 0.5, "count": 4, "model": "exact"}
-    out = scenes.simulate("modes", inputs)
+    out = simulate("modes", inputs)
     w = exact.tip_mass_frequencies(0.1, 2)
     np.testing.assert_allclose(out["frequency"], [w[0] - 0.5, w[0] + 0.5, w[1] - 0.5, w[1] + 0.5])
-    galerkin = scenes.simulate("modes", {**inputs, "model": "galerkin", "N": 30})
+    galerkin = simulate("modes", {**inputs, "model": "galerkin", "N": 30})
     np.testing.assert_allclose(galerkin["frequency"], out["frequency"], rtol=1e-5)

@@ -8,15 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from hubrod_sweep.plan import grid as gridmod
-from hubrod_sweep.plan.grid import (
-    auto_chunk_size,
-    base_inputs,
-    case_inputs,
-    describe,
-    make_grid,
-    plan_chunks,
-)
+from hubrod_sweep.plan import checks, chunks
+from hubrod_sweep.plan.chunks import auto_chunk_size, plan_chunks
+from hubrod_sweep.plan.grid import base_inputs, case_inputs, describe, make_grid
 from hubrod_sweep.study.load import ConfigError, load_study
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
@@ -88,10 +82,10 @@ def test_auto_chunk_size_balances_and_bounds():
     assert auto_chunk_size("prescribed", inputs, 16, workers=2) == 2
     # many cases: about TASK_SECONDS of work each
     big = auto_chunk_size("prescribed", {**inputs, "t_end": 60.0}, 10**6, workers=2)
-    per_case = gridmod.estimate_case_seconds("prescribed", {**inputs, "t_end": 60.0})
-    assert big == int(gridmod.TASK_SECONDS / per_case)
+    per_case = chunks.estimate_case_seconds("prescribed", {**inputs, "t_end": 60.0})
+    assert big == int(chunks.TASK_SECONDS / per_case)
     assert 1 <= auto_chunk_size("modes", {"N": 8, "count": 4}, 10**7, 1)
-    assert auto_chunk_size("modes", {"N": 8}, 10**7, 1) <= gridmod.MAX_CHUNK_CASES
+    assert auto_chunk_size("modes", {"N": 8}, 10**7, 1) <= chunks.MAX_CHUNK_CASES
 
 
 def test_liu_needs_a_mass():
@@ -113,7 +107,7 @@ def test_unstable_step_is_an_input_error_naming_the_case():
 
 def test_stable_grid_passes_with_one_worst_case_check(monkeypatch):
     calls = []
-    monkeypatch.setattr(gridmod.scenes, "preflight", lambda scene, inputs: calls.append(inputs))
+    monkeypatch.setattr(checks.methods, "check_step", lambda scene, inputs: calls.append(inputs))
     s = study(PRESCRIBED, {"alpha": list(np.linspace(0, 1, 30)), "beta": [0.5, 1.0]})
     make_grid(load_study(s))
     assert len(calls) == 1 and calls[0]["alpha"] == 0.0

@@ -9,7 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import status
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from tests.test_prescribed import fixed_axes_reference, rel_linf
@@ -32,7 +34,7 @@ W1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]  # first frequency of the Fig.
 def test_hard_prescribed_cases_match_fixed_axes_solution(fig05, update):
     fig05.update(update, dt=0.0025)
     ref_v, ref_w = fixed_axes_reference(fig05, TAU)
-    out = scenes.simulate("prescribed", fig05)
+    out = simulate("prescribed", fig05)
     assert np.all(np.isfinite(out["tip_v"]))
     assert rel_linf(out["tip_v"], ref_v) < 1e-8
     assert rel_linf(out["tip_w"], ref_w) < 1e-8
@@ -43,10 +45,10 @@ def test_hard_prescribed_cases_match_fixed_axes_solution(fig05, update):
 
 def test_many_modes_newmark_runs_where_rk4_is_refused(fig05):
     fig05.update(N=40, dt=0.01)
-    with pytest.raises(scenes.StabilityError):
-        scenes.simulate("prescribed", fig05)
-    out40 = scenes.simulate("prescribed", {**fig05, "method": "newmark"})
-    out20 = scenes.simulate("prescribed", {**fig05, "N": 20, "method": "newmark"})
+    with pytest.raises(StabilityError):
+        simulate("prescribed", fig05)
+    out40 = simulate("prescribed", {**fig05, "method": "newmark"})
+    out20 = simulate("prescribed", {**fig05, "N": 20, "method": "newmark"})
     assert out40["status"] == status.OK
     # spatial convergence: 20 more modes change the tip response very little
     assert rel_linf(out40["tip_v"], out20["tip_v"]) < 1e-4
@@ -65,7 +67,7 @@ def test_light_hub_through_the_critical_speed(fig08):
     """eta_H = 0.01: the torque drives the hub from rest past gamma = omega_1 and beyond."""
     fig08.update(eta_h=0.01, E0=0.05, dt=0.002, t_end=60.0, save_dt=0.01)
     m = modal.galerkin(fig08["alpha"], fig08["beta"], fig08["N"])
-    out = scenes.simulate("torque", fig08, full_state=True)
+    out = simulate("torque", fig08, full_state=True)
     assert out["gamma"].max() > 2 * m.frequencies()[0]
     assert np.all(np.isfinite(out["state"]))
     p, energy = momentum_and_energy(out["state"], m, fig08)
@@ -85,7 +87,7 @@ def test_long_run_energy_drift(fig08):
     drift = {}
     for method, dt in (("rk4", 0.005), ("newmark", 0.05)):
         run = {**fig08, "method": method, "dt": dt, "t_end": 1e4, "save_dt": 1.0}
-        out = scenes.simulate("torque", run, full_state=True)
+        out = simulate("torque", run, full_state=True)
         assert out["status"] == status.OK
         _, energy = momentum_and_energy(out["state"], m, run)
         off = out["tau"] >= 45.0
@@ -96,20 +98,20 @@ def test_long_run_energy_drift(fig08):
 
 
 def test_mass_at_the_clamp_has_no_effect(fig05):
-    with_mass = scenes.simulate("prescribed", {**fig05, "alpha": 5.0, "beta": 0.0})
-    without = scenes.simulate("prescribed", {**fig05, "alpha": 0.0})
+    with_mass = simulate("prescribed", {**fig05, "alpha": 5.0, "beta": 0.0})
+    without = simulate("prescribed", {**fig05, "alpha": 0.0})
     assert rel_linf(with_mass["tip_v"], without["tip_v"]) < 1e-12
 
 
 def test_zero_mass_all_scenes(fig05, fig08):
-    assert scenes.simulate("prescribed", {**fig05, "alpha": 0.0})["status"] == status.OK
-    assert scenes.simulate("torque", {**fig08, "alpha": 0.0})["status"] == status.OK
-    out = scenes.simulate("modes", {"alpha": 0.0, "beta": 1.0, "N": 8, "gamma": 0.0, "count": 2})
+    assert simulate("prescribed", {**fig05, "alpha": 0.0})["status"] == status.OK
+    assert simulate("torque", {**fig08, "alpha": 0.0})["status"] == status.OK
+    out = simulate("modes", {"alpha": 0.0, "beta": 1.0, "N": 8, "gamma": 0.0, "count": 2})
     assert out["frequency"][0] == pytest.approx(modal.roots(1)[0] ** 2, rel=1e-12)
 
 
 @pytest.mark.parametrize("method", ["rk4", "newmark"])
 def test_zero_eccentricity_torque_scene_leaves_the_rod_straight(fig08, method):
-    out = scenes.simulate("torque", {**fig08, "delta": 0.0, "method": method})
+    out = simulate("torque", {**fig08, "delta": 0.0, "method": method})
     assert np.all(out["tip_v"] == 0.0) and np.all(out["tip_w"] == 0.0)
     assert out["gamma"].max() > 0.5  # while the hub does spin

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.model import exact
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import modes
 
 # Exact values quoted in MODEL.md (tip mass, beta = 1).
@@ -47,7 +47,7 @@ def test_galerkin_convergence_slope_is_minus_three(alpha):
 def test_paper_first_frequency(n):
     # Fig. 10 of the paper: 2.9678 for alpha = 0.1, beta = 1, gamma = 0
     # (N = 4 gives 2.96792: within 1.5 units of the paper's last digit; N >= 8 rounds to it)
-    out = scenes.simulate("modes", {"alpha": 0.1, "beta": 1.0, "N": n, "gamma": 0.0, "count": 4})
+    out = simulate("modes", {"alpha": 0.1, "beta": 1.0, "N": n, "gamma": 0.0, "count": 4})
     assert abs(out["frequency"][0] - 2.9678) < 1.5e-4
     assert out["omega"][0] == pytest.approx(out["frequency"][0], abs=1e-10)
     if n >= 8:
@@ -108,11 +108,11 @@ def test_modes_scene_branch_frequencies_follow_crossings():
     inputs = {"alpha": 0.1, "beta": 1.0, "N": 4, "count": 4, "model": "galerkin"}
     omega = modal.galerkin(0.1, 1.0, 4).frequencies()
     for gamma in (0.0, 1.0, 10.0, 20.0):  # past gamma = 10 the sorted order mixes modes 1, 2
-        out = scenes.simulate("modes", {**inputs, "gamma": gamma})
+        out = simulate("modes", {**inputs, "gamma": gamma})
         b = out["branch_frequency"]
         np.testing.assert_allclose(b[:, 0], np.abs(omega - gamma), atol=1e-9)
         np.testing.assert_allclose(b[:, 1], omega + gamma, atol=1e-9)
-    exact_out = scenes.simulate("modes", {**inputs, "model": "exact", "gamma": 1.0})
+    exact_out = simulate("modes", {**inputs, "model": "exact", "gamma": 1.0})
     np.testing.assert_allclose(
         exact_out["branch_frequency"][:, 1] - 2.0, exact_out["branch_frequency"][:, 0], rtol=1e-12
     )

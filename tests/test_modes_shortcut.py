@@ -15,9 +15,10 @@ import scipy.linalg
 import hubrod_sweep
 from hubrod_sweep import api
 from hubrod_sweep.execute import worker
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import modes
+from hubrod_sweep.scenes import modes as modes_scene
 from tests.sweep_studies import MODES, study
 
 # |shortcut - direct| <= RTOL * max(|direct|, omega_1): relative to each frequency, floored at
@@ -39,9 +40,9 @@ ROD_MODELS = [
 
 @pytest.fixture(autouse=True)
 def _empty_cache():
-    scenes.MODES_REST_CACHE.clear()
+    modes_scene.MODES_REST_CACHE.clear()
     yield
-    scenes.MODES_REST_CACHE.clear()
+    modes_scene.MODES_REST_CACHE.clear()
 
 
 def crossings(omega: np.ndarray) -> list[float]:
@@ -148,7 +149,7 @@ def test_exact_crossings_keep_every_branch(shortcuts, alpha, beta, n):
     omega = modes.rest_frequencies(m)
     for gamma in crossings(omega):
         inputs = inputs_of("galerkin", alpha, beta, n, gamma, shortcuts)
-        out = scenes.simulate("modes", inputs)
+        out = simulate("modes", inputs)
         branch = out["branch_frequency"][:n]
         assert np.isfinite(branch).all(), gamma
         np.testing.assert_allclose(branch[:, 0], np.abs(omega - gamma), rtol=1e-9, atol=1e-9)
@@ -162,10 +163,10 @@ def test_simulate_modes_shortcut_equals_direct(spec):
     worst = 0.0
     for gamma in gamma_axis(omega):
         # the worker's way: one model object for every gamma
-        short = scenes.simulate("modes", inputs_of(*spec, gamma, True), model=m)
-        direct = scenes.simulate("modes", inputs_of(*spec, gamma, False), model=m)
+        short = simulate("modes", inputs_of(*spec, gamma, True), model=m)
+        direct = simulate("modes", inputs_of(*spec, gamma, False), model=m)
         # and without a model, as a user calls it
-        plain = scenes.simulate("modes", inputs_of(*spec, gamma, True))
+        plain = simulate("modes", inputs_of(*spec, gamma, True))
         for name in ("frequency", "branch_frequency", "omega"):
             assert short[name].shape == direct[name].shape
             err = relative_error(short[name].ravel(), direct[name].ravel(), omega[0])
@@ -254,10 +255,10 @@ def test_cache_without_a_model_keys_on_the_inputs(monkeypatch):
     rest = _counting(monkeypatch, modes, "rest_frequencies")
     for gamma in np.linspace(0.0, 5.0, 20):
         for alpha in (0.1, 0.2):
-            scenes.simulate("modes", inputs_of("galerkin", alpha, 1.0, 5, gamma, True))
+            simulate("modes", inputs_of("galerkin", alpha, 1.0, 5, gamma, True))
     assert len(rest) == 2
-    scenes.simulate("modes", inputs_of("galerkin", 0.1, 0.9, 5, 1.0, True))
-    scenes.simulate("modes", inputs_of("liu", 0.1, 1.0, 1, 1.0, True))
+    simulate("modes", inputs_of("galerkin", 0.1, 0.9, 5, 1.0, True))
+    simulate("modes", inputs_of("liu", 0.1, 1.0, 1, 1.0, True))
     assert len(rest) == 4
 
 

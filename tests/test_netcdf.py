@@ -13,7 +13,7 @@ from hubrod_sweep import api
 from hubrod_sweep.execute.casestore import MemoryStore
 from hubrod_sweep.output import netcdf
 from hubrod_sweep.output.netcdf import chunk_shape, slabs
-from hubrod_sweep.plan.grid import plan_chunks
+from hubrod_sweep.plan.chunks import plan_chunks
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 SUMMARY = {"store": "summary"}

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
 
 TWO_PI = 2.0 * math.pi
 
@@ -82,7 +82,7 @@ def fig05_reference():
 
 def test_rk4_matches_fixed_axes_solution(fig05, fig05_reference):
     fig05["dt"] = 0.0025
-    out = scenes.simulate("prescribed", fig05)
+    out = simulate("prescribed", fig05)
     assert out["status"] == 0
     ref_v, ref_w = fig05_reference
     assert rel_linf(out["tip_v"], ref_v) < 1e-7
@@ -91,7 +91,7 @@ def test_rk4_matches_fixed_axes_solution(fig05, fig05_reference):
 
 def test_newmark_matches_fixed_axes_solution_at_second_order(fig05, fig05_reference):
     fig05["method"], fig05["dt"] = "newmark", 0.0025
-    out = scenes.simulate("prescribed", fig05)
+    out = simulate("prescribed", fig05)
     ref_v, ref_w = fig05_reference
     # trapezoidal rule: phase error ~ (omega h)^2 / 12 of the fastest excited motion
     assert rel_linf(out["tip_v"], ref_v) < 1e-3
@@ -100,20 +100,20 @@ def test_newmark_matches_fixed_axes_solution_at_second_order(fig05, fig05_refere
 
 def test_zero_eccentricity_gives_zero_response(fig05):
     fig05["delta"] = 0.0
-    out = scenes.simulate("prescribed", fig05)
+    out = simulate("prescribed", fig05)
     assert np.all(out["tip_v"] == 0.0) and np.all(out["tip_w"] == 0.0)
 
 
 def test_response_is_linear_in_delta(fig05):
-    a = scenes.simulate("prescribed", fig05)
+    a = simulate("prescribed", fig05)
     fig05["delta"] *= 3.0
-    b = scenes.simulate("prescribed", fig05)
+    b = simulate("prescribed", fig05)
     scale = np.abs(b["tip_v"]).max()
     np.testing.assert_allclose(b["tip_v"], 3.0 * a["tip_v"], rtol=0, atol=1e-12 * scale)
 
 
 def test_summaries_and_root_moment(fig05):
-    out = scenes.simulate("prescribed", fig05, with_modal=True)
+    out = simulate("prescribed", fig05, with_modal=True)
     m = modal.galerkin(0.1, 1.0, 4)
     # the max over every step is at least the max over the stored samples, and close to it
     for name in ("tip_v", "tip_w", "root_mv", "root_mw"):
@@ -136,7 +136,7 @@ def test_measured_order(fig05, fig05_reference, method, dts, order):
     ref_v, _ = fig05_reference
     errs = []
     for dt in dts:
-        out = scenes.simulate("prescribed", {**fig05, "method": method, "dt": dt})
+        out = simulate("prescribed", {**fig05, "method": method, "dt": dt})
         errs.append(rel_linf(out["tip_v"], ref_v))
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert slope == pytest.approx(order, abs=0.3 if order == 4.0 else 0.2), errs

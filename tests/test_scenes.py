@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import status
+from hubrod_sweep.methods import step_limits
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 
@@ -63,16 +66,16 @@ def test_t_end_not_on_a_sample_is_still_reached():
 
 def test_rk4_step_beyond_stability_is_refused_with_the_limit(fig05):
     fig05.update(N=12, dt=0.05)
-    with pytest.raises(scenes.StabilityError) as err:
-        scenes.simulate("prescribed", fig05)
+    with pytest.raises(StabilityError) as err:
+        simulate("prescribed", fig05)
     omega_max = modal.galerkin(0.1, 1.0, 12).frequencies()[-1]
-    limit = scenes.RK4_STABILITY / (omega_max + fig05["gamma0"])
+    limit = step_limits.RK4_STABILITY / (omega_max + fig05["gamma0"])
     assert err.value.key == "time.dt" and err.value.value == 0.05
     assert f"{limit:.6g}" in err.value.problem
     # just inside the limit it runs and is stable; Newmark runs at any step
-    out = scenes.simulate("prescribed", {**fig05, "dt": 0.99 * limit})
+    out = simulate("prescribed", {**fig05, "dt": 0.99 * limit})
     assert out["status"] == status.OK
-    out = scenes.simulate("prescribed", {**fig05, "method": "newmark"})
+    out = simulate("prescribed", {**fig05, "method": "newmark"})
     assert out["status"] == status.OK
 
 
@@ -80,7 +83,7 @@ def test_the_limit_is_sharp(fig05):
     """Past 2 sqrt(2) / rate RK4 really blows up: the check is not arbitrary."""
     fig05.update(N=6, t_end=60.0)
     model = modal.galerkin(0.1, 1.0, 6)
-    rate = scenes.fastest_rate("prescribed", fig05, model)
+    rate = step_limits.fastest_rate("prescribed", fig05, model)
     from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_T, PRESCRIBED
     from hubrod_sweep.kernels.rk4 import rk4_solve
 
@@ -118,8 +121,8 @@ def test_the_limit_is_sharp(fig05):
 
 def test_substep_takes_smaller_steps(fig05):
     fig05.update(N=12, dt=0.05, substep=True)
-    sub = scenes.simulate("prescribed", fig05)
-    fine = scenes.simulate("prescribed", {**fig05, "dt": 0.001, "substep": False})
+    sub = simulate("prescribed", fig05)
+    fine = simulate("prescribed", {**fig05, "dt": 0.001, "substep": False})
     assert sub["status"] == status.OK
     assert np.abs(sub["tip_v"] - fine["tip_v"]).max() < 1e-6 * np.abs(fine["tip_v"]).max()
 
@@ -128,7 +131,7 @@ def test_large_deflection_is_flagged_not_hidden(fig05):
     # resonance: gamma0 at the first frequency, strong eccentricity -> |v|/L > 0.1
     w1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]
     fig05.update(gamma0=w1, delta=5.0, dt=0.005)
-    out = scenes.simulate("prescribed", fig05)
+    out = simulate("prescribed", fig05)
     assert out["tip_v_max"] > scenes.LINEAR_BOUND
     assert out["status"] == status.LINEAR_LIMIT
     assert np.all(np.isfinite(out["tip_v"]))
@@ -144,5 +147,5 @@ def test_divergence_is_a_status_not_an_exception(fig05):
         tip=model.tip,
         root_moment=model.root_moment,
     )
-    out = scenes.simulate("prescribed", {**fig05, "method": "newmark"}, model=bad)
+    out = simulate("prescribed", {**fig05, "method": "newmark"}, model=bad)
     assert out["status"] in (status.DIVERGED, status.NONFINITE)

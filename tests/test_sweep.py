@@ -9,8 +9,8 @@ from distributed import Client, LocalCluster
 from hubrod_sweep import api
 from hubrod_sweep.execute import casestore, worker
 from hubrod_sweep.execute import cluster as sweep
-from hubrod_sweep.plan.grid import estimate_seconds, plan_chunks
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.execute.worker import simulate
+from hubrod_sweep.plan.chunks import estimate_seconds, plan_chunks
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, assert_same_arrays, study
 
 SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.3], "beta": [0.5, 0.8, 1.0], "N": [2, 4]})
@@ -24,7 +24,7 @@ def test_run_chunk_stacks_single_case_results():
     out = worker.run_chunk("prescribed", cases, fields)
     assert out["status"].dtype == np.int32 and out["tip_v"].shape[0] == len(cases)
     for k, inputs in enumerate(cases):
-        one = scenes.simulate("prescribed", inputs, with_modal=True)
+        one = simulate("prescribed", inputs, with_modal=True)
         for f in fields:
             assert np.array_equal(out[f][k], one[f]), f
 
@@ -42,7 +42,7 @@ def test_modes_scene_through_the_engine():
     ds = api.run(study(MODES, {"gamma": [0.0, 1.0, 2.0]}), workers=2)
     assert ds.frequency.dims == ("gamma", "mode")
     for j, gamma in enumerate([0.0, 1.0, 2.0]):
-        one = scenes.simulate("modes", {**api.prepare(MODES).grid.base, "gamma": gamma})
+        one = simulate("modes", {**api.prepare(MODES).grid.base, "gamma": gamma})
         assert np.array_equal(ds.frequency.values[j], one["frequency"])
 
 
@@ -90,7 +90,7 @@ def _boom(*args, **kwargs):
 
 
 def test_a_worker_error_fails_the_run(monkeypatch):
-    monkeypatch.setattr(scenes, "simulate", _boom)
+    monkeypatch.setattr(worker, "simulate", _boom)
     with pytest.raises(RuntimeError, match="kernel exploded"):
         api.run(SWEEP, workers=2)
 

@@ -11,14 +11,18 @@ form), RK4 at N = 40 at its stability limit (torque; checked against N = 32).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import xarray as xr
 
 from hubrod_sweep import cli
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import error_shapes as error_shapes_kernels
 from hubrod_sweep.kernels.bases import shape_values
 from hubrod_sweep.methods import modal as fixed_axes
+from hubrod_sweep.methods import registry, step_limits
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.tolerance import controller as tolerance
@@ -64,41 +68,39 @@ def tip(out) -> np.ndarray:
 def rk4_at_limit(inputs: dict, n: int) -> dict:
     """The torque case at N = n by RK4 at its largest stable step."""
     case = {**inputs, "N": n, "method": "rk4"}
-    rate = scenes.fastest_rate("torque", case, scenes.build_model(case))
-    m = int(np.ceil(case["save_dt"] * rate / scenes.RK4_STABILITY)) + 1
-    return scenes.simulate("torque", {**case, "dt": case["save_dt"] / m})
+    rate = step_limits.fastest_rate("torque", case, scenes.build_model(case))
+    m = int(np.ceil(case["save_dt"] * rate / step_limits.RK4_STABILITY)) + 1
+    return simulate("torque", {**case, "dt": case["save_dt"] / m})
 
 
 @pytest.fixture(scope="module")
 def prescribed_reference() -> np.ndarray:
-    ref = tip(
-        scenes.simulate("prescribed", {**PRESCRIBED, "N": 128, "dt": 0.0125, "method": "modal"})
-    )
+    ref = tip(simulate("prescribed", {**PRESCRIBED, "N": 128, "dt": 0.0125, "method": "modal"}))
     # converged in N ...
-    coarser = tip(
-        scenes.simulate("prescribed", {**PRESCRIBED, "N": 96, "dt": 0.025, "method": "modal"})
-    )
-    assert tolerance.relative_difference(coarser, ref) < 0.02 * min(TOLERANCES)
+    coarser = tip(simulate("prescribed", {**PRESCRIBED, "N": 96, "dt": 0.025, "method": "modal"}))
+    assert error_model.relative_difference(coarser, ref) < 0.02 * min(TOLERANCES)
     # ... and the modal method's steps against an independent integrator (DOP853), at N = 4
     short = {**PRESCRIBED, "N": 4, "t_end": 6.0}
     tau = np.arange(121) * 0.05
     dop_v, dop_w = fixed_axes_reference(short, tau)
-    modal4 = tip(scenes.simulate("prescribed", {**short, "dt": 0.0125, "method": "modal"}))
-    assert tolerance.relative_difference(modal4, dop_v + 1j * dop_w) < 1e-8
+    modal4 = tip(simulate("prescribed", {**short, "dt": 0.0125, "method": "modal"}))
+    assert error_model.relative_difference(modal4, dop_v + 1j * dop_w) < 1e-8
     return ref
 
 
 @pytest.fixture(scope="module")
 def torque_reference() -> np.ndarray:
     ref = tip(rk4_at_limit(TORQUE, 40))
-    assert tolerance.relative_difference(tip(rk4_at_limit(TORQUE, 32)), ref) < 0.2 * min(TOLERANCES)
+    assert error_model.relative_difference(tip(rk4_at_limit(TORQUE, 32)), ref) < 0.2 * min(
+        TOLERANCES
+    )
     return ref
 
 
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
-    out = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": tol})
-    achieved = tolerance.relative_difference(tip(out), prescribed_reference)
+    out = simulate("prescribed", {**PRESCRIBED, "tolerance": tol})
+    achieved = error_model.relative_difference(tip(out), prescribed_reference)
     assert out["status"] == 0 and out["method_chosen"] == "modal"
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
     assert out["error_estimate"] <= tol
@@ -109,8 +111,8 @@ def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
 
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_torque_case_meets_its_tolerance_by_rk4(tol, torque_reference):
-    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol, "method": "rk4"})
-    achieved = tolerance.relative_difference(tip(out), torque_reference)
+    out = simulate("torque", {**TORQUE, "tolerance": tol, "method": "rk4"})
+    achieved = error_model.relative_difference(tip(out), torque_reference)
     assert out["status"] == 0 and out["method_chosen"] == "rk4"
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
     assert out["error_estimate"] <= tol
@@ -119,8 +121,8 @@ def test_torque_case_meets_its_tolerance_by_rk4(tol, torque_reference):
 
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_torque_case_meets_its_tolerance_by_the_exponential_method(tol, torque_reference):
-    out = scenes.simulate("torque", {**TORQUE, "tolerance": tol})  # (the default method)
-    achieved = tolerance.relative_difference(tip(out), torque_reference)
+    out = simulate("torque", {**TORQUE, "tolerance": tol})  # (the default method)
+    achieved = error_model.relative_difference(tip(out), torque_reference)
     assert out["status"] == 0 and out["method_chosen"] == "exponential"
     assert achieved <= tol, (achieved, out["N_chosen"], out["error_estimate"])
     assert out["error_estimate"] <= tol
@@ -147,9 +149,9 @@ def test_exponential_method_measures_its_order_where_the_coupling_lowers_it():
     chooser = tolerance._Chooser("torque", {**case, "tolerance": 1e-4, "method": "exponential"})
     choice = chooser.choose()
     assert 2.0 <= chooser.p < 4.0
-    achieved = tolerance.relative_difference(choice.run.tip, ref[chooser.rows])
+    achieved = error_model.relative_difference(choice.run.tip, ref[chooser.rows])
     full = tip(choice.run.out)
-    assert tolerance.relative_difference(full, ref) <= 1e-4 and achieved <= 1e-4
+    assert error_model.relative_difference(full, ref) <= 1e-4 and achieved <= 1e-4
     assert choice.error_estimate <= 1e-4
 
 
@@ -168,7 +170,7 @@ def test_time_error_is_measured_again_at_a_high_n_where_the_coupling_is_strong()
     steps = {(r.n, r.dt) for r in choice.runs}
     halved = [(n, dt) for n, dt in steps if n >= 15 and (n, dt / 2) in steps]
     assert halved, "no step halving at the final N"
-    assert tolerance.relative_difference(tip(choice.run.out), ref) <= 1e-5
+    assert error_model.relative_difference(tip(choice.run.out), ref) <= 1e-5
     assert choice.error_estimate <= 1e-5
 
 
@@ -180,12 +182,12 @@ def test_weak_coupling_takes_the_time_error_of_order_four_from_two_steps():
     chooser = tolerance._Chooser("torque", {**TORQUE, "tolerance": 1e-5})
     assert chooser._weak_coupling()
     assert chooser.first_runs() is None
-    n_time = tolerance.N_TIME_OF["exponential"]
+    n_time = registry.get("exponential").probing.n_time
     probes = [r for r in chooser.runs if r.n == n_time]
     assert len(probes) == 2 and chooser.p == 4
     h = TORQUE["save_dt"]
     coarse, fine = (chooser.run(16, dt, final=True) for dt in (h, h / 4))
-    truth = tolerance.relative_difference(coarse.tip, fine.tip)
+    truth = error_model.relative_difference(coarse.tip, fine.tip)
     assert truth <= chooser.time_error(h) <= 20 * truth
     # the strongly coupled case of the test above is not weak
     strong = {**TORQUE, "delta": 0.28, "eta_h": 1.05, "tolerance": 1e-5}
@@ -199,11 +201,13 @@ def test_low_rungs_at_the_probes_step_fit_as_finer_ones(monkeypatch):
     case = {**TORQUE, "t_end": 30.0, "tolerance": 1e-6}  # (a ladder grid coarser than the study's)
     shared = tolerance._Chooser("torque", case)
     shared.first_runs()
-    monkeypatch.setattr(tolerance_first, "SHARED_RUNGS", ())
     plain = tolerance._Chooser("torque", case)
+    plain.info = dataclasses.replace(
+        plain.info, probing=dataclasses.replace(plain.info.probing, shared_rungs=False)
+    )
     plain.first_runs()
     steps = {c: {r.n: r.dt for r in c.ladder()} for c in (shared, plain)}
-    assert any(steps[shared][n] > steps[plain][n] for n in tolerance.N_FIRST)
+    assert any(steps[shared][n] > steps[plain][n] for n in tolerance_first.N_FIRST)
     ns = np.arange(6, 40)
     e_shared = shared.space_errors()[0](ns)
     e_plain = plain.space_errors()[0](ns)
@@ -222,12 +226,12 @@ def test_lower_rungs_try_the_coarse_probes_step_when_predicted_to_do(case, n3_co
     c = tolerance._Chooser("torque", case)
     c.first_runs()
     coarse, fine = (r for r in c.runs[:2])
-    assert coarse.n == fine.n == max(tolerance.N_FIRST) and coarse.dt == 2 * fine.dt
+    assert coarse.n == fine.n == max(tolerance_first.N_FIRST) and coarse.dt == 2 * fine.dt
     made = {(r.n, r.dt) for r in c.runs}
     assert (2, coarse.dt) in made and (2, fine.dt) not in made
     assert ((3, coarse.dt) in made) == n3_coarse and ((3, fine.dt) in made) != n3_coarse
     for n in (2, 3):  # the check each rung at the coarse step passes or would fail
-        gap = tolerance.relative_difference(c.run(n, coarse.dt, final=False).tip, fine.tip)
+        gap = error_model.relative_difference(c.run(n, coarse.dt, final=False).tip, fine.tip)
         passes = c.time_error(coarse.dt) <= tolerance_first.RUNG_SHARE * gap
         assert passes == (n == 2 or n3_coarse)
 
@@ -242,10 +246,12 @@ def test_next_n_is_aimed_where_the_guard_accepts_within_the_span(monkeypatch):
     monkeypatch.setattr(chooser, "predicted_free", lambda n: guard.get(n, 8e-5))
     ns = [5, 6, 7, 8, 11]
     e_ns = [5e-5] * len(ns)
-    assert chooser.method == "exponential" and chooser._target(ns, e_ns) == 7
+    assert chooser.info.name == "exponential" and chooser._target(ns, e_ns) == 7
     guard[7] = 8e-5  # the guard then accepts only N 11, beyond 2 x 5: the model's N
     assert chooser._target(ns, e_ns) == 5
-    chooser.method = "rk4"  # (a run's cost like N^4: the model's N)
+    chooser.info = dataclasses.replace(  # (a run's cost like N^4: the model's N)
+        chooser.info, probing=dataclasses.replace(chooser.info.probing, predict_span=1.0)
+    )
     guard[7] = 5e-5
     assert chooser._target(ns, e_ns) == 5
 
@@ -262,12 +268,12 @@ def test_aim_reaches_past_the_bound_to_where_the_guard_accepts():
     }  # fmt: skip
     c = tolerance._Chooser("torque", case)
     choice = c.choose()
-    above = [r.n for r in choice.runs if r.n > max(tolerance.N_FIRST)]
+    above = [r.n for r in choice.runs if r.n > max(tolerance_first.N_FIRST)]
     assert above == [choice.run.n] and choice.run.n >= 13
     errors, _ = c.space_errors()
-    assert float(errors([9])[0]) <= tolerance.AIM * case["tolerance"]  # (the model's N)
+    assert float(errors([9])[0]) <= tolerance_first.AIM * case["tolerance"]  # (the model's N)
     assert c.free_estimate(choice.run) + c.time_error(choice.run.dt) <= 0.75e-5
-    assert choice.error_estimate <= tolerance.ACCEPT * case["tolerance"]
+    assert choice.error_estimate <= tolerance_first.ACCEPT * case["tolerance"]
 
 
 def test_aim_allows_for_a_guard_that_fell_short_of_its_prediction():
@@ -281,16 +287,20 @@ def test_aim_allows_for_a_guard_that_fell_short_of_its_prediction():
     }  # fmt: skip
     c = tolerance._Chooser("torque", case)
     choice = c.choose()
-    aimed = sorted({r.n for r in choice.runs if r.n > max(tolerance.N_FIRST)})
+    aimed = sorted({r.n for r in choice.runs if r.n > max(tolerance_first.N_FIRST)})
     assert len(aimed) <= 3 and aimed[-1] == choice.run.n
     assert c.free_scale > 1.2  # (the shortfall the aim allowed for)
     assert c.free_estimate(choice.run) + c.time_error(choice.run.dt) <= 0.75e-5
 
 
 def test_tighter_tolerance_takes_more_modes():
-    loose = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
-    tight = scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
-    assert loose["N_chosen"] < tight["N_chosen"] <= tolerance.N_MAX
+    loose = simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3})
+    tight = simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-6})
+    assert (
+        loose["N_chosen"]
+        < tight["N_chosen"]
+        <= max(registry.get(m).n_cap for m in registry.names())
+    )
     assert tight["error_estimate"] < loose["error_estimate"]
 
 
@@ -300,8 +310,8 @@ def test_tighter_tolerance_takes_more_modes():
     ids=["prescribed", "torque"],
 )
 def test_recorded_choice_is_what_ran(scene, inputs):
-    out = scenes.simulate(scene, {**inputs, "tolerance": 1e-4})
-    again = scenes.simulate(
+    out = simulate(scene, {**inputs, "tolerance": 1e-4})
+    again = simulate(
         scene,
         {**inputs, "N": out["N_chosen"], "dt": out["dt_chosen"], "method": out["method_chosen"]},
     )
@@ -325,7 +335,7 @@ def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
     case = {**PRESCRIBED, "tolerance": 1e-4}
     chooser = tolerance._Chooser("prescribed", case)
     guess = chooser.first_guess()
-    out = scenes.simulate("prescribed", case)
+    out = simulate("prescribed", case)
     assert guess is not None and out["N_chosen"] == guess
     assert calls == [5]  # four rungs and the final, in one call
     # a tolerance no guess within GUESS_N_MAX serves: the rungs alone, then the final
@@ -333,17 +343,15 @@ def test_a_confirmed_first_guess_costs_one_call(monkeypatch):
 
 
 def test_explicit_method_is_used():
-    out = scenes.simulate(
-        "prescribed", {**PRESCRIBED, "t_end": 4.0, "tolerance": 1e-3, "method": "rk4"}
-    )
+    out = simulate("prescribed", {**PRESCRIBED, "t_end": 4.0, "tolerance": 1e-3, "method": "rk4"})
     assert out["method_chosen"] == "rk4" and out["error_estimate"] <= 1e-3
     case = {**PRESCRIBED, "N": out["N_chosen"]}
-    rate = scenes.fastest_rate("prescribed", case, scenes.build_model(case))
-    assert out["dt_chosen"] * rate <= scenes.RK4_STABILITY  # within RK4's stability limit
+    rate = step_limits.fastest_rate("prescribed", case, scenes.build_model(case))
+    assert out["dt_chosen"] * rate <= step_limits.RK4_STABILITY  # within RK4's stability limit
 
 
 def test_liu_model_only_chooses_dt():
-    out = scenes.simulate("prescribed", {**PRESCRIBED, "model": "liu", "tolerance": 1e-4})
+    out = simulate("prescribed", {**PRESCRIBED, "model": "liu", "tolerance": 1e-4})
     assert out["N_chosen"] == 1 and out["error_estimate"] <= 1e-4
 
 
@@ -357,13 +365,13 @@ def test_probe_runs_are_the_cases_own_model(model):
     spacing = chooser.stride * chooser.save_dt
     probe = chooser.run_probes([(1, spacing / 2)])[0]
     ordinary = {"tolerance": None, "N": 1, "dt": spacing / 2, "save_dt": spacing}
-    alone = scenes.simulate("prescribed", {**case, **ordinary, "method": "modal"})
+    alone = simulate("prescribed", {**case, **ordinary, "method": "modal"})
     assert np.array_equal(probe.tip, alone["tip_v"] + 1j * alone["tip_w"])
 
 
 def test_modal_coordinates_are_refused():
     with pytest.raises(ValueError, match="modal coordinates"):
-        scenes.simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, with_modal=True)
+        simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, with_modal=True)
 
 
 def test_static_tail_is_the_compliance_beyond_n():
@@ -371,7 +379,7 @@ def test_static_tail_is_the_compliance_beyond_n():
     alpha, beta, n_all = 0.8, 0.35, 400
     k0, ints, tip_rows, _ = modal.bare_rod(n_all)
     terms = tip_rows * (ints + alpha * modal.shapes(beta, n_all)) / k0
-    shapes = tolerance.error_shapes(alpha, beta, 60)
+    shapes = error_model.error_shapes(alpha, beta, 60)
     for n in (0, 1, 4, 17, 60):
         assert shapes.s[n] == pytest.approx(terms[n:].sum() / terms.sum(), rel=1e-9, abs=1e-15)
     assert shapes.s_env[17] == pytest.approx(np.abs(shapes.s[17:]).max())
@@ -380,7 +388,7 @@ def test_static_tail_is_the_compliance_beyond_n():
 def test_fit_recovers_the_series_of_exact_model_data():
     """Tips made exactly of y + w(N) G + s(N) H give back G and H, also leaving one out
     (to the bias of the fit's small ridge, FIT_RCOND = 1e-6 on unit columns)."""
-    shapes = tolerance.error_shapes(0.6, 0.45, 40)
+    shapes = error_model.error_shapes(0.6, 0.45, 40)
     rng = np.random.default_rng(5)
     y, g, h = (rng.normal(size=(3, 80)) + 1j * rng.normal(size=(3, 80))) * [[1.0], [1e-2], [1e-3]]
     ns = [2, 3, 5, 9, 17]
@@ -422,13 +430,13 @@ def test_error_shapes_mode_values_are_the_direct_ones():
 
 
 def test_error_shapes_are_the_models_own():
-    shapes = tolerance.error_shapes(0.5, 0.7, 24)
+    shapes = error_model.error_shapes(0.5, 0.7, 24)
     exact = modal.galerkin(0.5, 0.7, 200).frequencies()[0]
     for n in (2, 5, 12, 24):
         w = modal.galerkin(0.5, 0.7, n).frequencies()[0] / exact - 1.0
         assert shapes.w[n] == pytest.approx(w, rel=2e-2)
     assert np.all(np.diff(shapes.w[1:]) <= 0) and np.all(np.diff(shapes.s_env) <= 0)
-    assert not tolerance.error_shapes(0.0, 0.7, 24).w.any()  # no mass: modes are exact
+    assert not error_model.error_shapes(0.0, 0.7, 24).w.any()  # no mass: modes are exact
 
 
 def test_free_hub_error_is_that_of_the_dense_eigen_solve():
@@ -503,7 +511,7 @@ def test_study_with_a_tolerance_sweep_records_the_choice(tmp_path, capsys):
         # each case is the run its recorded choice describes (a dict: sel's own keyword
         # argument "tolerance" would shadow the dimension)
         case = {"tolerance": 1e-5, "beta": 0.7}
-        one = scenes.simulate(
+        one = simulate(
             "prescribed",
             {
                 "alpha": 0.3, "beta": 0.7, "delta": 0.1, "gamma0": 0.8, "T": 2.0,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG08
 from tests.kernels.test_rhs import numpy_torque
 
@@ -92,14 +92,14 @@ def rel_errors(out, ref, n):
 
 def test_rk4_matches_independent_solver(fig08, reference):
     fig08["dt"] = 0.0025
-    out = scenes.simulate("torque", fig08)
+    out = simulate("torque", fig08)
     assert out["status"] == 0
     assert max(rel_errors(out, reference, fig08["N"])) < 1e-7
 
 
 def test_newmark_matches_independent_solver(fig08, reference):
     fig08["method"], fig08["dt"] = "newmark", 0.0025
-    out = scenes.simulate("torque", fig08)
+    out = simulate("torque", fig08)
     assert out["status"] == 0
     assert max(rel_errors(out, reference, fig08["N"])) < 1e-4
 
@@ -107,7 +107,7 @@ def test_newmark_matches_independent_solver(fig08, reference):
 def measured_order(inputs, method, dts, reference_tip):
     errs = []
     for dt in dts:
-        out = scenes.simulate("torque", {**inputs, "method": method, "dt": dt})
+        out = simulate("torque", {**inputs, "method": method, "dt": dt})
         assert out["status"] == 0
         errs.append(np.abs(out["tip_v"] - reference_tip).max() / np.abs(reference_tip).max())
     return np.polyfit(np.log(dts), np.log(errs), 1)[0], errs
@@ -116,7 +116,7 @@ def measured_order(inputs, method, dts, reference_tip):
 def test_measured_orders(fig08):
     # self-convergence against RK4 at 1/8 of the smallest step (its error is 8^-4 smaller);
     # RK4 reaches its asymptotic order once omega_max dt < ~0.3 (omega_4 ~ 110 here)
-    ref = scenes.simulate("torque", {**fig08, "dt": 0.000625 / 8})["tip_v"]
+    ref = simulate("torque", {**fig08, "dt": 0.000625 / 8})["tip_v"]
     rk4, errs = measured_order(fig08, "rk4", [0.0025, 0.00125, 0.000625], ref)
     assert rk4 == pytest.approx(4.0, abs=0.3), errs
     nm, errs = measured_order(fig08, "newmark", [0.01, 0.005, 0.0025], ref)
@@ -133,7 +133,7 @@ RESIDUAL_DRIFT = {"rk4": 1e-7, "newmark": 1e-9}
 @pytest.mark.parametrize("method, dt, tol", [("rk4", 0.005, 1e-9), ("newmark", 0.005, 1e-9)])
 def test_momentum_balance_and_energy_conservation(fig08, method, dt, tol):
     fig08.update(method=method, dt=dt, t_end=50.0)
-    out = scenes.simulate("torque", fig08, full_state=True)
+    out = simulate("torque", fig08, full_state=True)
     m = modal.galerkin(fig08["alpha"], fig08["beta"], fig08["N"])
     p, energy = momentum_and_energy(out["state"], m, fig08)
     tau, T, E0 = out["tau"], fig08["T"], fig08["E0"]
@@ -170,7 +170,7 @@ def test_rigid_limit(fig08):
         )
         omega_max = math.sqrt(stiffness) * base.frequencies()[-1]
         fig08["dt"] = 0.5 / math.ceil(0.5 * omega_max / 0.5)  # omega_max dt <= 0.5
-        out = scenes.simulate("torque", fig08, model=stiff)
+        out = simulate("torque", fig08, model=stiff)
         tau, T, E0 = out["tau"], fig08["T"], fig08["E0"]
         J = fig08["eta_h"] + fig08["eta_1"] + fig08["delta"] ** 2 * base.m_t
         w = 2 * math.pi / T

@@ -10,12 +10,15 @@ import pytest
 import xarray as xr
 
 from hubrod_sweep import cli
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
 from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
 from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
 from hubrod_sweep.methods import exponential as torque_exponential
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import torque as torque_scene
 from tests.test_torque import momentum_and_energy, reference, rel_errors  # noqa: F401
 
 # A case of ``benchmarks/tolerance_cost.py`` (a heavy hub, a mid-span mass).
@@ -41,21 +44,21 @@ def tip(out):
 
 def rk4_reference(case):
     """RK4 at 0.9 of its stability limit (its error there is below 1e-9 for these cases)."""
-    return scenes.simulate_torque({**case, "method": "rk4", "dt": 1.0, "substep": True})
+    return simulate("torque", {**case, "method": "rk4", "dt": 1.0, "substep": True})
 
 
 def test_matches_independent_solver(fig08, reference):  # noqa: F811
     fig08.update(method="exponential", dt=0.05)  # RK4's limit at this N is 0.023
-    out = scenes.simulate("torque", fig08)
+    out = simulate("torque", fig08)
     assert out["status"] == 0
     assert max(rel_errors(out, reference, fig08["N"])) < 1e-7
 
 
 def test_fourth_order(fig08):
     fig08.update(method="exponential", t_end=30.0)
-    ref = tip(scenes.simulate("torque", {**fig08, "dt": 0.05 / 64}))
+    ref = tip(simulate("torque", {**fig08, "dt": 0.05 / 64}))
     errs = [
-        np.abs(tip(scenes.simulate("torque", {**fig08, "dt": dt})) - ref).max()
+        np.abs(tip(simulate("torque", {**fig08, "dt": dt})) - ref).max()
         for dt in (0.05, 0.025, 0.0125)
     ]
     order = np.polyfit(np.log([0.05, 0.025, 0.0125]), np.log(errs), 1)[0]
@@ -67,9 +70,9 @@ def test_accurate_where_rk4_is_unstable():
     1e-7 of RK4 at its limit on the tip (measured 5.7e-8), within 5e-7 of each output's
     largest value on each output (the tip's and the hub's, the root moments)."""
     case = {**MID, "N": 24, "dt": 0.05}
-    with pytest.raises(scenes.StabilityError):
-        scenes.simulate_torque({**case, "method": "rk4"})
-    out = scenes.simulate_torque({**case, "method": "exponential"})
+    with pytest.raises(StabilityError):
+        simulate("torque", {**case, "method": "rk4"})
+    out = simulate("torque", {**case, "method": "exponential"})
     ref = rk4_reference(case)
     assert out["status"] == 0
     for name in ("tip_v", "tip_w", "root_mv", "root_mw", "theta", "gamma"):
@@ -85,7 +88,7 @@ def test_invariants_from_the_full_state():
     """p = int E from the stored state (MODEL.md's rotating-frame formula, not the
     kernel's), T + U constant once the torque is off, and c, e consistent with the tip."""
     case = {**MID, "N": 8, "dt": 0.05, "method": "exponential", "t_end": 60.0}
-    out = scenes.simulate_torque(case, with_modal=True, full_state=True)
+    out = simulate("torque", case, with_modal=True, full_state=True)
     m = modal.galerkin(case["alpha"], case["beta"], case["N"])
     p, energy = momentum_and_energy(out["state"], m, case)
     tau, T, E0 = out["tau"], case["T"], case["E0"]
@@ -105,7 +108,7 @@ def _bare_run(case, dt):
     prm = np.zeros(N_PARAMS)
     prm[P_AMP], prm[P_T], prm[P_DELTA] = case["E0"], case["T"], case["delta"]
     eta = case["eta_h"] + case["eta_1"]
-    prm[P_JEFF] = scenes.torque_j_eff(m, eta, 0.0, case["delta"])
+    prm[P_JEFF] = torque_scene.j_eff(m, eta, 0.0, case["delta"])
     grid = scenes.time_grid(case["t_end"], case["save_dt"], dt, (case["T"],))
     samples = np.full((grid.tau.size, 6), np.nan)
     peaks = np.zeros(4)
@@ -122,14 +125,14 @@ def test_step_check_refuses_exactly_the_growing_steps():
     0.05, where the strong coupling costs accuracy (measured 2.7e-4 against RK4 at dt =
     5e-4), which falls at fourth order (1.3e-6 at 0.0125)."""
     case = {**LIGHT_HUB, "N": 4, "save_dt": 0.125, "t_end": 100.0}
-    with pytest.raises(scenes.StabilityError, match="light hub"):
-        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.125})
+    with pytest.raises(StabilityError, match="light hub"):
+        simulate("torque", {**case, "method": "exponential", "dt": 0.125})
     status, _ = _bare_run(case, 0.125)
     assert status != 0
-    ref = tip(scenes.simulate_torque({**case, "method": "rk4", "dt": 0.0005}))
+    ref = tip(simulate("torque", {**case, "method": "rk4", "dt": 0.0005}))
     errors = []
     for dt in (0.05, 0.0125):
-        ok = scenes.simulate_torque({**case, "method": "exponential", "dt": dt})
+        ok = simulate("torque", {**case, "method": "exponential", "dt": dt})
         assert ok["status"] == 0
         errors.append(np.abs(tip(ok) - ref).max() / np.abs(ref).max())
     assert errors[0] < 5e-4
@@ -141,7 +144,7 @@ def test_heavy_hub_has_a_neutral_step():
     w2, _, pa = modal_decoupling(m.M, m.K0, m.a)
     prm = np.zeros(N_PARAMS)
     prm[P_DELTA] = MID["delta"]
-    prm[P_JEFF] = scenes.torque_j_eff(m, MID["eta_h"], MID["eta_1"], MID["delta"])
+    prm[P_JEFF] = torque_scene.j_eff(m, MID["eta_h"], MID["eta_1"], MID["delta"])
     j0 = MID["eta_h"] + MID["eta_1"] + MID["delta"] ** 2 * m.m_t
     rho = torque_exponential.spectral_radius(0.05, np.sqrt(w2), pa, prm, j0)
     assert abs(rho - 1.0) < 1e-6
@@ -162,7 +165,7 @@ def test_weak_coupling_bound_holds_where_it_skips_the_eigenvalues():
         w2, _, pa = modal_decoupling(m.M, m.K0, m.a)
         omega = np.sqrt(w2)
         prm = np.zeros(N_PARAMS)
-        prm[P_DELTA], prm[P_JEFF] = delta, scenes.torque_j_eff(m, eta, 0.0, delta)
+        prm[P_DELTA], prm[P_JEFF] = delta, torque_scene.j_eff(m, eta, 0.0, delta)
         g = torque_exponential.coupling_strength(h, omega, pa, delta, prm[P_JEFF])
         if g > torque_exponential.COUPLING_SKIP:
             continue
@@ -190,12 +193,12 @@ def test_stable_at_any_n_is_a_bound_of_every_n():
             m = modal.galerkin(alpha, beta, n)
             inputs = {"E0": prm[P_AMP], "T": 10.0, "delta": delta, "eta_h": eta, "eta_1": 0.0}
             prep = torque_exponential.prepare(inputs, m)
-            j_eff = scenes.torque_j_eff(m, eta, 0.0, delta)
+            j_eff = torque_scene.j_eff(m, eta, 0.0, delta)
             assert prep.prm[P_JEFF] == pytest.approx(j_eff, rel=1e-12)
             g = torque_exponential.coupling_strength(h, prep.omega, prep.pa, delta, j_eff)
             assert g <= delta**2 * m_t / eta * (1.0 + 1e-12)
             if ok:
-                torque_exponential.check_step(h, n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
+                torque_exponential.check_growth(h, n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
         cleared += ok
     assert 10 <= cleared <= 50  # (both outcomes drawn)
 
@@ -239,10 +242,10 @@ def test_light_hub_past_the_critical_speed():
         "alpha": 0.5, "beta": 1.0, "delta": 0.05, "eta_h": 0.01, "eta_1": 0.01**2 / 8,
         "E0": 0.05, "T": 40.0, "t_end": 60.0, "save_dt": 0.01, "N": 4, "model": "galerkin",
     }  # fmt: skip
-    with pytest.raises(scenes.StabilityError, match="rad per step"):
-        scenes.simulate_torque({**case, "method": "exponential", "dt": 0.01})
-    ref = tip(scenes.simulate_torque({**case, "method": "rk4", "dt": 0.0005}))
-    out = scenes.simulate_torque({**case, "method": "exponential", "dt": 0.001})
+    with pytest.raises(StabilityError, match="rad per step"):
+        simulate("torque", {**case, "method": "exponential", "dt": 0.01})
+    ref = tip(simulate("torque", {**case, "method": "rk4", "dt": 0.0005}))
+    out = simulate("torque", {**case, "method": "exponential", "dt": 0.001})
     assert out["status"] in (0, 4)  # (the tip leaves the linear range near gamma = omega_1)
     assert np.abs(tip(out) - ref).max() / np.abs(ref).max() < 5e-4
 
@@ -283,7 +286,7 @@ def test_study_by_the_exponential_method(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     with xr.open_dataset(output) as ds:
         assert ds.attrs["method"] == "exponential" and (ds.status == 0).all()
-        one = scenes.simulate(
+        one = simulate(
             "torque",
             {**MID, "alpha": 0.5, "beta": 1.0, "delta": 0.05, "eta_h": 5.0, "N": 12, "E0": 1.0,
              "T": 10.0, "t_end": 12.0, "eta_1": 0.0, "dt": 0.05, "method": "exponential"},

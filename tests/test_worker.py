@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hubrod_sweep import api
+from hubrod_sweep import api, columns
 from hubrod_sweep.execute import worker
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels.status import DIVERGED, LINEAR_LIMIT, OK
-from hubrod_sweep.plan import columns
-from hubrod_sweep.plan.grid import plan_chunks
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.plan.chunks import plan_chunks, shares_delta
+from hubrod_sweep.scenes.outputs import STATUS_DTYPE
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
 # delta from 0 (exactly no response) into the linear-limit range (|tip| > 0.1 L)
@@ -77,7 +77,7 @@ def test_failed_or_diverging_families_are_rerun_directly():
 
 
 def test_newmark_is_not_shared_its_newton_stop_is_absolute():
-    assert not worker.shares_delta("prescribed", {"method": "newmark"})
+    assert not shares_delta("prescribed", {"method": "newmark"})
     base = study(PRESCRIBED, {"delta": [0.05, 0.2]}, time={"method": "newmark"})
     assert_same_arrays(api.run(base, workers=1), api.run(base, workers=1, shortcuts=False))
 
@@ -96,9 +96,9 @@ def test_batch_runner_matches_single_cases_through_a_chunk():
     grid, fields = prepared.grid, prepared.layout.variables
     cases = [{**grid.case_inputs(i), "method": "modal"} for i in range(grid.n_cases)]
     out = worker.run_chunk("prescribed", cases, fields)
-    assert out["status"].dtype == worker.STATUS_DTYPE
+    assert out["status"].dtype == STATUS_DTYPE
     for k, inputs in enumerate(cases):
-        one = scenes.simulate("prescribed", inputs, with_modal=True)
+        one = simulate("prescribed", inputs, with_modal=True)
         for f in fields:
             assert np.array_equal(out[f][k], one[f]), f
 

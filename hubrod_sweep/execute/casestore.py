@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-import hubrod_sweep
-from hubrod_sweep.output.dataset import Layout
+from hubrod_sweep.plan.layout import Layout
+from hubrod_sweep.version import __version__
 
 # Format version of the on-disk store; a store of another version is not resumed.
 STORE_FORMAT = 1
@@ -50,7 +50,7 @@ def fingerprint(layout: Layout) -> str:
     grid = layout.grid
     ident = {
         "format": STORE_FORMAT,
-        "version": hubrod_sweep.__version__,
+        "version": __version__,
         "scene": grid.scene,
         "base": sorted((k, repr(v)) for k, v in grid.base.items()),
         "axes": [(n, [repr(v) for v in values]) for n, values in grid.axes],

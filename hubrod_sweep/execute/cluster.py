@@ -20,9 +20,9 @@ import dask
 from distributed import Client, LocalCluster, as_completed
 
 from hubrod_sweep.execute.worker import run_chunk
-from hubrod_sweep.output.dataset import Layout
 from hubrod_sweep.plan.chunks import delta_family_size, estimate_seconds
 from hubrod_sweep.plan.grid import Grid, case_table
+from hubrod_sweep.plan.layout import Layout
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
 IN_FLIGHT_PER_THREAD = 3

@@ -20,11 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep import tolerance
+from hubrod_sweep import columns, tolerance
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.model import rod
-from hubrod_sweep.plan import columns
 from hubrod_sweep.plan.chunks import shares_delta
 from hubrod_sweep.scenes import SCENES, common
 from hubrod_sweep.scenes.outputs import STATUS_DTYPE

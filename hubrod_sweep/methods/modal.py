@@ -16,13 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hubrod_sweep import columns
 from hubrod_sweep.kernels.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.modal_batch import modal_batch_solve
 from hubrod_sweep.kernels.profile_tables import profile_tables
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
-from hubrod_sweep.plan import columns
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 

@@ -18,7 +18,8 @@ from typing import Any
 import netCDF4
 import numpy as np
 
-from hubrod_sweep.output.dataset import Layout, coordinate_attrs, variable_attrs
+from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
+from hubrod_sweep.plan.layout import Layout
 
 # zlib compression level of every variable (1 fastest .. 9 smallest).
 ZLIB_LEVEL = 4

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from hubrod_sweep.columns import CaseTable
 from hubrod_sweep.plan.checks import check_grid
-from hubrod_sweep.plan.columns import CaseTable
 from hubrod_sweep.study.load import SCENE_INPUTS, Study, input_value, with_inputs
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.

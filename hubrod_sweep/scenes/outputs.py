@@ -155,3 +155,21 @@ STATUS = Output(
     "status", (), "1", "outcome of the case",
     "0 = ran to t_end; other codes name what went wrong (flag_meanings)", integer=True,
 )  # fmt: skip
+#: Outputs tolerance mode adds to a case (its choice and its error estimate).
+TOLERANCE_OUTPUTS = (
+    Output(
+        "N_chosen", (), "1", "number of modes per direction chosen by time.tolerance",
+        "the N this case ran with, chosen to meet the study's tolerance at least cost",
+        integer=True,
+    ),
+    Output(
+        "dt_chosen", (), "1", "time step chosen by time.tolerance (dimensionless time)",
+        "the largest step this case ran with (save_dt over a whole number)",
+    ),
+    Output(
+        "error_estimate", (), "1", "estimated relative tip error",
+        "the engine's estimate of max |tip - tip_converged| / max |tip_converged| over the "
+        "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
+        "failed",
+    ),
+)  # fmt: skip

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 
 @dataclass(frozen=True)
@@ -97,9 +96,3 @@ class Study:
     def n_cases(self) -> int:
         """Number of cases in the sweep grid (1 without a sweep)."""
         return math.prod(len(values) for _, values in self.sweep)
-
-    def replace_inputs(self, **values: Any) -> Study:
-        """Return a copy with inputs replaced by bare name; see ``config.with_inputs``."""
-        from hubrod_sweep.study.load import with_inputs  # (config builds studies: imports this)
-
-        return with_inputs(self, **values)

@@ -72,7 +72,6 @@ import numpy as np
 
 from hubrod_sweep.methods import registry
 from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes.outputs import Output
 from hubrod_sweep.tolerance.error_model import (
     fit_model,
     relative_difference,
@@ -88,24 +87,6 @@ from hubrod_sweep.tolerance.first_runs import (
 )
 from hubrod_sweep.tolerance.runs import Run
 
-#: Outputs tolerance mode adds to a case (its choice and its error estimate).
-OUTPUTS = (
-    Output(
-        "N_chosen", (), "1", "number of modes per direction chosen by time.tolerance",
-        "the N this case ran with, chosen to meet the study's tolerance at least cost",
-        integer=True,
-    ),
-    Output(
-        "dt_chosen", (), "1", "time step chosen by time.tolerance (dimensionless time)",
-        "the largest step this case ran with (save_dt over a whole number)",
-    ),
-    Output(
-        "error_estimate", (), "1", "estimated relative tip error",
-        "the engine's estimate of max |tip - tip_converged| / max |tip_converged| over the "
-        "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
-        "failed",
-    ),
-)  # fmt: skip
 #: Largest tolerance accepted (the study's vocabulary checks the same range).
 MAX_TOLERANCE = 0.1
 

@@ -14,6 +14,7 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 from scipy.integrate import quad
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels.fixed_axes import (
     N_MOMENTS,
     SERIES_BELOW,
@@ -25,7 +26,10 @@ from hubrod_sweep.kernels.fixed_axes import (
 )
 from hubrod_sweep.kernels.profiles import speed_profile
 from hubrod_sweep.kernels.status import NONFINITE, OK
-from hubrod_sweep.methods.modal import modal_basis, simulate_prescribed_modal
+from hubrod_sweep.methods import rk4 as rk4_method
+from hubrod_sweep.methods.modal import modal_basis
+from hubrod_sweep.methods.modal import simulate as simulate_modal
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG05
@@ -165,7 +169,7 @@ def test_modal_basis_diagonalises_the_model():
 @pytest.mark.parametrize("n", [4, 12])
 def test_matches_dop853_at_the_sample_step(references, n):
     inputs = {**FIG05, "N": n, "dt": 0.05}
-    out = simulate_prescribed_modal(inputs)
+    out = simulate_modal("prescribed", inputs)
     assert out["status"] == OK
     # measured: 3.2e-12 (N = 4) and 4.3e-13 (N = 12), the reference's own accuracy
     assert both_tips_error(out, references(f"fig05-{n}", inputs)) <= 1e-8
@@ -173,12 +177,10 @@ def test_matches_dop853_at_the_sample_step(references, n):
 
 def test_output_keys_and_shapes_match_the_rk4_path():
     inputs = {**FIG05, "dt": 0.01}
-    rk4 = scenes.simulate("prescribed", inputs, with_modal=True, full_state=True)
-    out = scenes.simulate(
-        "prescribed", {**inputs, "method": "modal"}, with_modal=True, full_state=True
-    )
+    rk4 = simulate("prescribed", inputs, with_modal=True, full_state=True)
+    out = simulate("prescribed", {**inputs, "method": "modal"}, with_modal=True, full_state=True)
     assert set(out) == set(rk4)
-    assert set(simulate_prescribed_modal(inputs)) == set(rk4) - {"c", "e", "state"}
+    assert set(simulate_modal("prescribed", inputs)) == set(rk4) - {"c", "e", "state"}
     for key, value in rk4.items():
         assert np.shape(out[key]) == np.shape(value), key
     np.testing.assert_array_equal(out["tau"], rk4["tau"])
@@ -188,15 +190,15 @@ def test_output_keys_and_shapes_match_the_rk4_path():
 def test_rk4_is_unstable_where_modal_is_accurate(references, monkeypatch):
     """N = 12, dt = 0.05: omega_12 dt ~ 64, far past RK4's limit 2.8."""
     inputs = {**FIG05, "N": 12, "dt": 0.05}
-    with pytest.raises(scenes.StabilityError):
-        scenes.simulate("prescribed", inputs)
+    with pytest.raises(StabilityError):
+        simulate("prescribed", inputs)
     # with the engine's pre-check bypassed RK4 blows up
     monkeypatch.setattr(
-        scenes, "step_size", lambda scene, case, model, omega_max=None: float(case["dt"])
+        rk4_method, "rk4_step", lambda scene, case, model, omega_max=None: float(case["dt"])
     )
-    rk4 = scenes.simulate("prescribed", inputs)
+    rk4 = simulate("prescribed", inputs)
     assert rk4["status"] != OK
-    out = simulate_prescribed_modal(inputs)
+    out = simulate_modal("prescribed", inputs)
     assert out["status"] == OK
     assert both_tips_error(out, references("fig05-12", inputs)) <= 1e-6
 
@@ -204,10 +206,10 @@ def test_rk4_is_unstable_where_modal_is_accurate(references, monkeypatch):
 def test_measured_order_is_six():
     """Self-convergence on coarse samples (at save_dt 0.05 the error is already ~1e-12)."""
     inputs = {**FIG05, "save_dt": 1.5}
-    fine = simulate_prescribed_modal({**inputs, "dt": 0.01})
+    fine = simulate_modal("prescribed", {**inputs, "dt": 0.01})
     dts = [0.375, 0.1875, 0.09375]
     errs = [
-        rel_linf(simulate_prescribed_modal({**inputs, "dt": dt})["tip_v"], fine["tip_v"])
+        rel_linf(simulate_modal("prescribed", {**inputs, "dt": dt})["tip_v"], fine["tip_v"])
         for dt in dts
     ]
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
@@ -218,15 +220,13 @@ def test_measured_order_is_six():
 def test_agrees_with_rk4_at_small_step():
     """RK4 converges onto the modal solution at fourth order (errors / 16 per halving)."""
     inputs = {**FIG05, "dt": 0.0025}
-    rk4 = scenes.simulate("prescribed", inputs)
-    out = simulate_prescribed_modal({**inputs, "dt": 0.05}, with_modal=True, full_state=True)
+    rk4 = simulate("prescribed", inputs)
+    out = simulate_modal("prescribed", {**inputs, "dt": 0.05}, with_modal=True, full_state=True)
     # measured: 1.5e-10 and 4.5e-10 at dt = 0.0025 (the root moments, 6.7e-9 and 1.8e-8,
     # weigh the faster modes that RK4 resolves less well)
     assert rel_linf(out["tip_v"], rk4["tip_v"]) <= 1e-9
     assert rel_linf(out["tip_w"], rk4["tip_w"]) <= 1e-9
-    fine = scenes.simulate(
-        "prescribed", {**inputs, "dt": 0.000625}, with_modal=True, full_state=True
-    )
+    fine = simulate("prescribed", {**inputs, "dt": 0.000625}, with_modal=True, full_state=True)
     for name in scenes.MONITORED:
         # measured: <= 7.1e-11
         assert rel_linf(out[name], fine[name]) <= 1e-9, name
@@ -242,22 +242,22 @@ def test_agrees_with_rk4_at_small_step():
 def test_breakpoints_off_the_sample_grid_agree_with_rk4():
     """T not a multiple of save_dt: steps must still land on T, 2T, 3T."""
     inputs = {**FIG05, "T": 14.97, "dt": 0.0025}
-    rk4 = scenes.simulate("prescribed", inputs)
-    out = simulate_prescribed_modal({**inputs, "dt": 0.05})
+    rk4 = simulate("prescribed", inputs)
+    out = simulate_modal("prescribed", {**inputs, "dt": 0.05})
     assert rel_linf(out["tip_v"], rk4["tip_v"]) <= 2e-9
     assert rel_linf(out["tip_w"], rk4["tip_w"]) <= 2e-9
 
 
 def test_zero_eccentricity_gives_exactly_zero():
-    out = simulate_prescribed_modal({**FIG05, "delta": 0.0, "dt": 0.05})
+    out = simulate_modal("prescribed", {**FIG05, "delta": 0.0, "dt": 0.05})
     assert out["status"] == OK
     for name in scenes.MONITORED:
         assert np.all(out[name] == 0.0) and out[f"{name}_max"] == 0.0
 
 
 def test_response_is_linear_in_delta():
-    a = simulate_prescribed_modal({**FIG05, "dt": 0.05})
-    b = simulate_prescribed_modal({**FIG05, "delta": 3 * FIG05["delta"], "dt": 0.05})
+    a = simulate_modal("prescribed", {**FIG05, "dt": 0.05})
+    b = simulate_modal("prescribed", {**FIG05, "delta": 3 * FIG05["delta"], "dt": 0.05})
     scale = np.abs(b["tip_v"]).max()
     np.testing.assert_allclose(b["tip_v"], 3.0 * a["tip_v"], rtol=0, atol=1e-13 * scale)
 
@@ -272,7 +272,7 @@ def test_response_is_linear_in_delta():
 )
 def test_hard_cases_finite_and_match_dop853(references, name, changes):
     inputs = {**FIG05, **changes, "dt": 0.05}
-    out = simulate_prescribed_modal(inputs)
+    out = simulate_modal("prescribed", inputs)
     assert out["status"] in FINISHED
     assert all(np.all(np.isfinite(out[k])) for k in scenes.MONITORED)
     # measured: 4e-14 (heavy) and 3.9e-10 (supercritical, gamma0 = 4.45)
@@ -282,14 +282,14 @@ def test_hard_cases_finite_and_match_dop853(references, name, changes):
 def test_any_step_is_stable():
     """Huge steps on many modes (omega_40 h up to 7.6e4) stay bounded and near the answer."""
     inputs = {**FIG05, "N": 40, "save_dt": 5.0}
-    fine = simulate_prescribed_modal({**inputs, "dt": 0.05})
+    fine = simulate_modal("prescribed", {**inputs, "dt": 0.05})
     for dt in (5.0, 1.0):
-        out = simulate_prescribed_modal({**inputs, "dt": dt})
+        out = simulate_modal("prescribed", {**inputs, "dt": dt})
         assert out["status"] == OK
         # measured: 7.1e-3 at dt = 5 (omega_40 h = 7.6e4), 6.8e-7 at dt = 1
         assert rel_linf(out["tip_v"], fine["tip_v"]) < (2e-2 if dt == 5.0 else 2e-6)
 
 
 def test_nonfinite_input_is_reported():
-    out = simulate_prescribed_modal({**FIG05, "delta": math.inf, "dt": 0.05})
+    out = simulate_modal("prescribed", {**FIG05, "delta": math.inf, "dt": 0.05})
     assert out["status"] == NONFINITE

@@ -7,6 +7,7 @@ import pytest
 from scipy.linalg import eigh
 from scipy.optimize import minimize_scalar
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import fixed_axes as step_rule
 from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_modes, shape_values
@@ -97,7 +98,7 @@ def test_a_batch_equals_its_cases_run_one_by_one():
     fields = [*scenes.MONITORED, *SUMMARIES, "gamma", "gamma_dot", "c", "e", "status"]
     batch = fixed_axes.run_batch(cases, fields)
     for k, case in enumerate(cases):
-        one = scenes.simulate("prescribed", case, with_modal=True)
+        one = simulate("prescribed", case, with_modal=True)
         for f in fields:
             assert np.array_equal(batch[f][k], one[f]), (k, f)
     assert np.array_equal(batch["tip_v"][0], batch["tip_v"][4])
@@ -143,7 +144,7 @@ def test_cases_of_different_n_run_side_by_side_as_if_alone():
     batch = fixed_axes.run_batch(cases, fields)
     unwatched = fixed_axes.run_batch(cases, ["tip_v", "tip_w", "status"], monitor=False)
     for k, case in enumerate(cases):
-        one = scenes.simulate("prescribed", case, with_modal=True, full_state=True)
+        one = simulate("prescribed", case, with_modal=True, full_state=True)
         n = case["N"]
         for f in fields:
             got = batch[f][k]
@@ -184,12 +185,12 @@ def test_refined_peaks_are_continuous_maxima_at_long_steps():
     """At dt = 0.1 the largest sampled |tip| misses the true peak by ~1e-3; the Hermite
     refinement gets within 1e-5 (the target of summaries-only sweeps)."""
     fine = {**MODAL, "dt": 0.002, "save_dt": 0.002}
-    ref = scenes.simulate("prescribed", fine)
-    dense = scenes.simulate("prescribed", {**fine, "dt": 0.0005, "save_dt": 0.0005})
+    ref = simulate("prescribed", fine)
+    dense = simulate("prescribed", {**fine, "dt": 0.0005, "save_dt": 0.0005})
     for name in scenes.MONITORED:  # the reference itself: converged peaks
         assert ref[f"{name}_max"] == pytest.approx(dense[f"{name}_max"], rel=1e-10)
         assert ref[f"{name}_max"] >= np.abs(dense[name]).max() * (1 - 1e-12)
-    coarse = scenes.simulate("prescribed", {**MODAL, "dt": 0.1, "save_dt": 0.1})
+    coarse = simulate("prescribed", {**MODAL, "dt": 0.1, "save_dt": 0.1})
     for name in scenes.MONITORED:
         sampled = np.abs(coarse[name]).max()
         assert abs(sampled - ref[f"{name}_max"]) / ref[f"{name}_max"] > 1e-5
@@ -248,11 +249,11 @@ def test_zero_vector_lanes_change_nothing(n, chosen):
 def test_a_diverged_step_stores_nothing(monkeypatch):
     """At the step whose output passes the bound the run stops: that sample row and all
     later ones stay NaN, the earlier ones are those of the unbounded run."""
-    free = scenes.simulate("prescribed", MODAL)
+    free = simulate("prescribed", MODAL)
     bound = 0.5 * free["root_mv_max"]  # the root moment passes it, the tip never does
     assert free["tip_v_max"] < bound
     monkeypatch.setattr(scenes, "DIVERGENCE_BOUND", bound)
-    out = scenes.simulate("prescribed", MODAL)
+    out = simulate("prescribed", MODAL)
     assert out["status"] == status_codes.DIVERGED
     rows = np.column_stack([out[name] for name in scenes.MONITORED])
     filled = ~np.isnan(rows).any(axis=1)

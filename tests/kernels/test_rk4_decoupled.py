@@ -2,8 +2,8 @@
 
 RK4 commutes with the constant change of variables c = phi z, e = phi s, so the two paths are
 the same numerical solution: they must agree to round-off on every output, peak and status.
-The coupled path is run through the same scene code (``scenes._integrate``, the method table
-of the other scenes) with the stepper swapped, so that only the kernel differs.
+The coupled path is run through the same scene code with ``methods.rk4.integrate`` replaced
+by the coupled kernel ``rk4_solve``, so that only the kernel differs.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.rk4 import (
@@ -20,6 +21,9 @@ from hubrod_sweep.kernels.rk4 import (
     rk4_solve,
     rk4_solve_decoupled,
 )
+from hubrod_sweep.methods import rk4 as rk4_method
+from hubrod_sweep.methods import step_limits
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 
@@ -31,18 +35,25 @@ W1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]  # first frequency of the Fig.
 
 
 def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``scenes._integrate_decoupled`` returns, by the coupled kernel ``rk4_solve``."""
-    y0 = np.zeros(probe.shape[1])
-    return scenes._integrate(layout.PRESCRIBED, inputs, model, prm, y0, grid, probe)
+    """What ``methods.rk4.integrate`` returns, by the coupled kernel ``rk4_solve``."""
+    A, b = model.derived()
+    dt = step_limits.rk4_step(scene, inputs, model)
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(scenes.MONITORED))
+    status = rk4_solve(
+        layout.PRESCRIBED, prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
+        grid.save_rows, dt, probe, len(scenes.MONITORED), scenes.DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return int(status), samples, peaks
 
 
 def both_paths(inputs, monkeypatch, **options):
     """(decoupled, coupled) outputs of one case, with c, e and the full state."""
     options = {"with_modal": True, "full_state": True, **options}
-    new = scenes.simulate("prescribed", inputs, **options)
+    new = simulate("prescribed", inputs, **options)
     with monkeypatch.context() as patch:
-        patch.setattr(scenes, "_integrate_decoupled", coupled_integrate)
-        old = scenes.simulate("prescribed", inputs, **options)
+        patch.setattr(rk4_method, "integrate", coupled_integrate)
+        old = simulate("prescribed", inputs, **options)
     return new, old
 
 
@@ -62,7 +73,9 @@ def assert_same(new, old, tol=ROUND_OFF):
 def stable_dt(inputs, fraction=0.95):
     """A step ``fraction`` of RK4's stability limit for ``inputs``."""
     model = scenes.build_model(inputs)
-    return fraction * scenes.RK4_STABILITY / scenes.fastest_rate("prescribed", inputs, model)
+    return (
+        fraction * step_limits.RK4_STABILITY / step_limits.fastest_rate("prescribed", inputs, model)
+    )
 
 
 @pytest.mark.parametrize(
@@ -94,19 +107,19 @@ def test_substeps_are_those_of_the_coupled_path(fig05, monkeypatch):
         seen.append(args[6])  # dt
         return rk4_solve_decoupled(*args)
 
-    monkeypatch.setitem(scenes.DECOUPLED_RK4, "prescribed", (spy, modal_probe))
+    monkeypatch.setitem(rk4_method.DECOUPLED, "prescribed", (spy, modal_probe))
     new, old = both_paths(fig05, monkeypatch)
     assert_same(new, old)
     # the step is SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)
     omega_max = modal.galerkin(0.1, 1.0, 12).frequencies()[-1]
-    limit = scenes.RK4_STABILITY / (omega_max + fig05["gamma0"])
-    assert seen == [pytest.approx(scenes.SUBSTEP_SAFETY * limit, rel=1e-13)]
+    limit = step_limits.RK4_STABILITY / (omega_max + fig05["gamma0"])
+    assert seen == [pytest.approx(step_limits.SUBSTEP_SAFETY * limit, rel=1e-13)]
 
 
 def test_a_step_beyond_the_limit_is_still_refused(fig05):
     fig05.update(N=12, dt=0.05)
-    with pytest.raises(scenes.StabilityError, match="beyond RK4's stability limit"):
-        scenes.simulate("prescribed", fig05)
+    with pytest.raises(StabilityError, match="beyond RK4's stability limit"):
+        simulate("prescribed", fig05)
 
 
 def test_divergence_gives_the_same_status_step_and_peaks(fig05, monkeypatch):
@@ -190,7 +203,7 @@ def test_non_finite_outside_the_monitored_rows_is_caught():
 
 def test_zero_eccentricity_gives_exact_zeros(fig05):
     fig05["delta"] = 0.0
-    out = scenes.simulate("prescribed", fig05, with_modal=True, full_state=True)
+    out = simulate("prescribed", fig05, with_modal=True, full_state=True)
     for name in SERIES:
         assert np.all(out[name] == 0.0), name
     assert all(out[f"{name}_max"] == 0.0 for name in scenes.MONITORED)

@@ -2,7 +2,7 @@
 
 RK4 commutes with the constant change of variables c = phi x, e = phi s, so the two paths are
 the same numerical solution: they must agree to round-off on every output, peak and status.
-The coupled path is run through the same scene code (``scenes._integrate``, what
+The coupled path is run through the same scene code (the coupled kernel, what
 ``simulate_torque`` ran before, and still runs for Newmark) with the integration swapped,
 so that only the kernel differs. The identities behind the modal equations are checked on
 random states, apart from any time stepping.
@@ -14,13 +14,18 @@ import numpy as np
 import pytest
 from scipy.linalg import block_diag
 
+from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout, status
 from hubrod_sweep.kernels.bases import modal_decoupling
 from hubrod_sweep.kernels.rhs import _hub_coupling, torque_rates
 from hubrod_sweep.kernels.rk4 import UNDERFLOW_GUARD, rk4_solve
 from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
+from hubrod_sweep.methods import rk4 as rk4_method
+from hubrod_sweep.methods import step_limits
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import torque as torque_scene
 
 # Agreement of the two paths, relative to the largest |value| of each output (measured on
 # the lockstep cases below, N <= 12: outputs 2e-14 on Fig. 8 and at most 7.2e-14, state
@@ -32,18 +37,25 @@ STATE_BLOCKS = ("theta", "c", "e", "gamma", "c'", "e'")
 
 
 def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``scenes._integrate_decoupled`` returns, by the coupled ``rk4_solve``."""
-    y0 = np.zeros(probe.shape[1])
-    return scenes._integrate(layout.TORQUE, inputs, model, prm, y0, grid, probe)
+    """What ``methods.rk4.integrate`` returns, by the coupled kernel ``rk4_solve``."""
+    A, b = model.derived()
+    dt = step_limits.rk4_step(scene, inputs, model)
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(scenes.MONITORED))
+    status = rk4_solve(
+        layout.TORQUE, prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
+        grid.save_rows, dt, probe, len(scenes.MONITORED), scenes.DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return int(status), samples, peaks
 
 
 def both_paths(inputs, monkeypatch, **options):
     """(decoupled, coupled) outputs of one case, with c, e and the full state."""
     options = {"with_modal": True, "full_state": True, **options}
-    new = scenes.simulate("torque", inputs, **options)
+    new = simulate("torque", inputs, **options)
     with monkeypatch.context() as patch:
-        patch.setattr(scenes, "_integrate_decoupled", coupled_integrate)
-        old = scenes.simulate("torque", inputs, **options)
+        patch.setattr(rk4_method, "integrate", coupled_integrate)
+        old = simulate("torque", inputs, **options)
     return new, old
 
 
@@ -78,7 +90,7 @@ def assert_same(new, old, n, tol=ROUND_OFF):
 def stable_dt(inputs, fraction=0.95):
     """A step ``fraction`` of RK4's stability limit for ``inputs`` (as ``step_size``)."""
     model = scenes.build_model(inputs)
-    return fraction * scenes.RK4_STABILITY / scenes.fastest_rate("torque", inputs, model)
+    return fraction * step_limits.RK4_STABILITY / step_limits.fastest_rate("torque", inputs, model)
 
 
 @pytest.mark.parametrize(
@@ -130,21 +142,21 @@ def test_substeps_are_those_of_the_coupled_path(fig08, monkeypatch):
         seen.append(args[6])  # dt
         return rk4_solve_torque_decoupled(*args)
 
-    monkeypatch.setitem(scenes.DECOUPLED_RK4, "torque", (spy, torque_modal_probe))
+    monkeypatch.setitem(rk4_method.DECOUPLED, "torque", (spy, torque_modal_probe))
     new, old = both_paths(fig08, monkeypatch)
     assert_same(new, old, 12)
     # SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)
     model = modal.galerkin(fig08["alpha"], fig08["beta"], 12)
     omega_max = model.frequencies()[-1]
-    j_eff = scenes.torque_j_eff(model, fig08["eta_h"], fig08["eta_1"], fig08["delta"])
-    limit = scenes.RK4_STABILITY / (omega_max + fig08["E0"] * fig08["T"] / (np.pi * j_eff))
-    assert seen == [pytest.approx(scenes.SUBSTEP_SAFETY * limit, rel=1e-13)]
+    j_eff = torque_scene.j_eff(model, fig08["eta_h"], fig08["eta_1"], fig08["delta"])
+    limit = step_limits.RK4_STABILITY / (omega_max + fig08["E0"] * fig08["T"] / (np.pi * j_eff))
+    assert seen == [pytest.approx(step_limits.SUBSTEP_SAFETY * limit, rel=1e-13)]
 
 
 def test_a_step_beyond_the_limit_is_still_refused(fig08):
     fig08.update(N=12, dt=0.05)
-    with pytest.raises(scenes.StabilityError, match="beyond RK4's stability limit"):
-        scenes.simulate("torque", fig08)
+    with pytest.raises(StabilityError, match="beyond RK4's stability limit"):
+        simulate("torque", fig08)
 
 
 def test_newmark_stays_on_the_coupled_kernel(fig08, monkeypatch):
@@ -154,11 +166,11 @@ def test_newmark_stays_on_the_coupled_kernel(fig08, monkeypatch):
         calls.append(args)
         return rk4_solve_torque_decoupled(*args)
 
-    monkeypatch.setitem(scenes.DECOUPLED_RK4, "torque", (spy, torque_modal_probe))
+    monkeypatch.setitem(rk4_method.DECOUPLED, "torque", (spy, torque_modal_probe))
     fig08["t_end"] = 5.0
-    scenes.simulate("torque", {**fig08, "method": "newmark"})
+    simulate("torque", {**fig08, "method": "newmark"})
     assert not calls
-    scenes.simulate("torque", fig08)
+    simulate("torque", fig08)
     assert len(calls) == 1
 
 
@@ -212,7 +224,7 @@ def fig08_prm(model, inputs):
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_AMP], prm[layout.P_T] = inputs["E0"], inputs["T"]
     prm[layout.P_DELTA] = inputs["delta"]
-    prm[layout.P_JEFF] = scenes.torque_j_eff(
+    prm[layout.P_JEFF] = torque_scene.j_eff(
         model, inputs["eta_h"], inputs["eta_1"], inputs["delta"]
     )
     return prm
@@ -224,7 +236,7 @@ def fig08_prm(model, inputs):
 def test_beyond_the_stability_limit_both_kernels_fail_alike(fig08, bound, expected):
     model = modal.galerkin(fig08["alpha"], fig08["beta"], 6)
     prm = fig08_prm(model, fig08)
-    rate = scenes.fastest_rate("torque", fig08, model)
+    rate = step_limits.fastest_rate("torque", fig08, model)
     dt = 1.1 * 2 * np.sqrt(2) / rate
     (old, peaks_old, _), (new, peaks_new, _) = kernel_pair(model, prm, dt, 50.0, bound)
     assert old == new == expected
@@ -234,7 +246,7 @@ def test_beyond_the_stability_limit_both_kernels_fail_alike(fig08, bound, expect
 
 def test_just_inside_the_limit_both_kernels_run(fig08):
     model = modal.galerkin(fig08["alpha"], fig08["beta"], 6)
-    rate = scenes.fastest_rate("torque", fig08, model)
+    rate = step_limits.fastest_rate("torque", fig08, model)
     dt = 0.95 * 2 * np.sqrt(2) / rate
     (old, _, s_old), (new, _, s_new) = kernel_pair(model, fig08_prm(model, fig08), dt, 50.0, 1e3)
     assert old == new == status.OK
@@ -355,7 +367,7 @@ def test_kernel_steps_from_random_states_match(n, alpha, beta, fig08):
     model = modal.galerkin(alpha, beta, n)
     prm = fig08_prm(model, {**fig08, "delta": 0.3})
     rng = np.random.default_rng(20 + n)
-    rate = scenes.largest_frequency(model) + 3.0
+    rate = step_limits.largest_frequency(model) + 3.0
     dt = 0.5 / rate
     for y0 in random_states(model, rng, 3):
         y0[2 * n + 1] = 0.5  # gamma: keeps the fastest rate near omega_max + 3
@@ -392,7 +404,7 @@ def test_modes_left_free_leave_no_subnormal_numbers(fig08):
     model = modal.galerkin(0.5, 1.0, n)
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     prm = fig08_prm(model, {**fig08, "delta": 0.0, "E0": 0.0})
-    dt = 0.99 * scenes.RK4_STABILITY / np.sqrt(w2.max())
+    dt = 0.99 * step_limits.RK4_STABILITY / np.sqrt(w2.max())
     y0 = np.zeros(2 * nq)  # modal
     y0[nq] = 1e-3  # gamma: the hub turns slowly
     y0[n] = y0[2 * n] = 1e-200  # x, s of the top mode

@@ -1,0 +1,36 @@
+"""Random cases of either scene, as the tolerance validation draws them (numpy only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+SAVE_DT = 0.05
+
+
+def draw(scene: str, rng: np.random.Generator) -> dict:
+    """One random case of ``scene`` (log-uniform mass ratio, the rest uniform)."""
+    alpha = float(10.0 ** rng.uniform(-1.5, 1.0)) if rng.random() > 0.1 else 0.0
+    common = {
+        "alpha": alpha,
+        "beta": float(rng.uniform(0.1, 1.0)),
+        "delta": float(rng.uniform(0.02, 0.3)),
+        "save_dt": SAVE_DT,
+        "model": "galerkin",
+    }
+    if scene == "prescribed":
+        T = float(rng.uniform(2.0, 15.0))
+        return {
+            **common,
+            "gamma0": float(rng.uniform(0.2, 2.5)),
+            "T": T,
+            "t_end": float(min(40.0, 3.0 * T + rng.uniform(0.0, 10.0))),
+        }
+    T = float(rng.uniform(2.0, 10.0))
+    return {
+        **common,
+        "eta_h": float(10.0 ** rng.uniform(0.0, 1.3)),
+        "eta_1": 1e-5,
+        "E0": float(rng.uniform(0.3, 3.0)),
+        "T": T,
+        "t_end": float(min(15.0, T + rng.uniform(0.0, 8.0))),
+    }
