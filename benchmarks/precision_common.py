@@ -70,7 +70,7 @@ FIG08 = {
 REPEATS = 7
 # ... cut down so that the repeats of one point take about this long (slow scipy runs).
 REPEAT_BUDGET_SECONDS = 2.0
-# Tolerance of the converged references (MODEL.md's fixed-axes form for the prescribed
+# Tolerance of the converged references (docs/model.md's fixed-axes form for the prescribed
 # scene; the torque scene's DOP853 cross-check runs at TORQUE_CHECK_RTOL).
 REFERENCE_RTOL = 1e-13
 TORQUE_CHECK_RTOL = 1e-12
@@ -410,7 +410,7 @@ def run_scipy(case: Case, method: str, rtol: float, atol: float) -> dict:
 
 
 def fixed_axes_reference(case: Case, rtol: float, atol: float) -> dict:
-    """tip_v, tip_w of the prescribed scene from MODEL.md's fixed-axes form, by DOP853.
+    """tip_v, tip_w of the prescribed scene from docs/model.md's fixed-axes form, by DOP853.
 
     M Z'' + K0 Z = delta a (gamma^2 - i gamma') e^{i theta}, Z = (c + i e) e^{i theta}:
     constant coefficients, integrated piecewise between the profile's breakpoints (so

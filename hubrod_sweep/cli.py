@@ -1,4 +1,4 @@
-"""The command line: ``python -m hubrod_sweep STUDY.toml [options]`` (see CONTRACT.md).
+"""The command line: ``python -m hubrod_sweep STUDY.toml [options]`` (README.md).
 
 ``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot`` will be one)
 goes to that handler; anything else is a study file run by :func:`run_study`.

@@ -8,7 +8,7 @@ from numpy.polynomial.legendre import leggauss
 
 from hubrod_sweep.model import rod as modal
 
-# Published roots of cos(l) cosh(l) + 1 = 0 (MODEL.md), 8 digits.
+# Published roots of cos(l) cosh(l) + 1 = 0 (docs/model.md, "Reference values"), 8 digits.
 PUBLISHED_ROOTS = [1.8751041, 4.6940911, 7.8547574, 10.9955407]
 
 
@@ -103,5 +103,5 @@ def test_eta_1_of_circular_rod():
 
 
 def test_liu_model_frequency():
-    # massless cantilever with tip mass: omega = sqrt(3 / alpha) (MODEL.md: 5.4772 at 0.1)
+    # massless cantilever with tip mass: omega = sqrt(3 / alpha) (docs/model.md: 5.4772 at 0.1)
     assert modal.liu(0.1).frequencies()[0] == pytest.approx(5.4772, abs=1e-4)

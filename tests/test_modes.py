@@ -10,7 +10,7 @@ from hubrod_sweep.model import exact
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import modes
 
-# Exact values quoted in MODEL.md (tip mass, beta = 1).
+# Exact values quoted in docs/model.md ("Reference values") (tip mass, beta = 1).
 QUOTED = {0.0: (3.5160153, 22.034492), 0.1: (2.9678384, 19.355801), 1.0: (1.5572979, None)}
 
 

@@ -1,4 +1,4 @@
-"""Prescribed scene against an independent solution of the fixed-axes form (MODEL.md).
+"""Prescribed scene against an independent solution of the fixed-axes form (docs/model.md).
 
 With Z = (c + i e) e^{i theta}: M Z'' + K0 Z = delta a (gamma^2 - i gamma') e^{i theta},
 constant coefficients, integrated here by scipy's DOP853 at rtol 1e-12, piecewise between

@@ -21,7 +21,7 @@ def unpack(state, n):
 
 
 def momentum_and_energy(state, m, inputs):
-    """Angular momentum p and energy T + U of MODEL.md along a stored state history."""
+    """Angular momentum p and energy T + U (docs/model.md) along a stored state history."""
     n = m.n
     _, c, e, g, cd, ed = unpack(state, n)
     M, a, d = m.M, m.a, inputs["delta"]

@@ -85,7 +85,7 @@ def test_accurate_where_rk4_is_unstable():
 
 
 def test_invariants_from_the_full_state():
-    """p = int E from the stored state (MODEL.md's rotating-frame formula, not the
+    """p = int E from the stored state (docs/model.md's rotating-frame formula, not the
     kernel's), T + U constant once the torque is off, and c, e consistent with the tip."""
     case = {**MID, "N": 8, "dt": 0.05, "method": "exponential", "t_end": 60.0}
     out = simulate("torque", case, with_modal=True, full_state=True)

@@ -1,8 +1,8 @@
 """Prescribed scene solved in fixed axes: N independent oscillators, propagated exactly.
 
-With Z = (c + i e) e^{i theta} the prescribed scene is M Z'' + K0 Z = delta a F(tau),
-F = (gamma^2 - i gamma') e^{i theta} (MODEL.md). With the M-orthonormal eigenvectors Phi
-of (K0, M) (Phi^T M Phi = I, Phi^T K0 Phi = diag(omega^2)) and Z = Phi eta, every mode obeys
+With Z = (c + i e) e^{i theta} the prescribed scene is M Z'' + K0 Z = delta a F(tau), F = (gamma^2 -
+i gamma') e^{i theta} (docs/model.md, "Fixed-axes form"). With the M-orthonormal eigenvectors Phi of
+(K0, M) (Phi^T M Phi = I, Phi^T K0 Phi = diag(omega^2)) and Z = Phi eta, every mode obeys
 
     eta_k'' + omega_k^2 eta_k = delta p_k F(tau),   p = Phi^T a,
 

@@ -10,7 +10,7 @@ torque (eq. 23), q = (theta, c, e), q' = (gamma, c', e'): with Rc = M^-1 (c-equa
 side) and Re likewise, eliminating c'' and e'' leaves
     J_eff gamma' = R_theta + (M e)^T Rc - (M c + delta a)^T Re
     c'' = Rc + e gamma',   e'' = Re - (c + delta b) gamma'
-where J_eff = eta_H + eta_1 + delta^2 (m_t - a^T b) is constant (MODEL.md).
+where J_eff = eta_H + eta_1 + delta^2 (m_t - a^T b) is constant (docs/model.md, "Torque scene").
 
 Two layers: ``prescribed_rates`` / ``torque_rates`` take the forcing already evaluated
 (gamma, gamma' or the torque) and read q, q' at offsets into their arrays; ``accel`` and

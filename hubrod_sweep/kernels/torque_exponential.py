@@ -1,17 +1,17 @@
 """The torque scene by an exponential integrator: Krogstad's ETDRK4 in fixed axes.
 
-With Z = (c + i e) e^{i theta} (the deflection in fixed axes) the rod's equations of the
-torque scene are those of the prescribed scene (MODEL.md), M Z'' + K0 Z = delta a (gamma^2 -
-i gamma') e^{i theta}; in the M-orthonormal modes (``bases.modal_decoupling``: Z = phi q,
+With Z = (c + i e) e^{i theta} (the deflection in fixed axes) the rod's equations of the torque
+scene are those of the prescribed scene (docs/model.md, "Fixed-axes form"), M Z'' + K0 Z = delta a
+(gamma^2 - i gamma') e^{i theta}; in the M-orthonormal modes (``bases.modal_decoupling``: Z = phi q,
 phi_a = phi^T a) they are N independent oscillators driven by one complex scalar,
 
     q_k'' + omega_k^2 q_k = phi_a,k f,    f = delta (gamma^2 - i gamma') e^{i theta}.
 
-The hub needs no equation of its own: the angular momentum p obeys p' = E, so p(t) is the
-torque's integral (``profiles.torque_drive``), and p = J0 gamma + Im(q^H q') + delta
-Im(e^{-i theta} phi_a.q') + gamma delta Re(e^{-i theta} phi_a.q) (J0 = eta_H + eta_1 +
-delta^2 m_t) gives gamma from the state; gamma' = (E + delta Im(e^{-i theta}
-sum_k phi_a,k omega_k^2 q_k)) / J_eff is the scalar equation of MODEL.md. theta' = gamma.
+The hub needs no equation of its own: the angular momentum p obeys p' = E, so p(t) is the torque's
+integral (``profiles.torque_drive``), and p = J0 gamma + Im(q^H q') + delta Im(e^{-i theta}
+phi_a.q') + gamma delta Re(e^{-i theta} phi_a.q) (J0 = eta_H + eta_1 + delta^2 m_t) gives gamma from
+the state; gamma' = (E + delta Im(e^{-i theta} sum_k phi_a,k omega_k^2 q_k)) / J_eff is the scalar
+equation of docs/model.md ("Torque scene"). theta' = gamma.
 
 Each step propagates the oscillators exactly (cos, sin of omega_k h) and integrates the
 forcing with Krogstad's fourth-order exponential Runge-Kutta scheme (the phi_1..phi_3

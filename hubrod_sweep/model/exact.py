@@ -1,7 +1,7 @@
 """Exact frequencies of the rod with a point mass: references for the Galerkin model.
 
-Tip mass (beta = 1), MODEL.md: 1 + cos l cosh l + alpha l (cos l sinh l - sin l cosh l) = 0,
-omega = l^2. Divided by cosh l so that it stays finite at any l.
+Tip mass (beta = 1), docs/model.md ("Exact frequencies and Liu's model"): 1 + cos l cosh l + alpha l
+(cos l sinh l - sin l cosh l) = 0, omega = l^2. Divided by cosh l so that it stays finite at any l.
 """
 
 from __future__ import annotations

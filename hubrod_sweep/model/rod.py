@@ -1,9 +1,9 @@
 """Clamped-free mode shapes and the Galerkin matrices of the rod with a point mass.
 
-Plain numpy (no numba): everything here is evaluated once per model, not per time step.
-The mode shapes are evaluated in the overflow-free form of MODEL.md, so that the matrices
-stay accurate to round-off for N up to at least 60 (the printed form loses every digit by
-i ~ 12 because cosh(lambda) ~ 1e19 cancels against sigma sinh(lambda)).
+Plain numpy (no numba): everything here is evaluated once per model, not per time step. The mode
+shapes are evaluated in the overflow-free form of docs/model.md ("Mode shapes"), so that the
+matrices stay accurate to round-off for N up to at least 60 (the printed form loses every digit by i
+~ 12 because cosh(lambda) ~ 1e19 cancels against sigma sinh(lambda)).
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
     """Mode shapes phi_i(xi) or their derivatives d^k phi_i / d xi^k.
 
     phi = cos(l xi) - sigma sin(l xi) - g e^{l (xi - 1)} - (1 + sigma)/2 e^{-l xi},
-    with g = (1 - sigma) e^l / 2 computed without overflow (MODEL.md).
+    with g = (1 - sigma) e^l / 2 computed without overflow (docs/model.md, "Mode shapes").
 
     Parameters
     ----------
@@ -126,7 +126,8 @@ def integrals(n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RodModel:
-    """The discrete model of MODEL.md: M, K0, a and the scalars of one rod.
+    """The discrete model of docs/model.md ("Galerkin matrices"): M, K0, a and the scalars of one
+    rod.
 
     Attributes
     ----------
@@ -176,7 +177,7 @@ class RodModel:
 
 
 def galerkin(alpha: float, beta: float, n: int) -> RodModel:
-    """The Galerkin model with ``n`` clamped-free modes (MODEL.md "Discrete energies").
+    """The Galerkin model with ``n`` clamped-free modes (docs/model.md, "Discrete energies").
 
     Parameters
     ----------
@@ -216,8 +217,8 @@ def liu(alpha: float, beta: float = 1.0, n: int = 1) -> RodModel:
     """Liu et al.'s comparison model: a massless rod with the point mass at its tip.
 
     One coordinate per direction, the tip deflection / L: M = alpha, K = 3, a = alpha
-    (MODEL.md). ``beta`` and ``n`` are accepted for a uniform signature and ignored beyond
-    checking that they describe a tip mass with one mode.
+    (docs/model.md, "Exact frequencies and Liu's model"). ``beta`` and ``n`` are accepted for a
+    uniform signature and ignored beyond checking that they describe a tip mass with one mode.
     """
     if alpha <= 0.0:
         raise ValueError("Liu's massless-rod model needs a point mass: alpha > 0")

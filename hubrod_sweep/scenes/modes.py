@@ -163,13 +163,13 @@ def rest_frequencies(model: RodModel) -> np.ndarray:
 def shortcut_frequencies(omega: np.ndarray, gamma: float) -> tuple[np.ndarray, ...]:
     """What ``labelled_frequencies`` returns, from the rest frequencies alone (closed form).
 
-    For the isotropic rod mode k whirls forward at mu = |omega_k - gamma| and backward at
-    mu = |omega_k + gamma| (= omega_k + gamma for gamma >= 0), MODEL.md. The labels are
-    those of ``labelled_frequencies``: the whirl is the sign of the frequency seen from
-    fixed axes, +omega_k for FORWARD and -omega_k for BACKWARD, so |omega_k - gamma| stays
-    FORWARD past gamma = omega_k (where it is 0) and a branch keeps its label through
-    crossings. Equal frequencies (gamma = 0, crossings) keep the order mode 1 forward,
-    mode 1 backward, mode 2 forward, ...: at gamma = 0 the forward one comes first.
+    For the isotropic rod mode k whirls forward at mu = |omega_k - gamma| and backward at mu =
+    |omega_k + gamma| (= omega_k + gamma for gamma >= 0), docs/model.md "Steady rotation". The
+    labels are those of ``labelled_frequencies``: the whirl is the sign of the frequency seen from
+    fixed axes, +omega_k for FORWARD and -omega_k for BACKWARD, so |omega_k - gamma| stays FORWARD
+    past gamma = omega_k (where it is 0) and a branch keeps its label through crossings. Equal
+    frequencies (gamma = 0, crossings) keep the order mode 1 forward, mode 1 backward, mode 2
+    forward, ...: at gamma = 0 the forward one comes first.
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Studies in SI units: ``[system.physical]``, ``[motion.physical]``, ``[time.physical]``.
 
-The dimensionless inputs of MODEL.md from a rod's SI data (mass, length, diameter,
-Young's modulus, density, hub radius and inertia, mass position) and the SI times and
+The dimensionless inputs of docs/model.md ("SI inputs") from a rod's SI data (mass, length,
+diameter, Young's modulus, density, hub radius and inertia, mass position) and the SI times and
 speeds converted with the rod's time scale sqrt(E I / (rho A L^4)).
 """
 

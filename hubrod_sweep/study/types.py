@@ -1,7 +1,7 @@
 """A validated study as frozen dataclasses, one per table of the study file.
 
 ``config.load_study`` builds them from a TOML file (or a dict) and checks every value;
-this module only holds them (the keys and their meaning are in ``CONTRACT.md``).
+this module only holds them (the keys and their meaning are in ``docs/study-file.md``).
 """
 
 from __future__ import annotations

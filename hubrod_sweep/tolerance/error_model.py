@@ -72,11 +72,10 @@ def relative_difference(tip: np.ndarray, ref: np.ndarray) -> float:
 def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> ErrorShapes:
     """The shapes w(N), s(N) of the spatial error of the Galerkin model (module doc).
 
-    Closed forms over ``N_SHAPES`` clamped-free modes (MODEL.md): phi_i(1) = 2 (-1)^i,
-    a_i = -2 sigma_i / lambda_i + alpha phi_i(beta); the first eigenvalue mu of (K0, M)
-    solves 1 = mu alpha sum_i phi_i(beta)^2 / (lambda_i^4 - mu), and that of the N-mode
-    model differs from it, to first order in the small tail of the sum, by
-    tail_N / f'(mu).
+    Closed forms over ``N_SHAPES`` clamped-free modes (docs/model.md, "Mode shapes"): phi_i(1) = 2
+    (-1)^i, a_i = -2 sigma_i / lambda_i + alpha phi_i(beta); the first eigenvalue mu of (K0, M)
+    solves 1 = mu alpha sum_i phi_i(beta)^2 / (lambda_i^4 - mu), and that of the N-mode model
+    differs from it, to first order in the small tail of the sum, by tail_N / f'(mu).
 
     ``hub`` = delta^2 / J0 (torque scene, J0 = eta_h + eta_1 + delta^2 (1 + alpha)): with
     a free hub the tangential modes have the mass M - hub a a^T (the hub's rotation

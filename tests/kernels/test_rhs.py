@@ -1,4 +1,4 @@
-"""Lockstep: the kernels' accelerations equal a plain numpy transcription of MODEL.md."""
+"""Lockstep: the kernels' accelerations equal a plain numpy transcription of docs/model.md."""
 
 from __future__ import annotations
 
