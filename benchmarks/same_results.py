@@ -119,6 +119,20 @@ def _relative(a: np.ndarray, b: np.ndarray) -> float:
     return float(diff.max() / scale) if scale > 0 else np.inf
 
 
+# Attributes that name the engine's version, not the result.
+VERSION_ATTRS = ("hubrod_sweep_version",)
+
+
+def _attrs(attrs) -> dict:
+    return {k: np.asarray(v).tolist() for k, v in attrs.items() if k not in VERSION_ATTRS}
+
+
+def _attr_diff(a, b) -> str:
+    a, b = _attrs(a), _attrs(b)
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    return ", ".join(f"{k}: {a.get(k)!r} / {b.get(k)!r}" for k in keys)
+
+
 def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
     import xarray as xr
 
@@ -128,8 +142,12 @@ def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
         only_a, only_b = sorted(names_a - names_b), sorted(names_b - names_a)
         return np.inf, f"variables differ: only in A {only_a}, only in B {only_b}"
     worst, where = 0.0, ""
+    if _attrs(a.attrs) != _attrs(b.attrs):
+        return np.inf, f"global attributes differ: {_attr_diff(a.attrs, b.attrs)}"
     for name in sorted(names_a):
         va, vb = a[name], b[name]
+        if _attrs(va.attrs) != _attrs(vb.attrs):
+            return np.inf, f"{name}: attributes differ: {_attr_diff(va.attrs, vb.attrs)}"
         if va.dims != vb.dims or va.shape != vb.shape:
             return np.inf, f"{name}: dims {va.dims}{va.shape} against {vb.dims}{vb.shape}"
         r = _relative(np.asarray(va.values), np.asarray(vb.values))
