@@ -160,6 +160,31 @@ def _check_resume(study: Study, layout: Layout, path: Path) -> None:
         raise _refusal(study, path, exc) from None
 
 
+def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume: bool) -> Any:
+    """Where finished chunks go: a sidecar on disk beside ``path`` (kept for --resume),
+    or memory when nothing is written."""
+    if path is None:
+        return casestore.MemoryStore(layout, chunks)
+    try:
+        return casestore.DiskStore(layout, sidecar(path), chunks, resume)
+    except casestore.ResumeRefused as exc:
+        raise _refusal(study, path, exc) from None
+
+
+def _run_chunks(client: Any, study: Study, layout: Layout, store: Any, bar: Progress) -> None:
+    """Run the chunks not yet done; an input error a worker found becomes a ConfigError."""
+    try:
+        sweep.execute(client, layout, store, bar.advance)
+    except StabilityError as exc:
+        store.close(remove=True)
+        raise ConfigError(study.source, exc.key, exc.value, exc.problem) from None
+    except BaseException:
+        store.close(remove=False)  # a DiskStore stays for --resume
+        raise
+    finally:
+        bar.close()
+
+
 def execute(
     prepared: Prepared,
     output: str | os.PathLike | None = None,
@@ -216,28 +241,11 @@ def execute(
     if processes is None:
         processes = sweep.choose_processes(grid, workers)
     with sweep.connect(workers, scheduler, processes) as client:
-        threads = sum(client.nthreads().values())
-        chunks = plan_chunks(grid, threads, chunk_size)
-        if path is not None:
-            try:
-                store: Any = casestore.DiskStore(layout, sidecar(path), chunks, resume)
-            except casestore.ResumeRefused as exc:
-                raise _refusal(study, path, exc) from None
-        else:
-            store = casestore.MemoryStore(layout, chunks)
+        chunks = plan_chunks(grid, sum(client.nthreads().values()), chunk_size)
+        store = _open_store(study, layout, path, chunks, resume)
         reused = sum(store.chunks[c].size for c in store.done)
         bar = Progress(grid.n_cases, enabled=progress, done=reused)
-        try:
-            sweep.execute(client, layout, store, bar.advance)
-        except StabilityError as exc:  # an input error that a worker found
-            bar.close()
-            store.close(remove=True)
-            raise ConfigError(study.source, exc.key, exc.value, exc.problem) from None
-        except BaseException:
-            bar.close()
-            store.close(remove=False)  # a DiskStore stays for --resume
-            raise
-    bar.close()
+        _run_chunks(client, study, layout, store, bar)
     summary = RunSummary(
         name=study.info.name,
         n_cases=grid.n_cases,

@@ -11,16 +11,14 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import numbers
 import os
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hubrod_sweep.methods import registry
+from hubrod_sweep.study.axes import axis_values
 from hubrod_sweep.study.si_units import SI_TIMES, system_from_si, times_from_si
 from hubrod_sweep.study.types import Modes, Motion, Study, StudyInfo, System, Time, Torque
 from hubrod_sweep.study.vocabulary import (
@@ -33,7 +31,6 @@ from hubrod_sweep.study.vocabulary import (
     SCENES,
     SECTIONS,
     SET_BY_PHYSICAL,
-    SPECS,
     STORES,
     SWEEPABLE,
     TIME_KEYS,
@@ -249,43 +246,6 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
     return _tolerance_mode(out, given) if "tolerance" in given else out
 
 
-def _axis_values(name: str, raw: Any, source: str, key: str) -> list[Any]:
-    kind = SPECS[name][0]
-    if isinstance(raw, Mapping):
-        if kind == "str":
-            raise ConfigError(source, key, dict(raw), "give a list of values for this input")
-        check_keys(raw, ("start", "stop", "num"), key + ".", source)
-        for k in ("start", "stop", "num"):
-            if k not in raw:
-                raise ConfigError(source, f"{key}.{k}", None, "required key is missing")
-        # any finite number (the values themselves are checked below)
-        ends = [coerce("gamma0", raw[k], source, f"{key}.{k}") for k in ("start", "stop")]
-        num = raw["num"]
-        if isinstance(num, bool) or not isinstance(num, numbers.Integral) or num < 1:
-            raise ConfigError(source, f"{key}.num", num, "must be an integer >= 1")
-        values = [float(x) for x in np.linspace(ends[0], ends[1], int(num))]
-        if kind == "int":
-            for x in values:
-                if abs(x - round(x)) > 1e-9 * max(1.0, abs(x)):
-                    problem = f"{name} takes whole numbers; start/stop/num give {x!r}"
-                    raise ConfigError(source, key, dict(raw), problem)
-            values = [round(x) for x in values]
-    elif isinstance(raw, list | tuple | np.ndarray):
-        values = raw.tolist() if isinstance(raw, np.ndarray) else list(raw)
-        if not values:
-            raise ConfigError(source, key, values, "empty list; give at least one value")
-    else:
-        problem = "must be a list of values or a table {start, stop, num}"
-        raise ConfigError(source, key, raw, problem)
-    out = [coerce(name, v, source, key) for v in values]
-    seen: set[Any] = set()
-    for v in out:
-        if v in seen:
-            raise ConfigError(source, key, v, "duplicate value in the sweep axis")
-        seen.add(v)
-    return out
-
-
 def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     src, scene = base.source, base.info.scene
     axes: list[tuple[str, tuple]] = []
@@ -296,7 +256,7 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
         _check_used(name, scene, src, key, None)
         if name in skip:
             continue
-        values = _axis_values(name, raw, src, key)
+        values = axis_values(name, raw, src, key)
         for v in values:
             _replace(base, {name: v}, lambda n, key=key: key)
         axes.append((name, tuple(values)))
