@@ -99,7 +99,7 @@ def prepare(study: str | os.PathLike | Mapping | Study, **overrides: Any) -> Pre
     study : str, PathLike, dict or Study
         A study file, a dict with its structure, or an already loaded study.
     **overrides
-        Inputs replaced by bare name (see ``config.load_study``).
+        Inputs replaced by bare name (see ``study.load.load_study``).
 
     Returns
     -------

@@ -75,7 +75,7 @@ def from_inputs(cases: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
 
 
 def to_inputs(columns: Columns) -> list[dict[str, Any]]:
-    """One dict of plain Python scalars per case, as ``scenes.simulate`` takes them."""
+    """One dict of plain Python scalars per case, as ``methods.case.simulate`` takes them."""
     names = list(columns)
     values = [np.asarray(columns[name]).tolist() for name in names]
     return [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]

@@ -24,8 +24,8 @@ from typing import TextIO
 # The kernels' folder, whose ``__pycache__`` holds numba's cache files.
 KERNELS = pathlib.Path(__file__).parent / "kernels"
 # Where the digest of the kernels' sources is kept, beside numba's cache files (a CRC-32:
-# it only has to see a change, and zlib is loaded with numpy, where hashlib's import
-# would add some 5 ms to every process's start).
+# it only has to see a change, and zlib is loaded with numpy anyway, while hashlib's import
+# would add to every process's start).
 SOURCES_STAMP = "kernel_sources.crc32"
 
 

@@ -256,7 +256,7 @@ def simulate(
 
 
 def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=False) -> dict:
-    """The outputs of ``scenes.simulate_torque`` of a run on a checked grid."""
+    """The outputs of a torque-scene case run on a checked grid."""
     n = prep.omega.shape[0]
     width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
     samples, peaks, status = solve(prep, grid, dt, width)

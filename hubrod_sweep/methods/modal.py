@@ -110,7 +110,7 @@ def run_batch(
     Parameters
     ----------
     cases : sequence of Mapping, or Mapping of str to ndarray
-        Inputs of each case (as ``scenes.simulate_prescribed``), or the same as columns
+        Inputs of each case (as ``methods.case.simulate`` takes them), or the same as columns
         (``columns``); ``method`` is not read.
     fields : sequence of str
         Outputs to return: any of tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, c, e,
@@ -296,7 +296,7 @@ def simulate(
 
 
 def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = None) -> dict:
-    """Case ``i`` of a ``run_batch`` result as ``scenes.simulate_prescribed`` gives it.
+    """Case ``i`` of a ``run_batch`` result as ``simulate`` gives it.
 
     Plain scalars for the status and the ``*_max`` summaries; ``n_save`` cuts the sample
     axis to the case's own samples (in a batch of different grids it is the longest).

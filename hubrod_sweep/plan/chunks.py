@@ -16,7 +16,7 @@ from hubrod_sweep.methods import registry
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES
 
-# Wall time one chunk should take on one worker [s]: large against the ~1 ms per-task cost.
+# Wall time one chunk should take on one worker [s]: large against dask's cost per task.
 TASK_SECONDS = 0.25
 # Keep at least this many chunks per worker in a group, so that workers finish together.
 MIN_CHUNKS_PER_WORKER = 4

@@ -150,7 +150,7 @@ def make_grid(study: Study) -> Grid:
     Parameters
     ----------
     study : Study
-        A validated study (``config.load_study``).
+        A validated study (``study.load.load_study``).
 
     Returns
     -------

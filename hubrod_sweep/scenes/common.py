@@ -49,8 +49,8 @@ def time_grid(t_end: float, save_dt: float, dt: float, breakpoints=()) -> TimeGr
     """Sample times k save_dt in [0, t_end] merged with the forcing's breakpoints and t_end.
 
     Nodes closer than NODE_MERGE dt to the one before are merged into it (keeping its time
-    and the sample row of either); the merge runs in one kernel (``kernels.time_nodes``):
-    in numpy it cost about 30 us, a tenth of an RK4 case at N = 4.
+    and the sample row of either); the merge runs in one kernel (``kernels.time_nodes``),
+    being on every case's path.
     """
     n_save = n_samples(t_end, save_dt)
     extra = np.array(sorted(t for t in (*breakpoints, t_end) if 0.0 < t <= t_end), dtype=float)

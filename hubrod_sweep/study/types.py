@@ -1,6 +1,6 @@
 """A validated study as frozen dataclasses, one per table of the study file.
 
-``config.load_study`` builds them from a TOML file (or a dict) and checks every value;
+``load.load_study`` builds them from a TOML file (or a dict) and checks every value;
 this module only holds them (the keys and their meaning are in ``docs/study-file.md``).
 """
 
