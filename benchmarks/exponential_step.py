@@ -1,12 +1,12 @@
-"""Time per step of the exponential method's kernel (torque scene), for before/after runs.
+"""Time per step of the exponential method's kernel (torque scene).
 
 Run on demand from the repository root:
 
-    python benchmarks/exponential_step.py --label before  ->  .../exponential_step_before.json
-    python benchmarks/exponential_step.py --label after   ->  .../exponential_step_after.json
+    python benchmarks/exponential_step.py            ->  results/benchmarks/exponential_step.json
+    python benchmarks/exponential_step.py --label L --out DIR  ->  DIR/exponential_step_L.json
 
-(in results/benchmarks unless ``--out`` says otherwise). Run the two versions alternately,
-a few rounds each, and compare the minima: this machine has slow spells.
+To compare two versions of the code, run them alternately, a few rounds each, with a label
+each, and compare the minima: this machine has slow spells.
 
 "kernel" times ``torque_exponential.solve`` on a rod prepared once (the integrator's
 cost); "case" times ``execute.worker.simulate`` (model, set-up and outputs included). The case
@@ -60,7 +60,7 @@ def measure(quick: bool) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    """Measure and write ``exponential_step_<label>.json``; returns the exit status."""
+    """Measure and write ``exponential_step.json``; returns the exit status."""
     doc = __doc__.split("\n\n")[0]
     return kernel_speed.run(argv, doc, "exponential_step", measure, lambda r: f"N {r['N']:3d}")
 

@@ -1,11 +1,12 @@
-"""Time per RK4 step of the kernel alone and of a whole case, for before/after comparisons.
+"""Time per RK4 step of the kernel alone and of a whole case.
 
 Run on demand from the repository root:
 
-    python benchmarks/kernel_speed.py --label before  ->  .../kernel_speed_before.json
-    python benchmarks/kernel_speed.py --label after   ->  .../kernel_speed_after.json
+    python benchmarks/kernel_speed.py                 ->  results/benchmarks/kernel_speed.json
+    python benchmarks/kernel_speed.py --label L --out DIR   ->  DIR/kernel_speed_L.json
 
-(in results/benchmarks unless ``--out`` says otherwise).
+(``--label`` names a file of its own, e.g. to compare two versions of the code run in
+turn).
 
 "kernel" times the scene's RK4 kernel on arguments prepared once (what the integrator
 costs: ``rk4.rk4_solve_decoupled`` and ``rk4_torque.rk4_solve_torque_decoupled``);
@@ -92,11 +93,11 @@ def timing_row(steps: int, kernel: tuple, case: tuple, samples: np.ndarray) -> d
 
 
 def run(argv, description: str, prefix: str, measure, name) -> int:
-    """The command line of a before/after timing script: measure (``measure(quick)``, a
-    list of rows with ``timing_row``'s figures), write ``<prefix>_<label>.json`` and print
-    a line per row, headed by ``name(row)``."""
+    """The command line of a timing script: measure (``measure(quick)``, a list of rows
+    with ``timing_row``'s figures), write ``<prefix>.json`` (``<prefix>_<label>.json``
+    with a label) and print a line per row, headed by ``name(row)``."""
     parser = argparse.ArgumentParser(description=description)
-    parser.add_argument("--label", default="now", help="suffix of the output file")
+    parser.add_argument("--label", default="", help="suffix of the output file")
     parser.add_argument("--quick", action="store_true", help="short interval, few repeats")
     parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
     parser.add_argument("--wait-idle", type=float, default=0.0, help="max wait for idle CPU [s]")
@@ -106,7 +107,7 @@ def run(argv, description: str, prefix: str, measure, name) -> int:
     for r in rows:
         r["idle_fraction_before"] = idle
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"{prefix}_{args.label}.json"
+    path = args.out / (f"{prefix}_{args.label}.json" if args.label else f"{prefix}.json")
     path.write_text(json.dumps(rows, indent=2))
     for r in rows:
         print(
@@ -119,7 +120,7 @@ def run(argv, description: str, prefix: str, measure, name) -> int:
 
 
 def main(argv=None) -> int:
-    """Measure and write ``kernel_speed_<label>.json``; returns the exit status."""
+    """Measure and write ``kernel_speed.json``; returns the exit status."""
     name = lambda r: f"{r['case']:10s} dt={r['dt']:<6g}"  # noqa: E731
     return run(argv, __doc__.split("\n\n")[0], "kernel_speed", measure, name)
 

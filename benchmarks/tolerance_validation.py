@@ -13,7 +13,9 @@ tip error of ``benchmarks/work_precision.py``. Reports every failure (error abov
 tolerance), the worst error / tolerance, how far the estimates are from the truth, and
 the cost of each tolerance-mode case (median of COST_REPEATS warm calls).
 
-Writes ``tolerance_validation.json`` to ``results/benchmarks`` (or ``--out``).
+Writes ``tolerance_validation_<what>_seed<seed>.json`` to ``results/benchmarks`` (or
+``--out``), <what> naming the scenes run: ``prescribed`` and, for the torque scene, its
+method (``exponential`` unless ``--torque-method`` says otherwise).
 """
 
 from __future__ import annotations
@@ -139,7 +141,12 @@ def main(argv=None) -> int:
         "failed": failures,
         "rows": rows,
     }
-    (args.out / "tolerance_validation.json").write_text(json.dumps(summary, indent=2))
+    what = "_".join(
+        "prescribed" if s == "prescribed" else (args.torque_method or "exponential")
+        for s in args.scenes
+    )
+    name = f"tolerance_validation_{what}_seed{args.seed}.json"
+    (args.out / name).write_text(json.dumps(summary, indent=2))
     print(
         f"{len(rows)} case/tolerance pairs, {len(failures)} failures; worst error / tolerance "
         f"{summary['worst_error_over_tolerance']:.2f}, median "

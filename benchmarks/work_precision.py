@@ -7,15 +7,14 @@ Run on demand from the repository root:
     python benchmarks/work_precision.py --quick --out DIR   (seconds: tiny ladders)
 
 Writes, per case (fig05_N4, fig05_N12, fig08_N4 and, with ``--cases``, fig08_N12; see
-``precision_common``):
-``work_precision_<case>.csv`` (one row per run) and ``work_precision_<case>.png`` (log-log,
-error on x, time per case on y, one curve per method); and ``work_precision_summary.json``
-with the time each method needs at a relative error of 1e-6 (log-log interpolation on its
-Pareto front, or the cheapest run when every run is more accurate) and the ratios asked
-for in issue 7. The runs those ratios rest on are timed again in interleaved rounds
-(``confirm``) so that a slow spell of the shared machine hits both sides of a ratio; both
-figures are in the summary. The results directory is ``results/benchmarks`` unless
-``--out`` says otherwise.
+``precision_common``): ``work_precision_<case>.csv`` (one row per run) and
+``work_precision_<case>.png`` (log-log, error on x, time per case on y, one curve per method); and
+``work_precision_summary.json`` (``work_precision_summary_<case>.json`` with ``--cases``) with the
+time each method needs at a relative error of 1e-6 (log-log interpolation on its Pareto front, or
+the cheapest run when every run is more accurate) and the ratios of the methods' times there. The
+runs those ratios rest on are timed again in interleaved rounds (``confirm``) so that a slow spell
+of the shared machine hits both sides of a ratio; both figures are in the summary. The results
+directory is ``results/benchmarks`` unless ``--out`` says otherwise.
 
 Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, for the
 prescribed scene, modal, for the torque scene, exponential (ladders of dt; the latter only
@@ -412,7 +411,8 @@ def main(argv=None) -> int:
         case = all_cases[name]
         confirmed[name] = confirm(case, all_rows[name], infos[name]["atol_scale"], args.quick)
     summary = summarise(all_rows, infos, confirmed, args.quick)
-    (args.out / "work_precision_summary.json").write_text(json.dumps(summary, indent=2))
+    suffix = "".join(f"_{c}" for c in args.cases or ())
+    (args.out / f"work_precision_summary{suffix}.json").write_text(json.dumps(summary, indent=2))
     print(f"\ntime at relative error {TARGET_ERROR:g}:")
     for name, per in summary["times_at_target_seconds"].items():
         for method, t in per.items():

@@ -81,7 +81,9 @@ def test_tolerance_cost_quick_writes_tables(tmp_path):
 
 def test_tolerance_validation_quick_meets_every_tolerance(tmp_path):
     run_quick("tolerance_validation.py", tmp_path)
-    summary = json.loads((tmp_path / "tolerance_validation.json").read_text())
+    summary = json.loads(
+        (tmp_path / "tolerance_validation_prescribed_exponential_seed0.json").read_text()
+    )
     assert summary["quick"] is True and summary["pairs"] == 4  # 2 cases x 2 scenes x 1 tol
     assert summary["failures"] == 0 and summary["worst_error_over_tolerance"] <= 1.0
     assert {r["scene"] for r in summary["rows"]} == {"prescribed", "torque"}
