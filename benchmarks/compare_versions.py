@@ -1,11 +1,14 @@
-"""Every bundled study's Dataset, written by one version of the engine and compared with another's.
+"""Two versions of the engine side by side: their Datasets, tolerance choices and speed.
 
-    python benchmarks/same_results.py write DIR          # run each study of studies/ and
-                                                         # studies/hard/ into DIR/<name>.nc
-    python benchmarks/same_results.py compare DIR_A DIR_B [--rtol 1e-12]
-    python benchmarks/same_results.py choices FILE.json  # tolerance mode's choices on the
-                                                         # random cases of the validation
-    python benchmarks/same_results.py compare-choices A.json B.json
+    python benchmarks/compare_versions.py write DIR          # every study of studies/ and
+                                                             # studies/hard/ -> DIR/<name>.nc
+    python benchmarks/compare_versions.py compare DIR_A DIR_B [--rtol 1e-12]
+    python benchmarks/compare_versions.py choices FILE.json  # tolerance mode's choices on
+                                                             # the validation's random cases
+    python benchmarks/compare_versions.py compare-choices A.json B.json
+    python benchmarks/compare_versions.py times FILE.json    # per-case times of the
+                                                             # work-precision ladders
+    python benchmarks/compare_versions.py compare-times A1.json B1.json A2.json B2.json ...
 
 Run ``write`` once with the old code on ``PYTHONPATH`` and once with the new; ``compare``
 prints, per study, "identical" (bit for bit), the largest relative difference of any
@@ -14,14 +17,19 @@ study differs by more than ``--rtol``. A study the engine refuses is recorded as
 refusal message, which must then be the same. ``choices`` records, for the random cases
 of ``tolerance_validation.py`` (its seeds, both scenes), what tolerance mode chose (N, dt,
 the estimate and the number of runs); ``compare-choices`` lists every case whose choice
-differs.
+differs. ``times`` records the per-case time (minimum of repeats, warm) of the
+work-precision ladders of Fig. 5 and Fig. 8 at N 4 and N 12, every method at a few steps;
+run it alternately on the two versions (A, B, A, B ...) and ``compare-times`` gives, per
+ladder point, the median over rounds of the ratio B / A, and its spread.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +59,22 @@ def write(out: Path) -> None:
         print(f"{key}: {dict(ds.sizes)}", flush=True)
     (out / "refusals.json").write_text(json.dumps(refusals, indent=1, sort_keys=True))
 
+
+# The work-precision cases (``precision_common``) and, per method, steps save_dt / m.
+SAVE_DT = 0.05
+FIG05 = {"alpha": 0.1, "beta": 1.0, "delta": 0.1, "gamma0": 0.2, "T": 15.0, "t_end": 60.0}
+FIG08 = {
+    "alpha": 0.5, "beta": 1.0, "delta": 0.05, "E0": 1.0, "T": 40.0, "eta_h": 20.0,
+    "eta_1": 0.01**2 / 8.0, "t_end": 50.0,
+}  # fmt: skip
+LADDER_CASES = {
+    "fig05_N4": ("prescribed", FIG05, 4), "fig05_N12": ("prescribed", FIG05, 12),
+    "fig08_N4": ("torque", FIG08, 4), "fig08_N12": ("torque", FIG08, 12),
+}  # fmt: skip
+LADDER_M = {"newmark": (1, 4, 16), "modal": (1, 2, 4), "exponential": (1, 2, 4)}
+RK4_FACTORS = (1, 2, 4)  # times the smallest stable m
+EXTRA = {"prescribed": "modal", "torque": "exponential"}
+TIME_REPEATS = 5
 
 # Seeds and tolerances of the choices' cases (those of the validation's records).
 CHOICE_SEEDS = (0, 3, 5, 9, 11)
@@ -103,6 +127,64 @@ def compare_choices(a: Path, b: Path) -> int:
             print(f"differs: {r} / {other}")
     print(f"{differ} of {len(rows_a)} choices differ")
     return 1 if differ else 0
+
+
+def _rk4_m_min(simulate, scene: str, inputs: dict) -> int:
+    """The smallest m with save_dt / m within RK4's stability limit."""
+    m = 1
+    while True:
+        try:
+            simulate(scene, {**inputs, "method": "rk4", "dt": SAVE_DT / m, "t_end": 1.0})
+            return m
+        except ValueError:  # (the engine's StabilityError)
+            m += 1
+
+
+def _best_seconds(run, repeats: int) -> float:
+    run()  # (warm: compiled or loaded from the cache)
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def times(out: Path) -> None:
+    simulate = _one_case()
+    rows = {}
+    for name, (scene, base, n) in LADDER_CASES.items():
+        inputs = {**base, "N": n, "save_dt": SAVE_DT, "model": "galerkin", "substep": False}
+        m_min = _rk4_m_min(simulate, scene, inputs)
+        ladders = {"rk4": [m_min * f for f in RK4_FACTORS], "newmark": LADDER_M["newmark"]}
+        ladders[EXTRA[scene]] = LADDER_M[EXTRA[scene]]
+        for method, ms in ladders.items():
+            for m in ms:
+                case = {**inputs, "method": method, "dt": SAVE_DT / m}
+                seconds = _best_seconds(
+                    lambda case=case, scene=scene: simulate(scene, case), TIME_REPEATS
+                )
+                rows[f"{name} {method} m={m}"] = seconds
+        print(f"{name}: done", flush=True)
+    out.write_text(json.dumps(rows, indent=1))
+
+
+def compare_times(files: list[Path]) -> int:
+    """Median over rounds of B / A per ladder point; files alternate A, B, A, B, ..."""
+    runs = [json.loads(f.read_text()) for f in files]
+    pairs = list(zip(runs[0::2], runs[1::2], strict=True))
+    worst = 0.0
+    per_case: dict[str, list[float]] = {}
+    for key in runs[0]:
+        ratios = sorted(b[key] / a[key] for a, b in pairs)
+        med = float(np.median(ratios))
+        per_case.setdefault(key.split()[0], []).append(med)
+        worst = max(worst, med)
+        print(f"{key:32s} A {1e3 * min(a[key] for a, _ in pairs):9.3f} ms  "
+              f"B/A {med:.3f} (rounds {ratios[0]:.3f}-{ratios[-1]:.3f})")  # fmt: skip
+    for case, meds in per_case.items():
+        print(f"{case}: geometric mean of B/A {float(np.exp(np.mean(np.log(meds)))):.3f}")
+    return 0
 
 
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
@@ -194,7 +276,16 @@ def main(argv: list[str] | None = None) -> int:
     cc = sub.add_parser("compare-choices")
     cc.add_argument("a", type=Path)
     cc.add_argument("b", type=Path)
+    ti = sub.add_parser("times")
+    ti.add_argument("file", type=Path)
+    ct = sub.add_parser("compare-times")
+    ct.add_argument("files", type=Path, nargs="+")
     args = parser.parse_args(argv)
+    if args.verb == "times":
+        times(args.file)
+        return 0
+    if args.verb == "compare-times":
+        return compare_times(args.files)
     if args.verb == "write":
         write(args.dir)
         return 0
