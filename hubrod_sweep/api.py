@@ -19,12 +19,11 @@ from hubrod_sweep.execute import casestore
 from hubrod_sweep.execute import cluster as sweep
 from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
-from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.output import netcdf
 from hubrod_sweep.output.dataset import build_dataset
 from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.plan.grid import Grid, make_grid
-from hubrod_sweep.plan.layout import Layout, make_layout
+from hubrod_sweep.plan.layout import Layout, error_attrs, make_layout
 from hubrod_sweep.study.load import ConfigError, Study, load_study, with_inputs
 
 # Directory of the default output file results/<name>.nc (relative to the working directory).
@@ -53,6 +52,7 @@ class RunSummary:
     seconds: float
     status_counts: dict[int, int] = field(default_factory=dict)
     output: Path | None = None
+    errors: dict[int, str] = field(default_factory=dict)  # case -> message (CASE_ERROR)
 
     def by_outcome(self) -> dict[str, dict[int, int]]:
         """The non-zero statuses and their case counts, as ``failed`` (the numbers are not
@@ -171,13 +171,10 @@ def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume:
         raise _refusal(study, path, exc) from None
 
 
-def _run_chunks(client: Any, study: Study, layout: Layout, store: Any, bar: Progress) -> None:
-    """Run the chunks not yet done; an input error a worker found becomes a ConfigError."""
+def _run_chunks(client: Any, layout: Layout, store: Any, bar: Progress) -> None:
+    """Run the chunks not yet done (a case's own failure is its status, not the run's)."""
     try:
         sweep.execute(client, layout, store, bar.advance)
-    except StabilityError as exc:
-        store.close(remove=True)
-        raise ConfigError(study.source, exc.key, exc.value, exc.problem) from None
     except BaseException:
         store.close(remove=False)  # a DiskStore stays for --resume
         raise
@@ -245,7 +242,7 @@ def execute(
         store = _open_store(study, layout, path, chunks, resume)
         reused = sum(store.chunks[c].size for c in store.done)
         bar = Progress(grid.n_cases, enabled=progress, done=reused)
-        _run_chunks(client, study, layout, store, bar)
+        _run_chunks(client, layout, store, bar)
     summary = RunSummary(
         name=study.info.name,
         n_cases=grid.n_cases,
@@ -253,13 +250,16 @@ def execute(
         seconds=time.perf_counter() - start,
         status_counts=casestore.status_counts(store, grid.n_cases),
         output=path,
+        errors=dict(store.errors),
     )
+    attrs = error_attrs(grid, summary.errors)
     if path is None:
         n = grid.n_cases
         ds = build_dataset(layout, {name: store.read(name, 0, n) for name in layout.variables})
+        ds.attrs.update(attrs)
         return ds, summary
     try:
-        netcdf.write_netcdf(layout, store, path)
+        netcdf.write_netcdf(layout, store, path, attrs)
     except BaseException:
         store.close(remove=False)
         raise

@@ -22,6 +22,8 @@ EXIT_OK = 0  # the run finished (diverged cases only show in their status)
 EXIT_FAILED = 1  # the run itself failed
 EXIT_INVALID = 2  # invalid input: study file, option or output path
 EXIT_INTERRUPTED = 130  # stopped by Ctrl-C; finished chunks are kept for --resume
+# Errors of failed cases (status CASE_ERROR) printed after the summary line.
+ERRORS_SHOWN = 3
 
 
 # First-argument subcommands -> handler(argv) -> exit status; others are study files.
@@ -212,6 +214,10 @@ def run_study(argv: Sequence[str]) -> int:
         print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     print(summary.line())
+    for case, message in sorted(summary.errors.items())[:ERRORS_SHOWN]:
+        print(f"  case {case}: {_one_line(message)}", file=sys.stderr)
+    if len(summary.errors) > ERRORS_SHOWN:
+        print(f"  ... all {len(summary.errors)} in the file's case_errors", file=sys.stderr)
     return EXIT_OK
 
 

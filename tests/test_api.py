@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import ClassVar
 
+import numpy as np
 import pytest
 import xarray as xr
 
 import hubrod_sweep
 from hubrod_sweep import api
 from hubrod_sweep.execute import casestore, worker
+from hubrod_sweep.kernels import status
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.study.load import ConfigError, load_study
@@ -65,10 +67,10 @@ class _Interrupt(casestore.DiskStore):
 
     limit = 3
 
-    def write(self, chunk_id, results):
+    def write(self, chunk_id, results, errors=()):
         if len(self.done) >= self.limit:
             raise KeyboardInterrupt
-        super().write(chunk_id, results)
+        super().write(chunk_id, results, errors)
 
 
 class _Counting(casestore.DiskStore):
@@ -76,9 +78,9 @@ class _Counting(casestore.DiskStore):
 
     ran: ClassVar[list] = []
 
-    def write(self, chunk_id, results):
+    def write(self, chunk_id, results, errors=()):
         self.ran.append(chunk_id)
-        super().write(chunk_id, results)
+        super().write(chunk_id, results, errors)
 
 
 def test_resume_reuses_finished_chunks_and_gives_the_same_file(tmp_path, monkeypatch):
@@ -162,13 +164,17 @@ def test_summary_line_flags_cases_beyond_the_linear_range_without_failing_them()
     assert "failed" not in only and "2 flagged" in only
 
 
-def test_a_stability_error_from_a_worker_is_an_input_error(monkeypatch):
+def test_a_step_refused_inside_a_case_is_that_cases_failure(monkeypatch):
+    """Input errors are refused before the run; a step refused within a case (one the
+    engine chose) is that case's failure, with its message recorded."""
+
     def unstable(scene, inputs, **options):
         raise StabilityError("time.dt", 0.5, "beyond the limit")
 
     monkeypatch.setattr(worker, "simulate", unstable)
-    with pytest.raises(ConfigError, match=r"time\.dt = 0\.5: beyond the limit"):
-        hubrod_sweep.run(PRESCRIBED, workers=1)
+    ds = hubrod_sweep.run(PRESCRIBED, workers=1)
+    assert int(ds.status) == status.CASE_ERROR and np.isnan(ds.tip_v_max)
+    assert "time.dt = 0.5: beyond the limit" in ds.attrs["case_errors"]
 
 
 def test_workers_must_be_positive():

@@ -10,6 +10,7 @@ from hubrod_sweep import api
 from hubrod_sweep.execute import casestore, worker
 from hubrod_sweep.execute import cluster as sweep
 from hubrod_sweep.execute.worker import simulate
+from hubrod_sweep.kernels import status
 from hubrod_sweep.plan.chunks import estimate_seconds, plan_chunks
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, assert_same_arrays, study
 
@@ -68,9 +69,9 @@ class _RecordingStore(casestore.MemoryStore):
         super().__init__(*args, **kwargs)
         self.order = []
 
-    def write(self, chunk_id, results):
+    def write(self, chunk_id, results, errors=()):
         self.order.append(chunk_id)
-        super().write(chunk_id, results)
+        super().write(chunk_id, results, errors)
 
 
 def test_execute_stores_each_chunk_once_and_skips_done_chunks():
@@ -89,10 +90,28 @@ def _boom(*args, **kwargs):
     raise RuntimeError("kernel exploded")
 
 
-def test_a_worker_error_fails_the_run(monkeypatch):
-    monkeypatch.setattr(worker, "simulate", _boom)
-    with pytest.raises(RuntimeError, match="kernel exploded"):
-        api.run(SWEEP, workers=2)
+def test_a_failing_case_leaves_the_rest_of_the_sweep_intact(monkeypatch, tmp_path):
+    """One case raises (a forced kernel failure): it gets status CASE_ERROR, NaN numbers
+    and its message in ``case_errors``; every other case is what a clean run gives."""
+    clean = api.run(SWEEP, workers=2)
+    real = worker.simulate
+
+    def one_fails(scene, inputs, **options):
+        if inputs["alpha"] == 0.1 and inputs["beta"] == 0.8 and inputs["N"] == 4:
+            _boom()
+        return real(scene, inputs, **options)
+
+    monkeypatch.setattr(worker, "simulate", one_fails)
+    ds = api.run(SWEEP, tmp_path / "x.nc", workers=2, processes=False).load()
+    bad = {"alpha": 0.1, "beta": 0.8, "N": 4}
+    assert int(ds.status.sel(bad)) == status.CASE_ERROR
+    assert np.isnan(ds.tip_v.sel(bad)).all()
+    assert "case" in ds.attrs["case_errors"] and "kernel exploded" in ds.attrs["case_errors"]
+    assert "alpha = 0.1, beta = 0.8, N = 4" in ds.attrs["case_errors"]
+    good = ds.status != status.CASE_ERROR
+    assert int(good.sum()) == ds.status.size - 1
+    for name in ("tip_v", "tip_v_max", "status"):
+        np.testing.assert_array_equal(ds[name].where(good), clean[name].where(good))
 
 
 def test_connect_starts_local_threads():

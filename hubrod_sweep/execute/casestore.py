@@ -32,6 +32,10 @@ MANIFEST = "manifest.json"
 PLAN = "plan.npz"
 # Append-only log of finished chunk numbers, one per line.
 DONE_LOG = "done.log"
+# File of the errors of the cases of finished chunks: one JSON [case, message] a line.
+ERROR_LOG = "errors.log"
+# What a chunk's write is given of its cases' errors: (flat case number, message).
+CaseErrors = Sequence[tuple[int, str]]
 
 
 def pad_rows(layout: Layout, name: str, rows: np.ndarray) -> np.ndarray:
@@ -151,17 +155,22 @@ class MemoryStore:
         self.layout = layout
         self.chunks = list(chunks)
         self.done: set[int] = set()
+        self.errors: dict[int, str] = {}  # case -> message of each case that raised an error
         n = layout.grid.n_cases
         self._arrays = {
             name: np.full((n, *layout.tail_shape(name)), layout.fill(name), layout.dtype(name))
             for name in layout.variables
         }
 
-    def write(self, chunk_id: int, results: Mapping[str, np.ndarray]) -> None:
-        """Store the rows of chunk ``chunk_id`` (results: name -> (n, *case_tail))."""
+    def write(
+        self, chunk_id: int, results: Mapping[str, np.ndarray], errors: CaseErrors = ()
+    ) -> None:
+        """Store the rows of chunk ``chunk_id`` (results: name -> (n, *case_tail)) and the
+        errors of its cases ((case, message))."""
         indices = self.chunks[chunk_id]
         for name in self.layout.variables:
             self._arrays[name][indices] = pad_rows(self.layout, name, results[name])
+        self.errors.update(errors)
         self.done.add(chunk_id)
 
     def read(self, name: str, start: int, stop: int) -> np.ndarray:
@@ -213,11 +222,13 @@ class DiskStore:
             self.done = self._load_done()
         else:
             self._create(chunks)
+        self.errors = self._load_errors()  # case -> message, of the chunks done
         self.resumed = len(self.done)
         self._fds = {
             name: os.open(self.directory / f"{name}.bin", os.O_RDWR) for name in layout.variables
         }
         self._log = open(self.directory / DONE_LOG, "a", encoding="ascii")
+        self._error_log = open(self.directory / ERROR_LOG, "a", encoding="utf-8")
 
     def _load_plan(self) -> list[np.ndarray]:
         with np.load(self.directory / PLAN) as plan:
@@ -231,6 +242,24 @@ class DiskStore:
         # rewrite the log clean, so that appended entries never extend a partial line
         log.write_text("".join(f"{c}\n" for c in sorted(done)), encoding="ascii")
         return done
+
+    def _load_errors(self) -> dict[int, str]:
+        """The errors recorded for the chunks done (a chunk's are written before it is
+        logged done, so a killed run's partial entries belong to chunks not done)."""
+        path = self.directory / ERROR_LOG
+        if not path.exists():
+            return {}
+        done_cases = {int(c) for k in self.done for c in self.chunks[k]}
+        errors = {}
+        for line in path.read_text(encoding="utf-8", errors="replace").split("\n")[:-1]:
+            try:
+                case, message = json.loads(line)
+            except (ValueError, TypeError):
+                continue
+            if case in done_cases:
+                errors[int(case)] = str(message)
+        path.write_text("".join(json.dumps([c, m]) + "\n" for c, m in sorted(errors.items())))
+        return errors
 
     def _create(self, chunks: Sequence[np.ndarray]) -> None:
         if self.directory.exists():
@@ -258,8 +287,11 @@ class DiskStore:
     def _row_bytes(self, name: str) -> int:
         return int(np.prod(self.layout.tail_shape(name))) * self.layout.dtype(name).itemsize
 
-    def write(self, chunk_id: int, results: Mapping[str, np.ndarray]) -> None:
-        """Store the rows of chunk ``chunk_id`` and record the chunk as finished."""
+    def write(
+        self, chunk_id: int, results: Mapping[str, np.ndarray], errors: CaseErrors = ()
+    ) -> None:
+        """Store the rows of chunk ``chunk_id`` and the errors of its cases ((case,
+        message)), then record the chunk as finished."""
         indices = self.chunks[chunk_id]
         runs = _runs(indices)
         for name in self.layout.variables:
@@ -270,6 +302,10 @@ class DiskStore:
                 written = os.pwrite(self._fds[name], data, case * row)
                 if written != len(data):
                     raise OSError(f"short write to the case store {self.directory}")
+        for case, message in errors:
+            self._error_log.write(json.dumps([int(case), message]) + "\n")
+            self.errors[int(case)] = message
+        self._error_log.flush()
         self._log.write(f"{chunk_id}\n")
         self._log.flush()
         self.done.add(chunk_id)
@@ -287,6 +323,7 @@ class DiskStore:
             os.close(fd)
         self._fds = {}
         self._log.close()
+        self._error_log.close()
         if remove:
             shutil.rmtree(self.directory, ignore_errors=True)
 

@@ -19,7 +19,7 @@ from typing import Any
 import dask
 from distributed import Client, LocalCluster, as_completed
 
-from hubrod_sweep.execute.worker import run_chunk
+from hubrod_sweep.execute.worker import CASE_ERRORS, run_chunk
 from hubrod_sweep.plan.chunks import delta_family_size, estimate_seconds
 from hubrod_sweep.plan.grid import Grid, case_table
 from hubrod_sweep.plan.layout import Layout
@@ -135,7 +135,10 @@ def execute(
     try:
         for future in running:
             chunk_id, _ = pending.pop(future.key)
-            store.write(chunk_id, future.result())
+            result = future.result()
+            cases = store.chunks[chunk_id]
+            errors = [(int(cases[i]), msg) for i, msg in result.pop(CASE_ERRORS, ())]
+            store.write(chunk_id, result, errors)
             future.release()
             if on_chunk is not None:
                 on_chunk(len(store.chunks[chunk_id]))

@@ -21,15 +21,18 @@ from typing import Any
 import numpy as np
 
 from hubrod_sweep import columns, tolerance
-from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
+from hubrod_sweep.kernels.status import CASE_ERROR, LINEAR_LIMIT, OK
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.model import rod
 from hubrod_sweep.plan.chunks import shares_delta
+from hubrod_sweep.plan.layout import declaration
 from hubrod_sweep.scenes import SCENES, common
 from hubrod_sweep.scenes.outputs import STATUS_DTYPE
 
 # The unit-delta solve: delta = 1 keeps the response in the range the kernels monitor.
 UNIT_DELTA = 1.0
+# Key of a chunk's result that lists its cases' errors: (index in the chunk, message).
+CASE_ERRORS = "case_errors"
 # Statuses of a unit-delta solve that scaling preserves (failures are rerun directly).
 SCALABLE_STATUS = (OK, LINEAR_LIMIT)
 
@@ -69,7 +72,10 @@ def run_chunk(
     Returns
     -------
     dict of str to ndarray
-        Each field stacked over the cases, shape (n_cases, *case_shape); ``status`` int32.
+        Each field stacked over the cases, shape (n_cases, *case_shape); ``status`` int32;
+        and under ``CASE_ERRORS`` the (index, message) of each case that raised an error:
+        its status is CASE_ERROR and its numbers NaN (-1 for integers), and the other
+        cases of the chunk are unaffected.
     """
     if isinstance(cases, columns.CaseTable):
         table = cases.columns()
@@ -85,29 +91,45 @@ def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dic
     first = columns.row(table, 0)
     method = methods.method_of(first)
     if method.batch and first.get("shortcuts", True) and not first.get("tolerance"):
-        out = method.code().run_batch(table, fields)
-        out["status"] = out["status"].astype(STATUS_DTYPE)
-        return out
+        try:
+            out = method.code().run_batch(table, fields)
+            out["status"] = out["status"].astype(STATUS_DTYPE)
+            return out
+        except Exception:  # (one by one below: the failing cases get their own status)
+            pass
     cases = columns.to_inputs(table)
     with_modal = "c" in fields or "e" in fields
     models: dict[tuple, Any] = {}  # rod matrices shared by cases with the same alpha, beta, N
-    out: dict[str, np.ndarray] = {}
+    results: list[dict | None] = []
+    errors: list[tuple[int, str]] = []
     for i, inputs in enumerate(cases):
-        key = _model_key(inputs)
-        if key not in models:
-            known = inputs.get("model", "galerkin") in rod.MODELS
-            models[key] = common.build_model(inputs) if known else None
-        result = simulate(scene, inputs, with_modal=with_modal, model=models[key])
-        if not out:
-            out = {
-                f: np.empty(
-                    (len(cases), *np.shape(result[f])),
-                    STATUS_DTYPE if f == "status" else np.float64,
-                )
-                for f in fields
-            }
-        for f in fields:
-            out[f][i] = result[f]
+        try:
+            key = _model_key(inputs)
+            if key not in models:
+                known = inputs.get("model", "galerkin") in rod.MODELS
+                models[key] = common.build_model(inputs) if known else None
+            results.append(simulate(scene, inputs, with_modal=with_modal, model=models[key]))
+        except Exception as exc:  # one case's failure must not stop the sweep
+            results.append(None)
+            errors.append((i, f"{type(exc).__name__}: {exc}"))
+    out = _stack(scene, results, fields)
+    out[CASE_ERRORS] = errors
+    return out
+
+
+def _stack(scene: str, results: list[dict | None], fields: Sequence[str]) -> dict:
+    """The cases' outputs stacked; a failed case (None) gets CASE_ERROR and no numbers."""
+    done = next((r for r in results if r is not None), None)
+    out: dict[str, Any] = {}
+    for f in fields:
+        decl = declaration(f)
+        shape = np.shape(done[f]) if done is not None else (0,) * len(decl.dims)
+        out[f] = np.full((len(results), *shape), decl.fill, decl.dtype)
+        for i, r in enumerate(results):
+            if r is not None:
+                out[f][i] = r[f]
+            elif f == "status":
+                out[f][i] = CASE_ERROR
     return out
 
 
@@ -136,9 +158,25 @@ def _run_delta_families(scene: str, table: columns.Columns, fields: Sequence[str
     )
     beyond = np.maximum(scaled[:, 0], scaled[:, 1]) > common.LINEAR_BOUND
     out["status"] = np.where(beyond, LINEAR_LIMIT, OK).astype(STATUS_DTYPE)
+    errors: list[tuple[int, str]] = []
     if direct.any():
         rows = np.flatnonzero(direct)
         rerun = _run_cases(scene, columns.take(table, rows), fields)
         for f in fields:
-            out[f][rows] = rerun[f]
-    return {f: out[f] for f in fields}
+            fill = declaration(f).fill
+            shapes = zip(out[f].shape[1:], rerun[f].shape[1:], strict=True)
+            tail = tuple(max(p, q) for p, q in shapes)
+            out[f] = pad_tail(out[f], tail, fill)
+            out[f][rows] = pad_tail(rerun[f], tail, fill)
+        errors = [(int(rows[j]), message) for j, message in rerun.get(CASE_ERRORS, [])]
+    return {**{f: out[f] for f in fields}, CASE_ERRORS: errors}
+
+
+def pad_tail(rows: np.ndarray, tail: tuple[int, ...], fill: Any) -> np.ndarray:
+    """``rows`` (n, *t) padded with ``fill`` to (n, *tail) (a chunk of failed cases has
+    empty tails)."""
+    if rows.shape[1:] == tail:
+        return rows
+    out = np.full((rows.shape[0], *tail), fill, rows.dtype)
+    out[(slice(None), *(slice(0, k) for k in rows.shape[1:]))] = rows
+    return out

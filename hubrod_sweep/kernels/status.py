@@ -11,6 +11,7 @@ NONFINITE = 1  # a NaN or Inf appeared in the state
 DIVERGED = 2  # a monitored output grew past the divergence bound
 NEWTON_FAILED = 3  # Newmark's Newton iteration did not converge within its iteration cap
 LINEAR_LIMIT = 4  # finite, but the tip deflection left the range of the linear model
+CASE_ERROR = 5  # the case raised an error (set outside the kernels; the sweep goes on)
 
 # Outcomes that flag a case whose numbers are kept (the run reached t_end): warnings, not
 # failures, in the run's summary.
@@ -22,6 +23,7 @@ MESSAGES = {
     DIVERGED: "a monitored output exceeded the divergence bound",
     NEWTON_FAILED: "Newton iteration of the implicit step did not converge",
     LINEAR_LIMIT: "tip deflection exceeded the validity bound of the linear model",
+    CASE_ERROR: "the case raised an error (its message is in the file's case_errors)",
 }
 
 

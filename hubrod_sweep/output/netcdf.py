@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -124,7 +124,9 @@ def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
         var[key] = block.reshape(rows, *grid_shape[k + 1 :], *tail)
 
 
-def write_netcdf(layout: Layout, store: Any, path: str | os.PathLike) -> Path:
+def write_netcdf(
+    layout: Layout, store: Any, path: str | os.PathLike, attrs: Mapping[str, Any] | None = None
+) -> Path:
     """Write a finished study to ``path`` (temporary name, then ``os.replace``).
 
     Parameters
@@ -135,6 +137,8 @@ def write_netcdf(layout: Layout, store: Any, path: str | os.PathLike) -> Path:
         Filled case store (``read(name, start, stop)``).
     path : str or PathLike
         Target file; its directory must exist.
+    attrs : Mapping, optional
+        Global attributes known only after the run (``layout.error_attrs``).
 
     Returns
     -------
@@ -145,7 +149,7 @@ def write_netcdf(layout: Layout, store: Any, path: str | os.PathLike) -> Path:
     tmp = temporary_path(path)
     try:
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
-            nc.setncatts(dict(layout.attrs))
+            nc.setncatts({**layout.attrs, **(attrs or {})})
             for name, values in layout.coords.items():
                 nc.createDimension(name, values.size)
             for name, values in layout.coords.items():

@@ -163,6 +163,24 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
     return clean_attrs(attrs)
 
 
+# Errors of cases listed in the file's ``case_errors`` attribute at most (the rest counted).
+ERRORS_LISTED = 20
+
+
+def error_attrs(grid: Grid, errors: Mapping[int, str]) -> dict[str, Any]:
+    """The ``case_errors`` attribute: each failed case (status CASE_ERROR), its swept
+    values and its error's message, in case order (ERRORS_LISTED of them at most)."""
+    if not errors:
+        return {}
+    lines = []
+    for case in sorted(errors)[:ERRORS_LISTED]:
+        where = ", ".join(f"{k} = {v!r}" for k, v in grid.case_values(case).items())
+        lines.append(f"case {case}" + (f" ({where})" if where else "") + f": {errors[case]}")
+    if len(errors) > ERRORS_LISTED:
+        lines.append(f"and {len(errors) - ERRORS_LISTED} more")
+    return {"case_errors": "; ".join(lines)}
+
+
 def make_layout(study: Study, grid: Grid) -> Layout:
     """Decide the variables, dimensions and coordinates of ``study``'s output.
 
