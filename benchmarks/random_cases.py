@@ -34,3 +34,15 @@ def draw(scene: str, rng: np.random.Generator) -> dict:
         "T": T,
         "t_end": float(min(15.0, T + rng.uniform(0.0, 8.0))),
     }
+
+
+def draw_wide(scene: str, rng: np.random.Generator, t_end_max: float | None = None) -> dict:
+    """A random case over a designer's range: the mass anywhere on the rod (beta from
+    0.01), light and heavy hubs (eta_h from 0.2 to 30), mass ratio log-uniform."""
+    case = draw(scene, rng)
+    case["beta"] = float(rng.uniform(0.01, 1.0))
+    if scene == "torque":
+        case["eta_h"] = float(10.0 ** rng.uniform(-0.7, 1.5))
+    if t_end_max is not None:
+        case["t_end"] = min(case["t_end"], t_end_max)
+    return case

@@ -1,0 +1,181 @@
+"""Tolerance mode over a whole sweep against the one (N, dt) a user would pick for it.
+
+    python benchmarks/tolerance_sweep.py [--cases 1000] [--seed 0] [--scenes prescribed torque]
+                                         [--tolerances 1e-4 1e-6] [--rounds 3]
+    python benchmarks/tolerance_sweep.py --quick --out DIR                      (seconds)
+
+A user sweeping many designs at a tolerance would otherwise choose one N and one step for
+the whole sweep: the cheapest that meets the tolerance on every case. For ``--cases`` random
+cases per scene (``random_cases.draw_wide``: the mass anywhere on the rod, beta from 0.01,
+light and heavy hubs), this finds that uniform choice by a search over N and dt = save_dt / m
+against converged references (the modal method at N 128 and save_dt / 4 for the prescribed
+scene; the exponential method at N 160 and save_dt / 8 for the torque scene, each checked
+against a run at 3/4 of its N), then times the tolerance-mode sweep and the uniform sweep
+side by side (alternately, ``--rounds`` times; medians), each as one chunk through the
+worker (``execute.worker.run_chunk``, one process). It records for tolerance mode how many
+cases report their target met and how many of those miss it against the reference (by more
+than 1x and 1.5x), and the same for the uniform choice.
+
+Writes ``tolerance_sweep.json`` and ``tolerance_sweep.md`` to ``results/benchmarks`` (or
+``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import statistics
+import sys
+import time
+
+import numpy as np
+from random_cases import draw_wide
+
+from hubrod_sweep.execute.worker import run_chunk
+from hubrod_sweep.tolerance import error_model
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT_DIR = ROOT / "results" / "benchmarks"
+SAVE_DT = 0.05
+# Method of each scene (tolerance mode's default there; the uniform choice uses the same).
+METHOD = {"prescribed": "modal", "torque": "exponential"}
+# References: (N, steps per sample) and the N of their check run.
+REFERENCE = {"prescribed": (128, 4, 96), "torque": (160, 8, 120)}
+QUICK_REFERENCE = {"prescribed": (32, 2, 24), "torque": (24, 2, 18)}
+# The uniform choice's candidates: N and steps per sample.
+CANDIDATE_N = (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128)
+CANDIDATE_M = (1, 2, 4, 8, 16)
+FIELDS = ("tip_v", "tip_w", "status")
+TOL_FIELDS = (*FIELDS, "N_chosen", "dt_chosen", "error_estimate")
+
+
+def tips(out: dict) -> np.ndarray:
+    return np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
+
+
+def errors(out: dict, ref: np.ndarray) -> np.ndarray:
+    """Relative tip error of every case (max over samples over the reference's max)."""
+    t = tips(out)
+    return np.array([error_model.relative_difference(t[i], ref[i]) for i in range(len(ref))])
+
+
+def run(scene: str, cases: list[dict], fields=FIELDS, **fixed) -> tuple[dict, float]:
+    """The cases as one chunk: outputs and wall seconds."""
+    t0 = time.perf_counter()
+    out = run_chunk(scene, [{**c, **fixed} for c in cases], fields)
+    return out, time.perf_counter() - t0
+
+
+def references(scene: str, cases: list[dict], quick: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The converged tips and each reference's own error (against a run at fewer modes)."""
+    n, m, n_check = (QUICK_REFERENCE if quick else REFERENCE)[scene]
+    fixed = {"method": METHOD[scene], "dt": SAVE_DT / m, "tolerance": None}
+    ref, _ = run(scene, cases, N=n, **fixed)
+    check, _ = run(scene, cases, N=n_check, **fixed)
+    ref_tips = tips(ref)
+    return ref_tips, errors(check, ref_tips)
+
+
+def uniform_choice(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -> dict:
+    """The cheapest single (N, dt) meeting ``tol`` on every case (None if none does)."""
+    best = None
+    for m in CANDIDATE_M:
+        for n in CANDIDATE_N:
+            out, seconds = run(scene, cases, N=n, dt=SAVE_DT / m, method=METHOD[scene])
+            worst = float(np.max(errors(out, ref)))
+            if worst <= tol:
+                if best is None or seconds < best["seconds"]:
+                    best = {"N": n, "m": m, "dt": SAVE_DT / m, "worst": worst, "seconds": seconds}
+                break  # (more modes at this step only cost more)
+    return best
+
+
+def tolerance_run(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -> dict:
+    out, seconds = run(scene, cases, TOL_FIELDS, tolerance=tol, method=METHOD[scene])
+    err = errors(out, ref)
+    est = np.asarray(out["error_estimate"], dtype=float)
+    met = est <= tol  # the case says its target is met
+    return {
+        "seconds": seconds,
+        "worst_over_tol": float(np.nanmax(err) / tol),
+        "reported_met": int(met.sum()),
+        "met_but_missed": int((met & (err > tol)).sum()),
+        "met_but_missed_1_5x": int((met & (err > 1.5 * tol)).sum()),
+        "estimate_over_true_median": float(np.nanmedian(est / np.maximum(err, 1e-300))),
+        "failed": int((np.asarray(out["status"]) % 4 != 0).sum()),  # statuses other than 0, 4
+        "N_median": float(np.median(out["N_chosen"])),
+    }
+
+
+def timed_pair(scene, cases, tol, uniform, rounds) -> tuple[float, float]:
+    """Median wall seconds of the tolerance-mode and the uniform sweep, alternated."""
+    t_tol, t_uni = [], []
+    for _ in range(rounds):
+        t_tol.append(run(scene, cases, TOL_FIELDS, tolerance=tol, method=METHOD[scene])[1])
+        fixed = {"N": uniform["N"], "dt": uniform["dt"], "method": METHOD[scene]}
+        t_uni.append(run(scene, cases, **fixed)[1])
+    return statistics.median(t_tol), statistics.median(t_uni)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cases", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenes", nargs="*", default=["prescribed", "torque"])
+    parser.add_argument("--tolerances", nargs="*", type=float, default=[1e-4, 1e-6])
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="a few short cases")
+    parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR)
+    args = parser.parse_args(argv)
+    count = 6 if args.quick else args.cases
+    tols = args.tolerances[:1] if args.quick else args.tolerances
+    rng = np.random.default_rng(args.seed)
+    rows = []
+    for scene in args.scenes:
+        cases = [draw_wide(scene, rng, t_end_max=3.0 if args.quick else None) for _ in range(count)]
+        for c in cases:
+            c.update(save_dt=SAVE_DT, substep=False, shortcuts=True, N=4, dt=SAVE_DT)
+        ref, ref_err = references(scene, cases, args.quick)
+        run(scene, cases[:2], TOL_FIELDS, tolerance=tols[0], method=METHOD[scene])  # (warm)
+        for tol in tols:
+            uniform = uniform_choice(scene, cases, ref, tol)
+            tmode = tolerance_run(scene, cases, ref, tol)
+            row = {"scene": scene, "tolerance": tol, "cases": count, "tolerance_mode": tmode,
+                   "uniform": uniform, "reference_error_max": float(np.max(ref_err))}  # fmt: skip
+            if uniform is not None:
+                row["seconds_tolerance"], row["seconds_uniform"] = timed_pair(
+                    scene, cases, tol, uniform, 1 if args.quick else args.rounds
+                )
+                row["ratio"] = row["seconds_tolerance"] / row["seconds_uniform"]
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = {"quick": args.quick, "seed": args.seed, "rows": rows}
+    (args.out / "tolerance_sweep.json").write_text(json.dumps(summary, indent=2))
+    (args.out / "tolerance_sweep.md").write_text(markdown(rows))
+    return 0
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = [
+        "| scene | tol | cases | tolerance mode | uniform (N, dt) | uniform | ratio "
+        "| met, missed > 1x / 1.5x | worst / tol | reference error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        u, t = r["uniform"], r["tolerance_mode"]
+        uni = f"N {u['N']}, {u['dt']:g}" if u else "none meets it"
+        lines.append(
+            f"| {r['scene']} | {r['tolerance']:g} | {r['cases']} "
+            f"| {r.get('seconds_tolerance', math.nan):.3f} s | {uni} "
+            f"| {r.get('seconds_uniform', math.nan):.3f} s | {r.get('ratio', math.nan):.2f} "
+            f"| {t['reported_met']}, {t['met_but_missed']} / {t['met_but_missed_1_5x']} "
+            f"| {t['worst_over_tol']:.2f} | {r['reference_error_max']:.1e} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
