@@ -10,12 +10,15 @@ import argparse
 import contextlib
 import sys
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
-from hubrod_sweep import __version__, api, numba_cache
-from hubrod_sweep.execute.progress import format_seconds
-from hubrod_sweep.plan.chunks import estimate_seconds
-from hubrod_sweep.plan.grid import describe
-from hubrod_sweep.study.load import ConfigError
+from hubrod_sweep.version import __version__
+
+if TYPE_CHECKING:
+    from hubrod_sweep import api
+
+# (The engine, xarray and dask are imported once the arguments and the study file are
+# read, so that ``--help`` and a refused study answer at once.)
 
 PROG = "python -m hubrod_sweep"
 EXIT_OK = 0  # the run finished (diverged cases only show in their status)
@@ -158,6 +161,10 @@ def _one_line(text: str) -> str:
 
 
 def _dry_run(prepared: api.Prepared, output: str) -> None:
+    from hubrod_sweep.execute.progress import format_seconds
+    from hubrod_sweep.plan.chunks import estimate_seconds
+    from hubrod_sweep.plan.grid import describe
+
     study, layout = prepared.study, prepared.layout
     print(f"study {study.info.name} from {study.source}: store = {study.info.store!r}")
     for line in describe(prepared.grid):
@@ -185,8 +192,17 @@ def run_study(argv: Sequence[str]) -> int:
     except _UsageError as exc:
         print(f"error: {_one_line(exc)} (see {PROG} --help)", file=sys.stderr)
         return EXIT_INVALID
+    from hubrod_sweep.study.load import ConfigError, load_study
+
     try:
-        prepared = api.prepare(args.study)
+        study = load_study(args.study)
+        if not args.quiet and not args.dry_run and sys.stderr.isatty():  # (as the progress bar)
+            noun = "case" if study.n_cases == 1 else "cases"
+            print(f"{study.info.name}: {study.n_cases} {noun} ({study.info.scene} scene); "
+                  "starting the engine ...", file=sys.stderr, flush=True)  # fmt: skip
+        from hubrod_sweep import api, numba_cache
+
+        prepared = api.prepare(study)
         path = api.output_path(prepared.study, args.output)
         if args.dry_run:
             _dry_run(prepared, str(path))
