@@ -1,4 +1,12 @@
-"""hubrod_sweep: parameter sweeps of a rotating hub carrying a flexible rod with a point mass."""
+"""hubrod_sweep: parameter sweeps of a rotating hub carrying a flexible rod with a point mass.
+
+``hubrod_sweep.run(study, ...)`` runs a study and returns its ``xarray.Dataset``
+(``api.run``); ``hubrod_sweep.ConfigError`` is the one error of an invalid study. Both are
+loaded on first use, so that importing the package (and the command line's ``--help``)
+stays cheap.
+"""
+
+from typing import Any
 
 from hubrod_sweep.numba_cache import drop_stale_caches
 from hubrod_sweep.version import __version__
@@ -6,11 +14,16 @@ from hubrod_sweep.version import __version__
 drop_stale_caches()  # (before any kernel's cache is loaded: see numba_cache)
 
 
-def run(study, **overrides):
-    """Run a study and return its Dataset (see ``hubrod_sweep.api.run``)."""
-    from hubrod_sweep.api import run as _run
+def __getattr__(name: str) -> Any:
+    if name == "run":
+        from hubrod_sweep.api import run
 
-    return _run(study, **overrides)
+        return run
+    if name == "ConfigError":
+        from hubrod_sweep.study.vocabulary import ConfigError
+
+        return ConfigError
+    raise AttributeError(f"module 'hubrod_sweep' has no attribute {name!r}")
 
 
-__all__ = ["__version__", "run"]
+__all__ = ["ConfigError", "__version__", "run"]
