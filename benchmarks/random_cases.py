@@ -36,13 +36,17 @@ def draw(scene: str, rng: np.random.Generator) -> dict:
     }
 
 
-def draw_wide(scene: str, rng: np.random.Generator, t_end_max: float | None = None) -> dict:
-    """A random case over a designer's range: the mass anywhere on the rod (beta from
-    0.01), light and heavy hubs (eta_h from 0.2 to 30), mass ratio log-uniform."""
+# The run length of every case of a sweep (one time grid): past the spin-down or the pulse.
+SWEEP_T_END = {"prescribed": 50.0, "torque": 20.0}
+
+
+def draw_wide(scene: str, rng: np.random.Generator, t_end: float | None = None) -> dict:
+    """A random case of a sweep over a designer's range: the mass anywhere on the rod
+    (beta from 0.01), light and heavy hubs (eta_h from 0.2 to 30), mass ratio
+    log-uniform; every case runs to ``t_end`` (``SWEEP_T_END`` by default)."""
     case = draw(scene, rng)
     case["beta"] = float(rng.uniform(0.01, 1.0))
     if scene == "torque":
         case["eta_h"] = float(10.0 ** rng.uniform(-0.7, 1.5))
-    if t_end_max is not None:
-        case["t_end"] = min(case["t_end"], t_end_max)
+    case["t_end"] = SWEEP_T_END[scene] if t_end is None else t_end
     return case

@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     rows = []
     for scene in args.scenes:
-        cases = [draw_wide(scene, rng, t_end_max=3.0 if args.quick else None) for _ in range(count)]
+        cases = [draw_wide(scene, rng, t_end=3.0 if args.quick else None) for _ in range(count)]
         for c in cases:
             c.update(save_dt=SAVE_DT, substep=False, shortcuts=True, N=4, dt=SAVE_DT)
         ref, ref_err = references(scene, cases, args.quick)
