@@ -1,4 +1,4 @@
-"""Tolerance mode's fast runs of the exponential method (``tolerance/runs.py``'s ``fast``).
+"""Tolerance mode's fast runs of the exponential method (for ``tolerance.runs.RunCache``).
 
 The rod's kernel inputs are prepared once per N (``exponential.prepare``) and each time
 grid made once; a rung on the ladder's coarser grid keeps its tips only. The step is
@@ -18,7 +18,10 @@ from hubrod_sweep.scenes import common
 
 
 class Ladder:
-    """The exponential method's runs of one case; ``ladder`` is the case's ``RunLadder``."""
+    """The exponential method's runs of one case; ``ladder`` is the case's ``RunCache``.
+
+    Its runs are returned, not kept: the cache keeps them.
+    """
 
     def __init__(self, ladder: Any) -> None:
         self.ladder = ladder
@@ -34,12 +37,10 @@ class Ladder:
             return None
         prep, grid = self.grid(n, spacing, dt)
         if final:
-            return lad.keep(n, dt, spacing, exponential.run_outputs(prep, grid, dt), final)
+            return lad.as_run(n, dt, spacing, exponential.run_outputs(prep, grid, dt), final)
         samples, _, status = exponential.solve(prep, grid, dt)
         tip = samples[:, 0] + 1j * samples[:, 1]
-        run = lad.new_run(n, dt, spacing, {"status": status}, tip, final=False, returnable=False)
-        lad.runs.append(run)
-        return run
+        return lad.new_run(n, dt, spacing, {"status": status}, tip, final=False, returnable=False)
 
     def grid(self, n: int, spacing: float, dt: float):
         """The prepared rod of N = n and the checked time grid of a run (raises

@@ -1,4 +1,4 @@
-"""Tolerance mode's fast runs of the modal method (``tolerance/runs.py``'s ``fast``).
+"""Tolerance mode's fast runs of the modal method (for ``tolerance.runs.RunCache``).
 
 The batch kernel takes runs of any N and sample grid side by side, so the first rungs of
 a case cost one call, not one each; its runs go straight to ``modal.solve_galerkin`` (one
@@ -23,7 +23,10 @@ PROBE_INPUTS = ("alpha", "beta", "delta", "gamma0", "T", "t_end")
 
 
 class Ladder:
-    """The modal method's runs of one case; ``ladder`` is the case's ``RunLadder``."""
+    """The modal method's runs of one case; ``ladder`` is the case's ``RunCache``.
+
+    Its runs are returned, not kept: the cache keeps them.
+    """
 
     def __init__(self, ladder: Any) -> None:
         self.ladder = ladder
@@ -35,12 +38,10 @@ class Ladder:
             return self.run_probes([(n, dt)])[0]
         if lad.models.kind == "galerkin":
             out = self._solve_galerkin([(n, dt, spacing)], CASE_FIELDS, np.array([True]))
-            run = self._final_run((n, dt), out, 0)
-            lad.runs.append(run)
-            return run
+            return self._final_run((n, dt), out, 0)
         # (Liu's model: its own basis, as a study's case builds it)
         out = methods.simulate(lad.scene, lad.case(n, dt, spacing))
-        return lad.keep(n, dt, spacing, out, final)
+        return lad.as_run(n, dt, spacing, out, final)
 
     def run_probes(self, probes: list[tuple[int, float]], final: tuple[int, float] | None = None):
         """Runs at several (N, dt) on the ladder's grid, in one call.
@@ -75,7 +76,6 @@ class Ladder:
         ]
         if final is not None:
             runs.append(self._final_run(final, out, len(probes)))
-        lad.runs.extend(runs)
         return runs
 
     def _solve_galerkin(self, runs_of: list[tuple[int, float, float]], fields, watch) -> dict:

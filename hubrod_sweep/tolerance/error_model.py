@@ -1,11 +1,11 @@
-"""Tolerance mode's model of the spatial error: how the tip error depends on N.
+"""The closed forms of tolerance mode's spatial error: how the tip error depends on N.
 
 The error of the N-mode tip series is, to a good approximation, E_N(t) = w(N) G(t) + s(N)
-H(t) (``tolerance``'s module docstring has the derivation): w(N), the relative error of the
-first natural frequency, and s(N), the static tip-compliance tail, are closed forms of the
-model (``error_shapes``); G and H are fitted to the differences of a few runs
-(``fit_errors``), which then bound the error of any N (``space_errors``, ``space_bounds``).
-Plain numpy on the rod's mode shapes, no time stepping.
+H(t) (``controller``'s module docstring): w(N), the relative error of the first natural
+frequency, and s(N), the static tip-compliance tail, are closed forms of the model
+(``error_shapes``); G and H are fitted to the differences of a few runs (``fit_errors``,
+``fit_model``), which then give the error of any N (``space_errors``, ``space_bounds``).
+Pure functions of the rod's mode shapes and the runs' tips, no time stepping.
 """
 
 from __future__ import annotations
@@ -81,18 +81,20 @@ def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> Err
     a free hub the tangential modes have the mass M - hub a a^T (the hub's rotation
     eliminated), whose first frequency converges in N differently (even with alpha = 0,
     where M = I and the radial modes are exact); w is then the sum of the two relative
-    frequency errors (``_free_hub_error``).
+    frequency errors (``free_hub_error``).
     """
     lam, sigma, growth = modal.mode_constants(N_SHAPES)
     k4, a, u = np.empty(N_SHAPES), np.empty(N_SHAPES), np.empty(N_SHAPES)
     w, s, env = np.empty(n_max + 1), np.empty(n_max + 1), np.empty(n_max + 1)
     error_shape_series(float(alpha), float(beta), lam, sigma, growth, n_max, k4, a, u, w, s, env)
     if hub > 0.0:
-        w = w + _free_hub_error(alpha, hub, k4, a, u, n_max)
+        w = w + free_hub_error(alpha, hub, k4, a, u, n_max)
     return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=u)
 
 
-def _free_hub_error(alpha, hub, k4, a, u, n_max) -> np.ndarray:
+def free_hub_error(
+    alpha: float, hub: float, k4: np.ndarray, a: np.ndarray, u: np.ndarray, n_max: int
+) -> np.ndarray:
     """Relative error of the first tangential frequency with a free hub, for N = 0..n_max.
 
     The mode x of K0 x = mu (I + L) x, L = alpha u u^T - hub a a^T, has components
@@ -120,7 +122,7 @@ def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
         G and H (complex).
     others : list of ndarray
         With ``leave_out`` and at least three equations: GH of the fit without each one of
-        them in turn (what ``_Chooser.space_errors`` measures the misfit with); else [].
+        them in turn (what the misfit of ``fit_model`` is measured with); else [].
     """
     ns = np.asarray(ns, dtype=np.int64)
     tips = np.array(tips, dtype=complex)

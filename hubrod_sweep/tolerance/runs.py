@@ -1,16 +1,11 @@
-"""Tolerance mode's runs: the (N, dt) runs one case's choice makes, kept and reused.
+"""Tolerance mode's run cache: the (N, dt) runs of one case, each made once and reused.
 
-``RunLadder`` holds a case's inputs and every run made for it (``Run``): a run on the
-study's sample grid (*final*: its outputs can be returned) or on the ladder's coarser grid
-(every ``stride``-th sample, for a method whose record says ``coarse_probes``); the rod
-models, truncated from one built model (``TruncatedModels``: the modes of N are the first
-N of any larger set, bit for bit); and each (N, spacing)'s smallest stable sub-step count.
-
-A run goes through the method's interface (``methods.simulate``), or through its fast
-runs where its record names a ``ladder`` module (``methods/modal_ladder.py``,
-``methods/exponential_ladder.py``): the same kernels on the same inputs, bit for bit,
-without the per-case set-up a study's case pays. ``controller`` adds the error estimates
-and the choice on top.
+A run is *final* (on the study's sample grid: its outputs can be returned) or a rung on the
+ladder's coarser grid (every ``stride``-th stored sample, where the method's record says
+``coarse_probes``: its cost is in its samples). Runs go through the method's interface
+(``methods.simulate``), or through its fast runs where the record names a ``ladder`` module
+(the same kernels on the same inputs, bit for bit, without a study case's set-up). The rod
+models are truncated from one built model: the modes of N are the first N of any larger set.
 """
 
 from __future__ import annotations
@@ -21,21 +16,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.methods import registry
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 
-# Steps per sample spacing are capped here (a guard against absurd time estimates).
+# Steps per sample spacing at most (a guard against absurd time estimates).
 MAX_SUBSTEPS = 1 << 16
+# Samples the ladder's coarser grid has, about (where the record says ``coarse_probes``).
+PROBE_SAMPLES = 150
+# Statuses after which a run's numbers cannot be compared (non-finite, diverged, Newton).
+FAILED = (status_codes.NONFINITE, status_codes.DIVERGED, status_codes.NEWTON_FAILED)
 
 
 @dataclass(frozen=True)
 class Run:
-    """One run made while choosing: its N, dt, sample spacing and outputs.
+    """One run of a case: its N, dt, sample spacing and outputs.
 
-    ``tip`` is tip_v + i tip_w on the ladder's samples (every ``stride``-th stored sample
-    of a run on the study's grid); ``final`` marks a run on the study's grid.
+    ``tip`` is tip_v + i tip_w on the ladder's samples; ``final`` marks a run on the
+    study's grid; ``returnable`` is False for a rung that kept its tips and status only.
     """
 
     n: int
@@ -44,7 +44,12 @@ class Run:
     out: dict
     tip: np.ndarray
     final: bool
-    returnable: bool = True  # False for a probe run (``run_probes``: tips and status only)
+    returnable: bool = True
+
+    @property
+    def failed(self) -> bool:
+        """Whether the run ended in a status whose numbers cannot be compared."""
+        return self.out["status"] in FAILED
 
 
 class TruncatedModels:
@@ -52,18 +57,18 @@ class TruncatedModels:
 
     def __init__(self, inputs: Mapping, size: int) -> None:
         self.inputs = inputs
-        self.size = size  # N of the one model built (the others are truncated from it)
+        self.size = size  # N of the model built (one build costs about what N = 4 does)
         self.kind = inputs.get("model", "galerkin")
         self.big: modal.RodModel | None = None
         self.cache: dict[int, modal.RodModel] = {}
 
     def get(self, n: int) -> modal.RodModel:
+        """The case's rod model with N = n modes."""
         if n not in self.cache:
             if self.kind != "galerkin":
                 self.cache[n] = scenes.build_model({**self.inputs, "N": n})
             else:
                 if self.big is None or self.big.n < n:
-                    # one build at the largest N costs about what one at N = 4 does
                     self.big = scenes.build_model({**self.inputs, "N": max(n, self.size)})
                 b = self.big
                 self.cache[n] = modal.RodModel(
@@ -77,49 +82,30 @@ class TruncatedModels:
         return self.cache[n]
 
 
-class RunLadder:
-    """A case's runs: its inputs, the runs made so far, their models and stable steps.
+class RunCache:
+    """The runs of one case with one method: made on request, kept, reused.
 
-    Parameters
-    ----------
-    scene : str
-        ``prescribed`` or ``torque``.
-    inputs : Mapping
-        The case's inputs.
-    method : registry.Method
-        The method every run uses.
-    model_size : int
-        N of the one rod model built (the others are truncated from it).
-    probe_samples : int
-        About how many samples the first rungs store where the record says
-        ``coarse_probes``.
+    Also what the method's fast runs (``methods/*_ladder.py``, class ``Ladder``) read of
+    the case: ``scene``, ``inputs``, ``models``, ``case()``, the grids (``save_dt``,
+    ``n_save``, ``stride``, ``rows``) and the factories ``new_run``, ``as_run``.
     """
 
-    def __init__(
-        self,
-        scene: str,
-        inputs: Mapping,
-        method: registry.Method,
-        model_size: int,
-        probe_samples: int,
-    ) -> None:
+    def __init__(self, scene: str, inputs: Mapping, method: registry.Method) -> None:
         self.scene = scene
         self.inputs = dict(inputs)
-        self.info = method
-        self.code = method.code()
-        self.models = TruncatedModels(self.inputs, model_size)
+        self.method = method
+        self.models = TruncatedModels(self.inputs, method.probing.model_size or method.n_cap)
         self.save_dt = float(inputs["save_dt"])
         t_end = float(inputs["t_end"])
         self.n_save = scenes.n_samples(t_end, self.save_dt)  # the study's samples
-        # where a run's cost is in its samples (steps of any size are stable) the first
-        # rungs store every k-th one, a step per sample or so
         coarse = method.probing.coarse_probes
-        self.stride = max(1, self.n_save // probe_samples) if coarse else 1
-        # the ladder's samples as rows of the study's samples
+        self.stride = max(1, self.n_save // PROBE_SAMPLES) if coarse else 1
+        # the ladder's samples, as rows of the study's
         self.rows = np.arange(scenes.n_samples(t_end, self.stride * self.save_dt)) * self.stride
-        self.runs: list[Run] = []
-        self.stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
-        self.fast = method.ladder_code().Ladder(self) if method.ladder else None
+        self.runs: list[Run] = []  # in the order made (only ever added to)
+        self._stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
+        self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
+        self._fast = method.ladder_code().Ladder(self) if method.ladder else None
 
     def case(self, n: int, dt: float, spacing: float) -> dict:
         """The inputs of one run: the case's, with N, dt, save_dt and the method set."""
@@ -128,74 +114,90 @@ class RunLadder:
             "N": n,
             "dt": dt,
             "save_dt": spacing,
-            "method": self.info.name,
+            "method": self.method.name,
             "substep": False,
             "tolerance": None,
         }
 
     def run(self, n: int, dt: float, final: bool) -> Run:
-        """Run the case at N = n, step dt, on the study's (final) or the ladder's grid."""
+        """The run at N = n, step dt, on the study's (final) or the ladder's grid."""
         final = final or self.stride == 1
         spacing = self.save_dt if final else self.stride * self.save_dt
-        for r in self.runs:  # a run already made is reused (tips only will do for a rung)
+        for r in self.runs:  # (a rung may reuse a final run, not the other way round)
             if r.n == n and r.dt == dt and r.save_dt == spacing and (r.returnable or not final):
                 return r
-        if self.fast is not None:
-            run = self.fast.run(n, dt, spacing, final)
-            if run is not None:
-                return run
-        case = self.case(n, dt, spacing)
-        out = methods.simulate(self.scene, case, model=self.models.get(n))
-        return self.keep(n, dt, spacing, out, final)
-
-    @staticmethod
-    def new_run(n, dt, spacing, out, tip, final, returnable=True) -> Run:
-        """A Run (not yet added to the runs): for the methods' fast runs."""
-        return Run(
-            n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final, returnable=returnable
-        )
-
-    def keep(self, n: int, dt: float, spacing: float, out: dict, final: bool) -> Run:
-        """A run's outputs as a Run (tips on the ladder's samples), added to the runs."""
-        tip = np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
-        if final and self.stride > 1:
-            tip = tip[self.rows]
-        run = Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final)
+        run = self._fast.run(n, dt, spacing, final) if self._fast is not None else None
+        if run is None:
+            out = methods.simulate(self.scene, self.case(n, dt, spacing), model=self.models.get(n))
+            run = self.as_run(n, dt, spacing, out, final)
         self.runs.append(run)
         return run
 
     def run_probes(
         self, probes: list[tuple[int, float]], final: tuple[int, float] | None = None
     ) -> list[Run]:
-        """Runs at several (N, dt) on the ladder's grid, and ``final`` on the study's.
+        """Rungs at several (N, dt) on the ladder's grid, and ``final`` on the study's.
 
         In one call where the method's fast runs take them side by side (the record's
-        ``batched_first_runs``); else one by one.
+        ``batched_first_runs``), else one by one; ``final``'s run comes last.
         """
-        if self.fast is not None and hasattr(self.fast, "run_probes"):
-            return self.fast.run_probes(probes, final)
+        if self._fast is not None and hasattr(self._fast, "run_probes"):
+            runs = self._fast.run_probes(probes, final)
+            self.runs.extend(runs)
+            return runs
         runs = [self.run(n, dt, final=False) for n, dt in probes]
         if final is not None:
             runs.append(self.run(*final, final=True))
         return runs
 
+    def ladder(self) -> list[Run]:
+        """One run per N, by increasing N: the final one if any, else the finest step."""
+        if self._ladder[0] != len(self.runs):
+            best: dict[int, Run] = {}
+            for r in self.runs:
+                old = best.get(r.n)
+                if old is None or (r.final, -r.dt) > (old.final, -old.dt):
+                    best[r.n] = r
+            self._ladder = (len(self.runs), [best[n] for n in sorted(best)])
+        return self._ladder[1]
+
+    def finals(self) -> list[Run]:
+        """The runs that can be returned as the case's answer, in the order made."""
+        return [r for r in self.runs if r.final and r.returnable]
+
     def coupling_bound(self) -> float:
-        """The hub-rod coupling's bound on the rod's inertia against the hub's, where the
-        method's step depends on it (inf elsewhere)."""
-        if self.fast is not None and hasattr(self.fast, "coupling_bound"):
-            return self.fast.coupling_bound()
+        """The bound on the rod's inertia against the hub's where the method's step and
+        order depend on it (inf elsewhere)."""
+        if self._fast is not None and hasattr(self._fast, "coupling_bound"):
+            return self._fast.coupling_bound()
         return math.inf
 
     def stable_substeps(self, n: int, spacing: float) -> int:
         """Smallest m for which dt = spacing / m is within the method's step limit."""
-        if not self.info.step_limit:
+        if not self.method.step_limit:
             return 1
-        if (n, spacing) not in self.stable:
-            if self.fast is not None and hasattr(self.fast, "stable_substeps"):
-                m = self.fast.stable_substeps(n, spacing, MAX_SUBSTEPS)
+        if (n, spacing) not in self._stable:
+            if self._fast is not None and hasattr(self._fast, "stable_substeps"):
+                m = self._fast.stable_substeps(n, spacing, MAX_SUBSTEPS)
             else:
                 case = {**self.inputs, "N": n, "substep": False}
-                model = self.models.get(n)
-                m = self.code.stable_substeps(self.scene, case, model, spacing, MAX_SUBSTEPS)
-            self.stable[n, spacing] = m
-        return self.stable[n, spacing]
+                code = self.method.code()
+                m = code.stable_substeps(
+                    self.scene, case, self.models.get(n), spacing, MAX_SUBSTEPS
+                )
+            self._stable[n, spacing] = m
+        return self._stable[n, spacing]
+
+    @staticmethod
+    def new_run(n, dt, spacing, out, tip, final, returnable=True) -> Run:
+        """A Run, not yet kept (the factory of the methods' fast runs)."""
+        return Run(
+            n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final, returnable=returnable
+        )
+
+    def as_run(self, n: int, dt: float, spacing: float, out: dict, final: bool) -> Run:
+        """A run's outputs as a Run with its tips on the ladder's samples, not yet kept."""
+        tip = np.asarray(out["tip_v"]) + 1j * np.asarray(out["tip_w"])
+        if final and self.stride > 1:
+            tip = tip[self.rows]
+        return Run(n=n, dt=dt, save_dt=spacing, out=out, tip=tip, final=final)
