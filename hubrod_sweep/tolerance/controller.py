@@ -53,8 +53,8 @@ from hubrod_sweep.tolerance.time_model import TimeModel
 
 #: Largest tolerance accepted (the study's vocabulary checks the same range).
 MAX_TOLERANCE = 0.1
-# A run is accepted when its estimated error is at most ACCEPT * tolerance (the estimates
-# can be some 0.75 of the true error at the lowest) ...
+# A run is accepted when its estimated error is at most ACCEPT * tolerance, so that an
+# estimate as low as ACCEPT times the true error still meets the tolerance ...
 ACCEPT = 0.75
 # ... and the next N is aimed at an estimated error of AIM * tolerance.
 AIM = 0.65

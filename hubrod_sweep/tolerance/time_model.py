@@ -18,8 +18,8 @@ from hubrod_sweep.tolerance.runs import MAX_SUBSTEPS, Run, RunCache
 
 # Lowest order a measured order is taken as.
 MIN_ORDER = 2.0
-# The order is not measured where the coupling bound (rod inertia against the hub's,
-# ``RunCache.coupling_bound``) is at most this: the order barely falls there.
+# The order is not measured (the record's is used) where the coupling bound, the rod's
+# inertia against the hub's (``RunCache.coupling_bound``), is at most this: it barely falls.
 WEAK_COUPLING = 1e-2
 # Factor on the step-halving estimate (it extrapolates from a coarser step).
 TIME_SAFETY = 2.0
