@@ -24,6 +24,17 @@ PHYSICAL_SPECS = {k: ("float", *greater_than(0)) for k in ("m", "L", "d", "E", "
 PHYSICAL_SPECS["r0"] = ("float", *at_least(0))
 PHYSICAL_SPECS["b"] = ("float", *at_least(0))
 PHYSICAL_KEYS = ("m", "L", "d", "E", "rho", "r0", "J_H", "b")
+#: Units and names of the [system.physical] keys (``b`` is optional).
+PHYSICAL_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
+    "m": ("kg", "concentrated mass"),
+    "L": ("m", "rod length"),
+    "d": ("m", "rod diameter (circular cross-section)"),
+    "E": ("Pa", "Young's modulus of the rod"),
+    "rho": ("kg/m^3", "density of the rod"),
+    "r0": ("m", "distance of the clamp from the hub's axis"),
+    "J_H": ("kg m^2", "moment of inertia of the hub"),
+    "b": ("m", "height of the mass above the clamp"),
+}
 
 
 def system_from_si(phys: Mapping, source: str, beta_given: bool) -> dict[str, Any]:
@@ -63,6 +74,8 @@ SI_TIMES = {
     "motion": {"omega": ("gamma0", "speed"), "T": ("T", "time")},
     "time": {"t_end": ("t_end", "time"), "dt": ("dt", "time"), "save_dt": ("save_dt", "time")},
 }
+#: Units of the SI values of each conversion kind of SI_TIMES.
+SI_UNITS = {"speed": "rad/s", "time": "s"}
 
 
 def times_from_si(table: Mapping, section: str, time_scale: float | None, source: str) -> dict:
