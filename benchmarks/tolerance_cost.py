@@ -78,7 +78,7 @@ OUT_DIR = ROOT / "results" / "benchmarks"
 TOLERANCES = (1e-4, 1e-6)
 # Target of issue 7: a tolerance-mode case costs at most this many best hand-picked runs.
 TARGET_RATIO = 2.0
-# The three cases (none of them used to tune tolerance.py).
+# The three cases (none of them used to tune tolerance mode).
 CASES = {
     "prescribed_mid": (
         "prescribed",

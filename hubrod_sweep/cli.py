@@ -1,6 +1,6 @@
 """The command line: ``python -m hubrod_sweep STUDY.toml [options]`` (README.md).
 
-``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot`` will be one)
+``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot``)
 goes to that handler; anything else is a study file run by :func:`run_study`.
 """
 

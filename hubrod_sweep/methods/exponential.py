@@ -135,7 +135,7 @@ def _weak_enough(g: float, n_steps: int) -> bool:
 def check_growth(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
     """Raise ``StabilityError`` if the step h would grow over n_steps steps, or if
     it would turn the hub by more than MAX_TURN per step at the largest speed the torque
-    can give it (|E0| T / pi over J_eff, as ``scenes.fastest_rate``)."""
+    can give it (|E0| T / pi over J_eff, as ``step_limits.fastest_rate``)."""
     speed = abs(prm[layout.P_AMP]) * prm[layout.P_T] / (math.pi * prm[layout.P_JEFF])
     if h * speed > MAX_TURN:
         problem = (

@@ -1,8 +1,8 @@
 """The "newmark" method: the implicit trapezoidal rule (beta 1/4, gamma 1/2) with Newton.
 
 Second order and unconditionally stable on the coupled (q, q') form of either scene. Its
-Newton iteration stops on an absolute tolerance, which does not scale with delta, so its
-prescribed-scene response is not exactly linear in delta (no delta shortcut).
+Newton iteration stops on a test of its last correction's size, so its prescribed-scene
+response is linear in delta only to that test, not to round-off (no delta shortcut).
 """
 
 from __future__ import annotations

@@ -103,7 +103,7 @@ def _sample(name: str, long_name: str, description: str) -> Output:
 TIP_V = _sample(
     "tip_v",
     "radial tip deflection / L",
-    "deflection of the rod tip along the undeformed rod axis, rotating frame, over L",
+    "deflection of the rod tip away from the rotation axis (radial), rotating frame, over L",
 )
 TIP_W = _sample(
     "tip_w",

@@ -1,6 +1,6 @@
 """The study file's vocabulary: every key, its kind and range, its units, and its errors.
 
-What ``config`` reads a study with and what the Dataset labels its inputs with
+What ``load`` reads a study with and what the Dataset labels its inputs with
 (``INPUT_UNITS_AND_NAMES``), declared once: the scenes, models, methods and stores; the
 inputs each scene uses; the kind and valid range of every key (``SPECS``) and the section
 it sits in (``SECTIONS``, ``FIELDS``); ``ConfigError``, the one error of an invalid study,
