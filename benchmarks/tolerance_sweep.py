@@ -4,17 +4,18 @@
                                          [--tolerances 1e-4 1e-6] [--rounds 3]
     python benchmarks/tolerance_sweep.py --quick --out DIR                      (seconds)
 
-A user sweeping many designs at a tolerance would otherwise choose one N and one step for
-the whole sweep: the cheapest that meets the tolerance on every case. For ``--cases`` random
-cases per scene (``random_cases.draw_wide``: the mass anywhere on the rod, beta from 0.01,
-light and heavy hubs), this finds that uniform choice by a search over N and dt = save_dt / m
-against converged references (the modal method at N 128 and save_dt / 4 for the prescribed
-scene; the exponential method at N 160 and save_dt / 8 for the torque scene, each checked
-against a run at 3/4 of its N), then times the tolerance-mode sweep and the uniform sweep
-side by side (alternately, ``--rounds`` times; medians), each as one chunk through the
-worker (``execute.worker.run_chunk``, one process). It records for tolerance mode how many
-cases report their target met and how many of those miss it against the reference (by more
-than 1x and 1.5x), and the same for the uniform choice.
+A user sweeping many designs at a tolerance would otherwise choose one N and one step for the whole
+sweep: the cheapest that meets the tolerance on every case. For ``--cases`` random cases per scene
+(``random_cases.draw_wide``: the mass anywhere on the rod, beta from 0.01, light and heavy hubs),
+this finds that uniform choice by a search over N and dt = save_dt / m against converged references
+(the modal method at N 192 and save_dt / 4 for the prescribed scene; the exponential method at N 192
+and save_dt / 8 for the torque scene, above every candidate N, each checked against a run at N 144;
+a case whose reference is not converged to a tenth of the tolerance is left out of that tolerance's
+comparison, and counted), then times the tolerance-mode sweep and the uniform sweep side by side
+(alternately, ``--rounds`` times; medians), each as one chunk through the worker
+(``execute.worker.run_chunk``, one process). It records for tolerance mode how many cases report
+their target met and how many of those miss it against the reference (by more than 1x and 1.5x), and
+the same for the uniform choice.
 
 Writes ``tolerance_sweep.json`` and ``tolerance_sweep.md`` to ``results/benchmarks`` (or
 ``--out``).
@@ -42,10 +43,12 @@ SAVE_DT = 0.05
 # Method of each scene (tolerance mode's default there; the uniform choice uses the same).
 METHOD = {"prescribed": "modal", "torque": "exponential"}
 # References: (N, steps per sample) and the N of their check run.
-REFERENCE = {"prescribed": (128, 4, 96), "torque": (160, 8, 120)}
+REFERENCE = {"prescribed": (192, 4, 144), "torque": (192, 8, 144)}
 QUICK_REFERENCE = {"prescribed": (32, 2, 24), "torque": (24, 2, 18)}
 # The uniform choice's candidates: N and steps per sample.
 CANDIDATE_N = (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128)
+# A reference is good enough for a tolerance when its own error is below this share of it.
+REFERENCE_SHARE = 0.1
 CANDIDATE_M = (1, 2, 4, 8, 16)
 FIELDS = ("tip_v", "tip_w", "status")
 TOL_FIELDS = (*FIELDS, "N_chosen", "dt_chosen", "error_estimate")
@@ -140,13 +143,16 @@ def main(argv: list[str] | None = None) -> int:
         ref, ref_err = references(scene, cases, args.quick)
         run(scene, cases[:2], TOL_FIELDS, tolerance=tols[0], method=METHOD[scene])  # (warm)
         for tol in tols:
-            uniform = uniform_choice(scene, cases, ref, tol)
-            tmode = tolerance_run(scene, cases, ref, tol)
-            row = {"scene": scene, "tolerance": tol, "cases": count, "tolerance_mode": tmode,
-                   "uniform": uniform, "reference_error_max": float(np.max(ref_err))}  # fmt: skip
+            good = ref_err <= REFERENCE_SHARE * tol
+            kept, kept_ref = [c for c, g in zip(cases, good, strict=True) if g], ref[good]
+            uniform = uniform_choice(scene, kept, kept_ref, tol)
+            tmode = tolerance_run(scene, kept, kept_ref, tol)
+            row = {"scene": scene, "tolerance": tol, "cases": len(kept), "drawn": count,
+                   "tolerance_mode": tmode, "uniform": uniform,
+                   "reference_error_max": float(np.max(ref_err[good]))}  # fmt: skip
             if uniform is not None:
                 row["seconds_tolerance"], row["seconds_uniform"] = timed_pair(
-                    scene, cases, tol, uniform, 1 if args.quick else args.rounds
+                    scene, kept, tol, uniform, 1 if args.quick else args.rounds
                 )
                 row["ratio"] = row["seconds_tolerance"] / row["seconds_uniform"]
             rows.append(row)
