@@ -403,6 +403,9 @@ def test_study_with_a_tolerance_sweep_records_the_choice(tmp_path, capsys):
         assert "c" not in ds and "e" not in ds and "mode_index" not in ds.dims
         assert ds.tip_v.dims == ("tolerance", "beta", "tau")
         assert (ds.error_estimate.values <= ds.tolerance.values[:, None]).all()
+        met = ds.error_estimate.values <= ds.tolerance.values[:, None]
+        assert ds.target_met.dtype.kind == "i" and (ds.target_met.values == met).all()
+        assert ds.where(ds.target_met == 1).tip_v_max.notnull().all()
         chosen = ds.N_chosen.values  # (tolerance, beta)
         assert (chosen[1] > chosen[0]).all() and (chosen >= 2).all()
         assert ds.attrs["method"] == "modal" and "chosen per case" in ds.attrs["N"]
@@ -486,3 +489,48 @@ def test_overrides_follow_the_same_rules(tmp_path):
     assert api.prepare(write(tmp_path), save_dt=0.035).study.time.save_dt == 0.035
     with pytest.raises(ConfigError, match="whole multiple"):
         api.prepare(write(tmp_path, time=""), save_dt=0.035)
+
+
+LIGHT_HUB = """[study]
+name = "tq_tol"
+scene = "torque"
+[system]
+alpha = 9.3115
+beta = 0.7894
+delta = 0.4855
+eta_h = 0.2006
+eta_1 = 0.0
+[torque]
+E0 = 0.018044
+T = 22.197
+[time]
+t_end = 28.95
+save_dt = 0.05
+tolerance = 1e-5
+"""
+
+
+@pytest.mark.slow
+def test_a_light_hub_whose_check_refuses_a_finer_step_meets_its_target(tmp_path, capsys):
+    """The exponential method's coupling check refuses a step half as long as one it lets
+    through (the light hub, eta_h = 0.2, against a heavy rod): the choice takes only steps
+    the check allows, the case runs (exit 0, status 0), and its estimate holds against an
+    independent RK4 reference at N 72."""
+    study = tmp_path / "tq_tol.toml"
+    study.write_text(LIGHT_HUB)
+    output = tmp_path / "tq_tol.nc"
+    code = cli.main([str(study), "--output", str(output), "--workers", "1", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    with xr.open_dataset(output) as ds:
+        assert int(ds.status) == 0 and int(ds.target_met) == 1
+        got = ds.tip_v.values + 1j * ds.tip_w.values
+        estimate = float(ds.error_estimate)
+    inputs = {
+        "alpha": 9.3115, "beta": 0.7894, "delta": 0.4855, "eta_h": 0.2006, "eta_1": 0.0,
+        "E0": 0.018044, "T": 22.197, "t_end": 28.95, "save_dt": 0.05, "model": "galerkin",
+        "substep": True, "method": "rk4", "dt": 0.05,
+    }  # fmt: skip
+    ref = simulate("torque", {**inputs, "N": 72})
+    true = error_model.relative_difference(got, ref["tip_v"] + 1j * ref["tip_w"])
+    assert true <= 1e-5 and true <= 4.0 / 3.0 * estimate

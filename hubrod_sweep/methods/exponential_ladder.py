@@ -59,6 +59,14 @@ class Ladder:
             exponential.checked_grid(prep, t_end, spacing, dt, grid)
         return prep, grid
 
+    def allows(self, n: int, spacing: float, dt: float) -> bool:
+        """Whether a run at N = n, step dt on samples ``spacing`` apart passes the check."""
+        try:
+            self.grid(n, spacing, dt)
+        except StabilityError:
+            return False
+        return True
+
     def stable_substeps(self, n: int, spacing: float, most: int) -> int:
         """Smallest m = 2^k (at most ``most``) for which spacing / m passes the check."""
         # the coupling's limit is rarely met (a light hub): the first m is nearly always it

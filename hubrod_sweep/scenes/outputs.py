@@ -172,4 +172,10 @@ TOLERANCE_OUTPUTS = (
         "stored samples, tip = tip_v + i tip_w (space and time errors); NaN if the case "
         "failed",
     ),
+    Output(
+        "target_met", (), "1", "whether the case's estimated error meets time.tolerance",
+        "1: error_estimate <= tolerance; 0: not (a case at its method's N cap, or one that "
+        "failed); ds.where(ds.target_met == 1) keeps the cases whose estimate meets the "
+        "target", integer=True,
+    ),
 )  # fmt: skip

@@ -222,7 +222,8 @@ def simulate(
     """One case in tolerance mode: the outputs of the chosen run plus the choice.
 
     Same outputs as ``scenes.simulate_prescribed`` / ``simulate_torque`` plus ``N_chosen``
-    (int), ``dt_chosen`` and ``error_estimate`` (the estimated relative tip error), and
+    (int), ``dt_chosen``, ``error_estimate`` (the estimated relative tip error),
+    ``target_met`` (1 if that estimate is within the tolerance, else 0), and
     for diagnostics ``space_estimate``, ``time_estimate``, ``method_chosen``,
     ``tolerance_runs`` (how many runs the choice took) and ``fit_misfit``. ``model`` (a rod
     model for the study's fixed N) is ignored: N is chosen here. The modal coordinates c, e
@@ -239,6 +240,8 @@ def simulate(
     out["N_chosen"] = int(choice.run.n)
     out["dt_chosen"] = float(choice.run.dt)
     out["error_estimate"] = float(choice.error_estimate)
+    estimate, tol = choice.error_estimate, float(inputs["tolerance"])
+    out["target_met"] = int(math.isfinite(estimate) and estimate <= tol)
     out["space_estimate"] = float(choice.space_estimate)
     out["time_estimate"] = float(choice.time_estimate)
     out["method_chosen"] = method_of(scene, inputs)

@@ -19,6 +19,7 @@ import numpy as np
 from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.methods import registry
+from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 
@@ -171,6 +172,21 @@ class RunCache:
         if self._fast is not None and hasattr(self._fast, "coupling_bound"):
             return self._fast.coupling_bound()
         return math.inf
+
+    def allows(self, n: int, dt: float, final: bool) -> bool:
+        """Whether the method's step check lets a run at N = n, step dt through: a run
+        the choice proposes must be one the method accepts."""
+        if not self.method.step_limit:
+            return True
+        spacing = self.save_dt if final or self.stride == 1 else self.stride * self.save_dt
+        if self._fast is not None and hasattr(self._fast, "allows"):
+            return self._fast.allows(n, spacing, dt)
+        case = {**self.case(n, dt, spacing), "method": self.method.name}
+        try:
+            self.method.code().check_step(self.scene, case, self.models.get(n))
+        except StabilityError:
+            return False
+        return True
 
     def stable_substeps(self, n: int, spacing: float) -> int:
         """Smallest m for which dt = spacing / m is within the method's step limit."""

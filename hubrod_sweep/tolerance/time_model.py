@@ -70,7 +70,13 @@ class TimeModel:
         if self.d_time > 0.0:
             dt_ok = (budget / (TIME_SAFETY * self.d_time)) ** (1.0 / self.p)
             m = max(m, math.ceil(spacing / dt_ok * (1.0 - 1e-12)))
-        return spacing / min(m, MAX_SUBSTEPS)
+        m = min(m, MAX_SUBSTEPS)
+        # a limit that is not monotone in the step (the hub coupling's) may refuse a finer
+        # step than one it allows: the next finer step it allows, never one it refuses
+        if not cache.method.worst_case_checkable:
+            while m < MAX_SUBSTEPS and not cache.allows(n, spacing / m, final):
+                m += 1
+        return spacing / m
 
     def probes(self, n: int) -> list[Run]:
         """The two time probes at N = n on the ladder's grid: a stable step and its half."""
@@ -105,8 +111,10 @@ class TimeModel:
         """Measure the time error of an accepted run where it may exceed the model's.
 
         With a measured order, once per case, a run at N >= RECHECK_FROM n_time is rerun
-        at half its step. If its time error so seen is more than the model gave, the model
-        is taken from this pair and True returned: the run is to be judged again.
+        at half its step, or where the method's check refuses that step (a light hub's
+        coupling can refuse a finer step it lets a coarser one through) at twice it. If the
+        time error so seen is more than the model gave, the model is taken from this pair
+        and True returned: the run is to be judged again.
         """
         if (
             not self.measured
@@ -115,13 +123,18 @@ class TimeModel:
         ):
             return False
         self._rechecked = True
-        half = self.cache.run(run.n, run.dt / 2, final=False)
-        if half.failed:
+        if self.cache.allows(run.n, run.dt / 2, final=False):
+            coarse, fine = run, self.cache.run(run.n, run.dt / 2, final=False)
+        elif self.cache.allows(run.n, 2.0 * run.dt, final=False):
+            coarse, fine = self.cache.run(run.n, 2.0 * run.dt, final=False), run
+        else:
             return False
-        err = relative_difference(run.tip, half.tip) / (1.0 - 2.0**-self.p)
-        if not err > self.d_time * run.dt**self.p:
+        if coarse.failed or fine.failed:
             return False
-        self._fit_pair(run, half)
+        err = relative_difference(coarse.tip, fine.tip) / (1.0 - 2.0**-self.p)
+        if not err > self.d_time * coarse.dt**self.p:
+            return False
+        self._fit_pair(coarse, fine)
         return True
 
     def _fit_pair(self, coarse: Run, fine: Run) -> None:
