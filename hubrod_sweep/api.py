@@ -94,21 +94,9 @@ class RunSummary:
 def prepare(study: str | os.PathLike | Mapping | Study, **overrides: Any) -> Prepared:
     """Validate a study and fix its grid and output layout.
 
-    Parameters
-    ----------
-    study : str, PathLike, dict or Study
-        A study file, a dict with its structure, or an already loaded study.
-    **overrides
-        Inputs replaced by bare name (see ``study.load.load_study``).
-
-    Returns
-    -------
-    Prepared
-
-    Raises
-    ------
-    ConfigError
-        For any invalid input.
+    ``study`` is a study file, a dict of its structure or a loaded ``Study``; ``overrides``
+    replace inputs by bare name (``study.load.load_study``). Raises ConfigError for any
+    invalid input.
     """
     if isinstance(study, Study):
         loaded = with_inputs(study, **overrides) if overrides else study
@@ -192,39 +180,18 @@ def execute(
     chunk_size: int | None = None,
     processes: bool | None = None,
 ) -> tuple[xr.Dataset | None, RunSummary]:
-    """Run a prepared study; write it to ``output`` if given.
+    """Run a prepared study; write it to ``output`` if given; return (Dataset, RunSummary).
 
-    Parameters
-    ----------
-    prepared : Prepared
-    output : str or PathLike, optional
-        NetCDF file to write (temporary name, then rename). Without it nothing is written
-        and the Dataset is assembled in memory.
-    workers : int, optional
-        Local workers; default ``os.cpu_count()``.
-    scheduler : str, optional
-        Address of an existing dask.distributed scheduler.
-    progress : bool
-        Show a progress bar on stderr for runs longer than a couple of seconds.
-    resume : bool
-        Reuse the chunks an interrupted run writing the same ``output`` finished. Without
-        its sidecar the whole grid runs.
-    chunk_size : int, optional
-        Cases per chunk (default: chosen per group from the estimated case cost).
-    processes : bool, optional
-        Local workers are processes (True) or threads (False); by default processes when
-        there are several workers and the run is long (``sweep.choose_processes``).
-
-    Returns
-    -------
-    (Dataset or None, RunSummary)
-        The Dataset (opened lazily from ``output`` when one is written).
-
-    Raises
-    ------
-    ConfigError
-        For an unusable ``output``, or with ``resume`` when the sidecar was left by a run
-        of another study (changed text, inputs, grid or engine version).
+    ``output`` is written under a temporary name, then renamed, and the Dataset is opened
+    lazily from it; without it nothing is written and the Dataset is built in memory.
+    ``workers`` defaults to ``os.cpu_count()``; ``scheduler`` is the address of an existing
+    dask.distributed scheduler; ``progress`` shows a bar on stderr for runs longer than a
+    couple of seconds. ``resume`` reuses the chunks an interrupted run writing the same
+    ``output`` finished (without its sidecar the whole grid runs). ``chunk_size`` is cases
+    per chunk (default: chosen per group from the estimated case cost). ``processes``: local
+    workers are processes or threads; by default ``sweep.choose_processes``. Raises
+    ConfigError for an unusable ``output``, or with ``resume`` when the sidecar was left by
+    a run of another study (changed text, inputs, grid or engine version).
     """
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -280,41 +247,12 @@ def run(
     processes: bool | None = None,
     **overrides: Any,
 ) -> xr.Dataset:
-    """Run a study and return its labelled Dataset.
+    """Run a study and return its labelled Dataset: ``execute(prepare(study, **overrides))``.
 
-    Parameters
-    ----------
-    study : str, PathLike, dict or Study
-        A study file, or a dict with the TOML's structure.
-    output : str or PathLike, optional
-        Write the NetCDF file here; by default nothing is written.
-    workers : int, optional
-        Local parallel workers (threads); default the machine's cores.
-    scheduler : str, optional
-        Run on an existing dask.distributed scheduler (``tcp://host:port``).
-    progress : bool
-        Progress bar on stderr for runs longer than a couple of seconds.
-    resume : bool
-        With ``output``: continue an interrupted run of the same study (refused with a
-        ConfigError when the study changed since).
-    chunk_size : int, optional
-        Cases per dask task (default: about a quarter second of work).
-    processes : bool, optional
-        Local workers are processes (True) or threads (False); by default processes for
-        long runs on several workers.
-    **overrides
-        Inputs replaced by bare name, e.g. ``N=8``.
-
-    Returns
-    -------
-    xarray.Dataset
-        Dims: the swept keys in study order, then ``tau``/``mode`` (and ``mode_index``).
-        When ``output`` is given, the Dataset is opened lazily from that file.
-
-    Raises
-    ------
-    ConfigError
-        For invalid input, or a resume of a changed study.
+    ``overrides`` replace inputs by bare name, e.g. ``N=8``; the other arguments are those
+    of :func:`execute` (``scheduler`` e.g. ``tcp://host:port``). Dims: the swept keys in
+    study order, then ``tau``/``mode`` (and ``mode_index``). Raises ConfigError for invalid
+    input, or a resume of a changed study.
     """
     prepared = prepare(study, **overrides)
     ds, _ = execute(

@@ -17,8 +17,7 @@ from hubrod_sweep.version import __version__
 if TYPE_CHECKING:
     from hubrod_sweep import api
 
-# (The engine, xarray and dask are imported once the arguments and the study file are
-# read, so that ``--help`` and a refused study answer at once.)
+# The engine, xarray and dask are imported late, so that --help and a refused study answer at once.
 
 PROG = "python -m hubrod_sweep"
 EXIT_OK = 0  # the run finished (diverged cases only show in their status)
@@ -175,18 +174,8 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
 
 
 def run_study(argv: Sequence[str]) -> int:
-    """Run (or with --dry-run describe) a study from command-line arguments.
-
-    Parameters
-    ----------
-    argv : sequence of str
-        The arguments after the program name.
-
-    Returns
-    -------
-    int
-        Exit status: 0 ok, 1 run failed, 2 invalid input, 130 interrupted.
-    """
+    """Run (or with --dry-run describe) a study from the arguments after the program name;
+    return the exit status (``EXIT_*``)."""
     try:
         args = build_parser().parse_args(argv)
     except _UsageError as exc:

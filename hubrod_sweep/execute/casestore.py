@@ -24,16 +24,11 @@ import numpy as np
 from hubrod_sweep.plan.layout import Layout
 from hubrod_sweep.version import __version__
 
-# Format version of the on-disk store; a store of another version is not resumed.
-STORE_FORMAT = 1
-# File naming the study the store belongs to.
-MANIFEST = "manifest.json"
-# File holding the chunk plan (flat case numbers and chunk bounds).
-PLAN = "plan.npz"
-# Append-only log of finished chunk numbers, one per line.
-DONE_LOG = "done.log"
-# File of the errors of the cases of finished chunks: one JSON [case, message] a line.
-ERROR_LOG = "errors.log"
+STORE_FORMAT = 1  # version of the on-disk store; a store of another version is not resumed
+MANIFEST = "manifest.json"  # names the study the store belongs to
+PLAN = "plan.npz"  # the chunk plan: flat case numbers and chunk bounds
+DONE_LOG = "done.log"  # append-only, finished chunk numbers, one a line
+ERROR_LOG = "errors.log"  # errors of the cases of finished chunks: JSON [case, message] a line
 # What a chunk's write is given of its cases' errors: (flat case number, message).
 CaseErrors = Sequence[tuple[int, str]]
 
@@ -73,12 +68,7 @@ def study_hash(layout: Layout) -> str:
 class ResumeRefused(Exception):
     """A sidecar store that ``--resume`` must not continue: it belongs to another study.
 
-    Parameters
-    ----------
-    directory : Path
-        The sidecar directory.
-    reason : str
-        What differs, e.g. ``"the study text differs"``.
+    ``directory``: the sidecar; ``reason``: what differs, e.g. ``"the study text differs"``.
     """
 
     def __init__(self, directory: Path, reason: str) -> None:
@@ -99,25 +89,10 @@ def read_manifest(directory: str | os.PathLike) -> dict | None:
 
 
 def check_resume(layout: Layout, directory: str | os.PathLike) -> bool:
-    """Whether ``directory`` holds a store that a resumed run of ``layout`` may continue.
+    """Whether the sidecar ``directory`` holds a store a resumed run of ``layout`` may continue.
 
-    Parameters
-    ----------
-    layout : Layout
-        The layout of the study being run.
-    directory : str or Path
-        The sidecar directory.
-
-    Returns
-    -------
-    bool
-        True for a matching store, False when there is none (the whole grid runs).
-
-    Raises
-    ------
-    ResumeRefused
-        When the store was recorded for another study text, grid, outputs, engine version
-        or store format.
+    False when there is none (the whole grid runs). Raises ResumeRefused when the store was
+    recorded for another study text, grid, outputs, engine version or store format.
     """
     manifest = read_manifest(directory)
     if manifest is None:
@@ -142,13 +117,8 @@ def _runs(indices: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 class MemoryStore:
-    """Case arrays held in memory (for runs that write no file).
-
-    Parameters
-    ----------
-    layout : Layout
-    chunks : sequence of ndarray
-        The chunk plan (flat case numbers of each chunk).
+    """Case arrays held in memory (for runs that write no file); ``chunks``: the chunk plan
+    (flat case numbers of each chunk).
     """
 
     def __init__(self, layout: Layout, chunks: Sequence[np.ndarray]) -> None:
@@ -184,26 +154,10 @@ class MemoryStore:
 class DiskStore:
     """Case arrays in raw files in a sidecar directory, with a resumable record of chunks.
 
-    Parameters
-    ----------
-    layout : Layout
-    directory : str or Path
-        The sidecar directory (created; emptied unless resuming a matching store).
-    chunks : sequence of ndarray
-        The chunk plan for a fresh store; a resumed store keeps its recorded plan.
-    resume : bool
-        Reuse the chunks a previous run of the same study finished (without a store in
-        ``directory`` the whole grid runs).
-
-    Raises
-    ------
-    ResumeRefused
-        With ``resume``, when ``directory`` holds the store of another study.
-
-    Attributes
-    ----------
-    resumed : int
-        Number of finished chunks taken over from a previous run.
+    ``directory`` is created, and emptied unless ``resume`` finds a matching store there; a
+    resumed store keeps its recorded chunk plan instead of ``chunks`` and takes over its
+    finished chunks (their number: ``resumed``). Raises ResumeRefused with ``resume`` when
+    ``directory`` holds the store of another study.
     """
 
     def __init__(
@@ -271,9 +225,8 @@ class DiskStore:
         np.savez(self.directory / PLAN, cases=cases, bounds=bounds)
         n = self.layout.grid.n_cases
         for name in self.layout.variables:
-            row = int(np.prod(self.layout.tail_shape(name))) * self.layout.dtype(name).itemsize
             with open(self.directory / f"{name}.bin", "wb") as f:
-                f.truncate(n * row)
+                f.truncate(n * self._row_bytes(name))
         (self.directory / DONE_LOG).write_text("")
         manifest = {
             "format": STORE_FORMAT,

@@ -38,17 +38,7 @@ def _roots(n: int) -> tuple[float, ...]:
 
 
 def roots(n: int) -> np.ndarray:
-    """The first ``n`` roots of cos(lambda) cosh(lambda) + 1 = 0.
-
-    Parameters
-    ----------
-    n : int
-        Number of roots, 1 <= n <= MAX_MODES.
-
-    Returns
-    -------
-    lam : ndarray, shape (n,)
-    """
+    """The first ``n`` roots lambda_i of cos(lambda) cosh(lambda) + 1 = 0, 1 <= n <= MAX_MODES."""
     if not 1 <= n <= MAX_MODES:
         raise ValueError(f"number of modes must be in [1, {MAX_MODES}], got {n}")
     return np.array(_roots(int(n)))
@@ -74,23 +64,11 @@ def mode_constants(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
-    """Mode shapes phi_i(xi) or their derivatives d^k phi_i / d xi^k.
+    """Mode shapes phi_i(xi) of ``n`` modes, or their derivatives d^k phi_i / d xi^k (k 0 to 4).
 
     phi = cos(l xi) - sigma sin(l xi) - g e^{l (xi - 1)} - (1 + sigma)/2 e^{-l xi},
     with g = (1 - sigma) e^l / 2 computed without overflow (docs/model.md, "Mode shapes").
-
-    Parameters
-    ----------
-    xi : float or ndarray, shape (m,)
-        Stations along the rod, 0 <= xi <= 1.
-    n : int
-        Number of modes.
-    derivative : int
-        Order k of the derivative, 0 to 4.
-
-    Returns
-    -------
-    phi : ndarray, shape (n,) for scalar ``xi``, else (n, m)
+    Stations 0 <= xi <= 1; shape (n,) for scalar ``xi``, else (n, m) for m stations.
     """
     lam, sigma, growth = mode_constants(n)
     x = np.asarray(xi, dtype=float)
@@ -112,13 +90,8 @@ def shapes(xi: np.ndarray | float, n: int, derivative: int = 0) -> np.ndarray:
 
 
 def integrals(n: int) -> np.ndarray:
-    """Integral of phi_i over [0, 1], closed form -2 sigma_i / lambda_i.
-
-    From phi'''' = lambda^4 phi, phi'''(1) = 0 and phi'''(0) = 2 sigma lambda^3.
-
-    Returns
-    -------
-    ndarray, shape (n,)
+    """Integral of phi_i over [0, 1], shape (n,): closed form -2 sigma_i / lambda_i, from
+    phi'''' = lambda^4 phi, phi'''(1) = 0 and phi'''(0) = 2 sigma lambda^3.
     """
     lam, sigma, _ = mode_constants(n)
     return -2.0 * sigma / lam
@@ -126,23 +99,12 @@ def integrals(n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RodModel:
-    """The discrete model of docs/model.md ("Galerkin matrices"): M, K0, a and the scalars of one
-    rod.
+    """The discrete model of one rod (docs/model.md, "Galerkin matrices"); arrays (N, N) or (N,).
 
-    Attributes
-    ----------
-    M : ndarray, shape (N, N)
-        Mass matrix I + alpha phi(beta) phi(beta)^T.
-    K0 : ndarray, shape (N, N)
-        Stiffness diag(lambda_i^4).
-    a : ndarray, shape (N,)
-        Load vector int phi_i + alpha phi_i(beta).
-    m_t : float
-        Total mass ratio 1 + alpha.
-    tip : ndarray, shape (N,)
-        phi_i(1): tip deflection / L = tip @ c.
-    root_moment : ndarray, shape (N,)
-        phi_i''(0): bending moment at the clamp in units of EI/L = root_moment @ c.
+    ``M``: mass matrix I + alpha phi(beta) phi(beta)^T; ``K0``: stiffness diag(lambda_i^4);
+    ``a``: load vector int phi_i + alpha phi_i(beta); ``m_t``: total mass ratio 1 + alpha;
+    ``tip``: phi_i(1), tip deflection / L = tip @ c; ``root_moment``: phi_i''(0), bending
+    moment at the clamp in units of EI/L = root_moment @ c.
     """
 
     M: np.ndarray
@@ -157,13 +119,7 @@ class RodModel:
         return self.a.shape[0]
 
     def derived(self) -> tuple[np.ndarray, np.ndarray]:
-        """A = M^-1 K0 and b = M^-1 a, the forms the kernels use.
-
-        Returns
-        -------
-        A : ndarray, shape (N, N)
-        b : ndarray, shape (N,)
-        """
+        """A = M^-1 K0, shape (N, N), and b = M^-1 a, shape (N,): the forms the kernels use."""
         A = np.linalg.solve(self.M, self.K0)
         b = np.linalg.solve(self.M, self.a)
         return A, b
@@ -177,16 +133,8 @@ class RodModel:
 
 
 def galerkin(alpha: float, beta: float, n: int) -> RodModel:
-    """The Galerkin model with ``n`` clamped-free modes (docs/model.md, "Discrete energies").
-
-    Parameters
-    ----------
-    alpha : float
-        Mass ratio m/(rho A L), >= 0.
-    beta : float
-        Mass location b/L in [0, 1].
-    n : int
-        Number of modes per direction.
+    """The Galerkin model with ``n`` clamped-free modes per direction (docs/model.md,
+    "Discrete energies"); mass ratio ``alpha`` = m/(rho A L) >= 0 at ``beta`` = b/L in [0, 1].
     """
     k0, ints, tip, root_moment = bare_rod(n)
     phi_b = shapes(beta, n)

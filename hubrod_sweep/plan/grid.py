@@ -28,18 +28,9 @@ DESCRIBE_VALUES = 10
 
 
 def base_inputs(study: Study) -> dict[str, Any]:
-    """The study's inputs by bare name, as ``methods.simulate`` takes them (no sweep applied).
-
-    Parameters
-    ----------
-    study : Study
-        A validated study.
-
-    Returns
-    -------
-    dict
-        Every input of the study's scene (``SCENE_INPUTS``) plus ``model``, ``shortcuts``
-        (and ``substep`` for the time-stepping scenes).
+    """The study's inputs by bare name, as ``methods.simulate`` takes them (no sweep applied):
+    every input of its scene (``SCENE_INPUTS``), ``model``, ``shortcuts`` and, for the
+    time-stepping scenes, ``substep``.
     """
     timed = ("substep",) if study.info.scene != "modes" else ()
     names = (*SCENE_INPUTS[study.info.scene], "model", "shortcuts", *timed)
@@ -50,17 +41,9 @@ def base_inputs(study: Study) -> dict[str, Any]:
 class Grid:
     """The Cartesian product of a study's sweep axes.
 
-    Attributes
-    ----------
-    scene : str
-        The study's scene.
-    base : Mapping
-        Inputs of the unswept study, by bare name.
-    axes : tuple of (str, tuple)
-        Swept inputs and their values, in study order.
-    updates : tuple of tuple of Mapping
-        ``updates[k][j]``: the inputs that value ``j`` of axis ``k`` sets (an axis may set
-        more than its own name: ``d_over_l`` also sets ``eta_1``).
+    ``base``: the unswept study's inputs by bare name; ``axes``: swept inputs and their values,
+    in study order; ``updates[k][j]``: the inputs that value ``j`` of axis ``k`` sets (an axis
+    may set more than its own name: ``d_over_l`` also sets ``eta_1``).
     """
 
     scene: str
@@ -145,22 +128,10 @@ def case_table(grid: Grid, indices: np.ndarray) -> CaseTable:
 
 
 def make_grid(study: Study) -> Grid:
-    """The case grid of ``study``.
+    """The case grid of a validated ``study``.
 
-    Parameters
-    ----------
-    study : Study
-        A validated study (``study.load.load_study``).
-
-    Returns
-    -------
-    Grid
-
-    Raises
-    ------
-    ConfigError
-        If a combination of inputs cannot run: Liu's model with ``alpha <= 0``, or a time
-        step beyond its method's limit in some case (``checks.check_grid``).
+    Raises ConfigError if a combination of inputs cannot run: Liu's model with ``alpha <= 0``,
+    or a time step beyond its method's limit in some case (``checks.check_grid``).
     """
     base = base_inputs(study)
     updates = []
@@ -184,20 +155,7 @@ def make_grid(study: Study) -> Grid:
 
 
 def case_inputs(study: Study, index: int) -> dict[str, Any]:
-    """The inputs of case ``index`` of ``study``'s grid (see :meth:`Grid.case_inputs`).
-
-    Parameters
-    ----------
-    study : Study
-        A validated study.
-    index : int
-        Flat case number, 0 <= index < study.n_cases, C order over the axes.
-
-    Returns
-    -------
-    dict
-        Bare input name -> scalar, as ``methods.simulate`` takes them.
-    """
+    """The inputs of flat case ``index`` of ``study``'s grid (:meth:`Grid.case_inputs`)."""
     return make_grid(study).case_inputs(index)
 
 
@@ -210,12 +168,7 @@ def _format_values(values: tuple) -> str:
 
 
 def describe(grid: Grid) -> list[str]:
-    """Human-readable lines: the case count and each axis with its values.
-
-    Returns
-    -------
-    list of str
-    """
+    """Human-readable lines: the case count and each axis with its values."""
     noun = "case" if grid.n_cases == 1 else "cases"
     lines = [f"{grid.n_cases} {noun} ({grid.scene} scene)"]
     if not grid.axes:

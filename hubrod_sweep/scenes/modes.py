@@ -30,14 +30,10 @@ def orthonormal_stiffness(model: RodModel) -> np.ndarray:
 
 
 def state_matrix(model: RodModel, gamma: float) -> np.ndarray:
-    """First-order form y' = S y of eq. (29), y = (x, x'), in M-orthonormal coordinates.
+    """First-order form y' = S y of eq. (29), y = (x, x'), in M-orthonormal coordinates; (4N, 4N).
 
     With M = L L^T and x = L^-T z the mass matrix becomes I, G becomes [[0, -I], [I, 0]],
     and the stiffness K = L^-1 K0 L^-T - gamma^2 I stays symmetric.
-
-    Returns
-    -------
-    S : ndarray, shape (4N, 4N)
     """
     n = model.n
     K = orthonormal_stiffness(model) - gamma**2 * np.eye(n)
@@ -49,12 +45,7 @@ def state_matrix(model: RodModel, gamma: float) -> np.ndarray:
 
 
 def rotating_frequencies(model: RodModel, gamma: float) -> np.ndarray:
-    """All 2N rotating-frame frequencies mu >= 0 at speed ``gamma``, ascending.
-
-    Returns
-    -------
-    mu : ndarray, shape (2N,)
-    """
+    """All 2N rotating-frame frequencies mu >= 0 at speed ``gamma``, ascending; shape (2N,)."""
     lam = np.linalg.eigvals(state_matrix(model, gamma))  # LAPACK geev, balanced
     mu = np.sort(np.abs(lam.imag))
     return mu[1::2]  # each mu appears as the pair +-i mu
@@ -71,24 +62,15 @@ DOUBLE_RTOL = 5e-16
 def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...]:
     """Rotating-frame frequencies with the branch each belongs to, from the eigenvectors.
 
-    Each eigenvector is projected on the modes of the rod at rest; the modes are assigned
-    two eigenvectors each, one to one, maximising the total share
-    (``linear_sum_assignment``), which names the mode k. The phase between the radial and
-    tangential parts of that mode gives the direction of its whirl in the rotating frame;
-    adding gamma gives the direction in fixed axes: forward (with the hub,
+    Returns mu (ascending), mode (k, 1-based) and whirl (FORWARD or BACKWARD), each (2N,).
+    Each eigenvector is projected on the modes of the rod at rest; the modes are assigned two
+    eigenvectors each, one to one, maximising the total share (``linear_sum_assignment``),
+    which names the mode k. At a crossing the two vectors of the double frequency are any mix
+    of the two branches, and naming each by its largest share alone could name one mode twice.
+    The phase between the radial and tangential parts of that mode gives the direction of its
+    whirl in the rotating frame; adding gamma gives it in fixed axes: forward (with the hub,
     mu = |omega_k - gamma|) or backward (mu = omega_k + gamma). The labels follow a branch
-    through crossings, where sorting by value would swap them; exactly at a crossing the
-    one-to-one assignment keeps both branches (naming each vector by its largest share
-    alone could name one of them twice).
-
-    Returns
-    -------
-    mu : ndarray, shape (2N,)
-        Frequencies, ascending.
-    mode : ndarray of int, shape (2N,)
-        Mode number k (1-based) of each frequency.
-    whirl : ndarray of int, shape (2N,)
-        FORWARD or BACKWARD.
+    through crossings, where sorting by value would swap them.
     """
     n = model.n
     S = state_matrix(model, gamma)
@@ -101,17 +83,14 @@ def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...
     _, V = np.linalg.eigh(orthonormal_stiffness(model))
     zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
     share = np.abs(zc) ** 2 + np.abs(ze) ** 2  # (mode, eigenvector)
-    # two eigenvectors per mode, one to one, the total share largest: at a crossing the two
-    # vectors of the double frequency are any mix of the two branches, and the largest
-    # share alone may name one mode twice (and lose the other)
+    # two eigenvectors per mode, one to one, the total share largest (see above)
     slots, cols = linear_sum_assignment(np.vstack([share, share]), maximize=True)
     mode = np.empty(lam.size, dtype=np.int64)
     mode[cols] = slots % n + 1
     k = mode - 1
     cols = np.arange(lam.size)
-    # e = -i c: the deflection c + i e turns forward (with the hub) in the rotating frame;
-    # a mixed vector's part in its own mode is that branch's (the other branch is another
-    # mode's), so the turn is read there
+    # e = -i c: c + i e turns forward in the rotating frame; read in the vector's own mode
+    # (in a mixed vector the other branch's part is another mode's)
     turn = -np.sign(np.imag(np.conj(zc[k, cols]) * ze[k, cols]))
     mu = np.abs(lam.imag)
     whirl = np.where(turn * mu + gamma > 0, FORWARD, BACKWARD)
@@ -161,26 +140,15 @@ def rest_frequencies(model: RodModel) -> np.ndarray:
 
 
 def shortcut_frequencies(omega: np.ndarray, gamma: float) -> tuple[np.ndarray, ...]:
-    """What ``labelled_frequencies`` returns, from the rest frequencies alone (closed form).
+    """What ``labelled_frequencies`` returns (mu, mode, whirl, each (2N,)), in closed form from
+    the rest frequencies ``omega`` (mode k = 1..N in this order) at steady speed ``gamma``.
 
     For the isotropic rod mode k whirls forward at mu = |omega_k - gamma| and backward at mu =
     |omega_k + gamma| (= omega_k + gamma for gamma >= 0), docs/model.md "Steady rotation". The
-    labels are those of ``labelled_frequencies``: the whirl is the sign of the frequency seen from
-    fixed axes, +omega_k for FORWARD and -omega_k for BACKWARD, so |omega_k - gamma| stays FORWARD
-    past gamma = omega_k (where it is 0) and a branch keeps its label through crossings. Equal
-    frequencies (gamma = 0, crossings) keep the order mode 1 forward, mode 1 backward, mode 2
-    forward, ...: at gamma = 0 the forward one comes first.
-
-    Parameters
-    ----------
-    omega : ndarray, shape (N,)
-        Rest frequencies omega_k, mode k = 1..N in this order.
-    gamma : float
-        Steady speed ratio.
-
-    Returns
-    -------
-    mu, mode, whirl : ndarray, shape (2N,), as ``labelled_frequencies``.
+    whirl is the sign of the frequency seen from fixed axes, +omega_k for FORWARD and -omega_k
+    for BACKWARD, so |omega_k - gamma| stays FORWARD past gamma = omega_k (where it is 0) and a
+    branch keeps its label through crossings. Equal frequencies (gamma = 0, crossings) keep the
+    order mode 1 forward, mode 1 backward, mode 2 forward, ...
     """
     omega = np.asarray(omega, dtype=float)
     n = omega.size
@@ -244,8 +212,7 @@ SCENE = o.Scene(
 )  # fmt: skip
 
 
-# Rest frequencies of the modes scene's recent rod models (shortcuts on): a worker running a
-# gamma axis for one model does one eigen-solve of (K0, M).
+# Rest frequencies of recent rod models (shortcuts on): one eigen-solve per model for a gamma axis.
 MODES_REST_CACHE = RestFrequencyCache(size=32)
 
 
@@ -271,16 +238,11 @@ def simulate(
 ) -> dict:
     """Rotating-frame frequencies at steady speed ``gamma`` and the rest frequencies.
 
-    With ``inputs['shortcuts']`` (default true) they come from the closed form
-    |omega_k - gamma|, omega_k + gamma of the isotropic rod (``shortcut_frequencies``)
-    with omega_k solved once per model; with it false, from the 4N x 4N state-space
-    eigenproblem of each case (``labelled_frequencies``).
-
-    Returns
-    -------
-    dict: frequency (count,), omega (count,) (NaN beyond what the model has),
-    branch_frequency (count, 2): the frequency of mode k's forward [k - 1, 0] and backward
-    [k - 1, 1] whirl branch, and status.
+    With ``inputs['shortcuts']`` (default true) they come from ``shortcut_frequencies`` with
+    omega_k solved once per model; with it false, from the 4N x 4N state-space eigenproblem of
+    each case (``labelled_frequencies``). Returns frequency (count,), omega (count,) (NaN
+    beyond what the model has), branch_frequency (count, 2): mode k's forward [k - 1, 0] and
+    backward [k - 1, 1] whirl branch, and status.
     """
     count = int(inputs["count"])
     gamma = float(inputs["gamma"])
@@ -300,7 +262,6 @@ def simulate(
     rest = np.full(count, np.nan)
     frequency[: min(count, mu.size)] = mu[order][:count]
     rest[: min(count, omega.size)] = omega[:count]
-    # branch_frequency[k - 1, 0] forward (whirl +1), [k - 1, 1] backward (whirl -1)
     branch = np.full((count, 2), np.nan)
     for f, k, w in zip(mu, mode_k, whirl, strict=True):
         if k <= count:

@@ -126,8 +126,9 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
             raise ConfigError(source, f"study.{k}", None, "required key is missing")
 
     def coerced(s: str) -> dict[str, Any]:
-        kw = {k: coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"}
-        return kw
+        return {
+            k: coerce(k, v, source, f"{s}.{k}") for k, v in tables[s].items() if k != "physical"
+        }
 
     system = _build_system(tables["system"], source)
     time_kw, motion_kw = coerced("time"), coerced("motion")
@@ -175,11 +176,9 @@ CHOSEN_BY_TOLERANCE = ("N", "dt")
 def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
     """Check and apply what time.tolerance implies (``given``: as :func:`_given`).
 
-    N and dt must not be given (they are chosen per case); the modes scene has no time
-    steps; the prescribed scene defaults to the modal method, the torque scene to the
-    exponential one; substep is set, so that the
-    nominal dt the grid carries never meets RK4's stability check (the chosen steps
-    respect it themselves).
+    N and dt must not be given (they are chosen per case); the modes scene has no time steps;
+    the method defaults by scene (``registry.default_for``); substep is set, so that the nominal
+    dt the grid carries never meets RK4's stability check (the chosen steps respect it).
     """
     src, scene, key = study.source, study.info.scene, given["tolerance"]
     if scene not in TIME_STEPPED:
@@ -298,25 +297,11 @@ def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
 
 
 def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:
-    """Read and validate a study.
+    """Read and validate a study: a TOML file's path, or a dict of the same structure.
 
-    Parameters
-    ----------
-    study : str, os.PathLike or dict
-        Path of a TOML study file, or a dict with the same structure.
-    **overrides
-        Inputs replaced by bare name (any sweepable input, ``output``, ``name``, ``store``),
-        validated like the file's own values. Overriding a swept input drops that axis.
-
-    Returns
-    -------
-    Study
-        The validated study.
-
-    Raises
-    ------
-    ConfigError
-        If the file cannot be read, is not TOML, or any key or value is invalid.
+    ``overrides`` replace inputs by bare name (any sweepable input, ``output``, ``name``,
+    ``store``), validated like the file's own values; overriding a swept input drops that axis.
+    Raises ConfigError if the file cannot be read, is not TOML, or any key or value is invalid.
     """
     source, text, data = _read(study)
     base, sweep_table = _build(data, source, text)
@@ -326,39 +311,17 @@ def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:
 
 
 def with_inputs(study: Study, **values: Any) -> Study:
-    """Return a new study with inputs replaced by bare name and re-validated.
-
-    Used to build one case of a sweep: the replaced inputs are removed from ``sweep``.
-
-    Parameters
-    ----------
-    study : Study
-        The study to start from.
-    **values
-        New values by bare name (as for :func:`load_study` overrides).
-
-    Returns
-    -------
-    Study
-        The new study.
+    """A new study with inputs replaced by bare name (as :func:`load_study`'s overrides) and
+    re-validated; the replaced inputs leave ``sweep`` (this builds one case of a sweep).
     """
     return _replace(study, values, lambda n: _dotted(n, study.info.scene))
 
 
 def input_value(study: Study, name: str) -> Any:
-    """Read an input by its bare name (``"alpha"``, ``"T"``, ``"method"``, ...).
+    """An input by its bare name (``"alpha"``, ``"T"``, ``"method"``, ...).
 
-    Parameters
-    ----------
-    study : Study
-        The study.
-    name : str
-        A bare input name; ``T`` is the motion or torque phase duration depending on the scene.
-
-    Returns
-    -------
-    object
-        The value (``d_over_l`` is computed from ``eta_1``).
+    ``T`` is the motion or torque phase duration by scene; ``d_over_l`` is computed from
+    ``eta_1``.
     """
     if name == "scene":
         return study.info.scene
