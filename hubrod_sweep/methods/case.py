@@ -21,22 +21,12 @@ def simulate(
     full_state: bool = False,
     model: rod.RodModel | None = None,
 ) -> dict:
-    """Run one case of ``scene`` with fixed N and dt (see the module docstring).
+    """Run one case of ``scene`` (prescribed, torque or modes) with fixed N and dt.
 
-    Parameters
-    ----------
-    scene : str
-        ``prescribed``, ``torque`` or ``modes``.
-    inputs : Mapping
-        The case's inputs by bare name (``plan.grid.Grid.case_inputs``).
-    with_modal, full_state : bool
-        Also return the modal coordinates c, e (n_save, N) / the whole state.
-    model : RodModel, optional
-        Replaces the rod model ``inputs`` describe.
-
-    Returns
-    -------
-    dict of str to ndarray or scalar
+    ``inputs`` by bare name (``plan.grid.Grid.case_inputs``); ``with_modal`` / ``full_state``
+    also return the modal coordinates c, e (n_save, N) / the whole state; ``model`` replaces
+    the rod ``inputs`` describe. Outputs: ``stepped.simulate_prescribed`` and
+    ``stepped.simulate_torque``, ``scenes.modes.simulate``.
     """
     if not SCENES[scene].time_stepped:
         return modes.simulate(inputs, with_modal, full_state, model)

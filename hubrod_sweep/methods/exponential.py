@@ -1,8 +1,7 @@
 """The torque scene by the "exponential" method: Krogstad's ETDRK4 in fixed axes.
 
 Numpy side of ``kernels.torque_exponential``: the rod's M-orthonormal modes, the stability
-check of the step, and the packing of the kernel's samples into the outputs of
-the other methods' outputs (same keys and shapes).
+check of the step, and the packing of the kernel's samples into the other methods' outputs.
 
 The step has no limit from the highest mode (the oscillators are propagated exactly). It
 has one from the hub-rod coupling, which the stages treat explicitly: the map of one step
@@ -204,17 +203,11 @@ def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=N
 def solve(
     prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD, anchor_every: int = ANCHOR_EVERY
 ):
-    """Run the kernel on a checked grid (``checked_grid``).
+    """Run the kernel on a checked grid (``checked_grid``): (samples, peaks (4,), status).
 
-    ``anchor_every``: how often the kernel makes cos and sin of theta and of the pulse's
-    phase anew by libm (``kernels.torque_exponential.ANCHOR_EVERY``; 1: at every step).
-
-    Returns
-    -------
-    samples : ndarray, shape (n_save, width)
-        The kernel's sample rows (``kernels.torque_exponential.torque_exponential_solve``).
-    peaks : ndarray, shape (4,)
-    status : int
+    ``samples`` (n_save, width) are the rows of ``kernels.torque_exponential
+    .torque_exponential_solve``. ``anchor_every``: how often the kernel makes cos and sin of
+    theta and of the pulse's phase anew by libm (``ANCHOR_EVERY`` there; 1: at every step).
     """
     samples = np.full((grid.tau.size, width), np.nan)
     peaks = np.zeros(len(scenes.MONITORED))
@@ -240,13 +233,9 @@ def simulate(
 ) -> dict:
     """One case of the torque scene by the exponential method (module docstring).
 
-    Same inputs and outputs as the other methods' (``stepped.simulate_torque``);
-    ``inputs['dt']`` is the largest step (steps also land on every sample time and on T).
-
-    Raises
-    ------
-    StabilityError
-        If the step would grow (``check_growth``).
+    Same inputs and outputs as ``stepped.simulate_torque``; ``inputs['dt']`` is the largest
+    step (steps also land on every sample time and on T). Raises StabilityError if the step
+    would grow (``check_growth``).
     """
     model = model or scenes.build_model(inputs)
     prep = prepare(inputs, model)

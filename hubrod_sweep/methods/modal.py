@@ -26,12 +26,9 @@ from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_bas
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 
-# Inputs that fix a speed profile's forcing table.
-PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")
-# Inputs that fix a rod model.
-MODEL_KEYS = ("model", "alpha", "beta", "N")
-# Outputs built from the stored modal states.
-STATE_FIELDS = ("c", "e", "state")
+PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
+MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
+STATE_FIELDS = ("c", "e", "state")  # outputs built from the stored modal states
 # Outputs taken from a case's speed profile.
 PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
 
@@ -105,30 +102,18 @@ def run_batch(
     models: Sequence[modal.RodModel] | None = None,
     monitor: bool | np.ndarray = True,
 ) -> dict[str, np.ndarray]:
-    """Run prescribed-scene cases in one call.
+    """Run prescribed-scene cases in one call; each of ``fields`` stacked over the cases.
 
-    Parameters
-    ----------
-    cases : sequence of Mapping, or Mapping of str to ndarray
-        Inputs of each case (as ``methods.case.simulate`` takes them), or the same as columns
-        (``columns``); ``method`` is not read.
-    fields : sequence of str
-        Outputs to return: any of tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, c, e,
-        state, tau, the ``*_max`` summaries and status.
-    models : sequence of RodModel, optional
-        Rod models replacing the ones the inputs describe (for tests).
-    monitor : bool or ndarray of bool, shape (n_cases,)
-        Watch the outputs at every step (peaks, divergence, the linear-range flag), for
-        every case or for each. Without it (tolerance mode's probe runs, which only
-        compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite
-        state from OK.
-
-    Returns
-    -------
-    dict of str to ndarray
-        Each field stacked over the cases, shape (n_cases, *case_shape); status int64.
-        Cases may differ in t_end and save_dt: the sample axis is then that of the case
-        with the most samples, and the others' rows after their own last are NaN.
+    ``cases``: the inputs of each case (as ``methods.case.simulate`` takes them), or the same
+    as columns (``columns``); ``method`` is not read. ``fields``: any of tip_v, tip_w, root_mv,
+    root_mw, gamma, gamma_dot, c, e, state, tau, the ``*_max`` summaries and status; each comes
+    back (n_cases, *case_shape), status int64. Cases may differ in t_end and save_dt: the
+    sample axis is then that of the case with the most samples, the others' rows after their
+    own last are NaN. ``models`` replace the rods the inputs describe (for tests).
+    ``monitor`` (for every case, or per case) watches the outputs at every step (peaks,
+    divergence, the linear-range flag); without it (tolerance mode's probe runs, which only
+    compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite state
+    from OK.
     """
     if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
         raise ValueError("the *_max summaries need monitor=True")
@@ -187,30 +172,9 @@ def solve_galerkin(
     What ``run_batch`` computes for such cases, bit for bit (``kernels.galerkin_runs``: the
     same kernels in one call), without its grouping of the cases and its allocations in
     numpy: tolerance mode makes several such calls per case, where that glue cost as much
-    as the kernels.
-
-    Parameters
-    ----------
-    alpha, beta, delta : float
-        The case's rod and eccentricity.
-    n_modes : ndarray of int, shape (n_basis,)
-        The distinct N.
-    basis_of : ndarray of int, shape (n_cases,)
-        Index into ``n_modes`` of each run.
-    profiles : ndarray, shape (n_prof, len(PROFILE_KEYS))
-        The distinct profiles and time grids.
-    profile_of : ndarray of int, shape (n_cases,)
-        Profile of each run.
-    fields : sequence of str
-        Outputs: any of the monitored samples, their ``*_max``, status, gamma, gamma_dot,
-        tau (not the modal coordinates or the state).
-    monitor : ndarray of bool, shape (n_cases,)
-        Runs whose outputs are watched at every step (as ``run_batch``).
-
-    Returns
-    -------
-    dict of str to ndarray
-        As ``run_batch``.
+    as the kernels. Run i uses N = ``n_modes[basis_of[i]]`` (the distinct N) and the profile
+    ``profiles[profile_of[i]]`` (rows of PROFILE_KEYS values); ``monitor`` per run and the
+    result as ``run_batch``; ``fields`` not the modal coordinates or the state.
     """
     n_max = int(max(n_modes))
     gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
@@ -273,18 +237,10 @@ def simulate(
 ) -> dict:
     """One case of the prescribed scene by exact modal propagation in fixed axes.
 
-    Same inputs and outputs as the other methods' (``stepped.simulate_prescribed``);
-    ``inputs['dt']`` is the largest step (any size is stable; steps also land on every
-    sample time and on T, 2T, 3T). ``inputs['method']`` is not
-    read. The ``*_max`` peaks are those of the continuous solution (cubic Hermite between
-    steps, ``kernels.modal_batch``).
-
-    Returns
-    -------
-    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma,
-    gamma_dot (n_save,), their ``*_max`` summaries (scalars), ``status``; with
-    ``with_modal`` also c, e (n_save, N); with ``full_state`` the state y = (c, e, c', e')
-    as ``state`` (n_save, 4N).
+    Same inputs and outputs as ``stepped.simulate_prescribed``; ``inputs['dt']`` is the largest
+    step (any size is stable; steps also land on every sample time and on T, 2T, 3T);
+    ``inputs['method']`` is not read. The ``*_max`` peaks are those of the continuous solution
+    (cubic Hermite between steps, ``kernels.modal_batch``).
     """
     fields = (
         *CASE_FIELDS,

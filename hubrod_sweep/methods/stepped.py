@@ -54,13 +54,10 @@ def simulate_prescribed(
 ) -> dict:
     """One case of the prescribed scene: hub speed from eq. (27), rod from rest.
 
-    Returns
-    -------
-    dict of name -> ndarray: tau (n_save,), tip_v, tip_w, root_mv, root_mw, gamma,
-    gamma_dot (n_save,), their ``*_max`` summaries (scalars), ``status``; with
-    ``with_modal`` also c, e (n_save, N); with ``full_state`` the whole state
-    y = (c, e, c', e') as ``state`` (n_save, 4N). ``model`` replaces the one ``inputs``
-    describe.
+    Outputs (every method's): tau, tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, each
+    (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal`` also c, e
+    (n_save, N); with ``full_state`` y = (c, e, c', e') as ``state`` (n_save, 4N). ``model``
+    replaces the one ``inputs`` describe.
     """
     model = model or common.build_model(inputs)
     n = model.n

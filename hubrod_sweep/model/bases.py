@@ -24,17 +24,10 @@ from hubrod_sweep.model import rod as modal
 class ModalBasis:
     """M-orthonormal modes of (K0, M) and the outputs expressed in them.
 
-    Attributes
-    ----------
-    omega : ndarray, shape (N,)
-        Natural frequencies at rest, ascending.
-    phi : ndarray, shape (N, N)
-        Eigenvectors as columns, phi^T M phi = I, phi^T K0 phi = diag(omega^2).
-    phi_a : ndarray, shape (N,)
-        phi^T a.
-    out_rows : ndarray, shape (2, N)
-        (tip, root_moment) @ phi: row r gives tip / root moment of (c + i e) from
-        eta e^{-i theta}.
+    ``omega`` (N,): natural frequencies at rest, ascending; ``phi`` (N, N): eigenvectors as
+    columns, phi^T M phi = I, phi^T K0 phi = diag(omega^2); ``phi_a`` (N,): phi^T a;
+    ``out_rows`` (2, N): (tip, root_moment) @ phi, row r gives tip / root moment of (c + i e)
+    from eta e^{-i theta}.
     """
 
     omega: np.ndarray
@@ -45,17 +38,10 @@ class ModalBasis:
 
 @dataclass(frozen=True)
 class Bases:
-    """Several ModalBasis stacked along a first axis (what the batch kernel takes).
+    """Several ModalBasis stacked along a first axis of length m (what the batch kernel takes).
 
-    Bases of fewer modes than the largest are padded with zeros; ``n_modes`` says how many
-    of the N entries of each are real (the kernel computes no others).
-
-    Attributes
-    ----------
-    omega, phi_a : ndarray, shape (m, N)
-    phi : ndarray, shape (m, N, N)
-    out_rows : ndarray, shape (m, 2, N)
-    n_modes : ndarray of int64, shape (m,)
+    Bases of fewer modes than the largest N are padded with zeros; ``n_modes`` (m,) says how
+    many of the N entries of each are real (the kernel computes no others).
     """
 
     omega: np.ndarray
@@ -126,7 +112,7 @@ def modal_basis(model: modal.RodModel) -> ModalBasis:
 
 
 def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> Bases:
-    """Bases of many Galerkin models at once (``kernels.bases``), each with its own N.
+    """Bases of m Galerkin models at once (``kernels.bases``), ``n`` modes each or per model.
 
     As scipy's generalised solver does for one model: M = L L^T (Cholesky), the ordinary
     symmetric problem of C = L^-1 K0 L^-T, eigenvectors phi = L^-T y. This keeps the
@@ -134,16 +120,6 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
     form M^-1/2 K0 M^-1/2 loses 3e-7 of omega_1. Each model's result is independent of the
     others in the stack (no matrix products across it; models of fewer modes are padded
     with zeros), so chunking changes no bit.
-
-    Parameters
-    ----------
-    alpha, beta : ndarray, shape (m,)
-    n : int or ndarray of int, shape (m,)
-        Modes of every model, or of each.
-
-    Returns
-    -------
-    Bases, of length m
     """
     alpha = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
     beta = np.ascontiguousarray(beta, dtype=float).reshape(-1)

@@ -22,17 +22,8 @@ def tip_mass_characteristic(lam: float | np.ndarray, alpha: float) -> np.ndarray
 
 
 def tip_mass_frequencies(alpha: float, count: int) -> np.ndarray:
-    """The first ``count`` exact frequencies omega = lambda^2 of a cantilever with tip mass.
-
-    Parameters
-    ----------
-    alpha : float
-        Mass ratio m / (rho A L), >= 0.
-    count : int
-
-    Returns
-    -------
-    omega : ndarray, shape (count,)
+    """The first ``count`` exact frequencies omega = lambda^2, shape (count,), of a cantilever
+    with tip mass ratio ``alpha`` = m / (rho A L) >= 0.
     """
     hi = (count + 1) * np.pi
     grid = np.linspace(1e-6, hi, int(hi * SCAN_DENSITY))
@@ -74,23 +65,11 @@ def point_mass_characteristic(lam: float, alpha: float, beta: float) -> float:
 
 
 def point_mass_frequencies(alpha: float, beta: float, count: int) -> np.ndarray:
-    """Exact frequencies omega = lambda^2 of the clamped-free rod with a mass at ``beta``.
+    """The first ``count`` exact frequencies omega = lambda^2 of the clamped-free rod with a
+    mass ratio ``alpha`` >= 0 at ``beta`` in [0, 1].
 
     Two uniform segments joined at the mass (dynamic-stiffness style); accurate to
     round-off (~1e-13 relative), the reference for the Galerkin model at any beta.
-
-    Parameters
-    ----------
-    alpha : float
-        Mass ratio, >= 0.
-    beta : float
-        Mass location in [0, 1].
-    count : int
-        How many frequencies.
-
-    Returns
-    -------
-    omega : ndarray, shape (count,)
     """
     if beta == 1.0:
         return tip_mass_frequencies(alpha, count)

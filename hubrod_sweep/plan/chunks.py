@@ -16,12 +16,9 @@ from hubrod_sweep.methods import registry
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES
 
-# Wall time one chunk should take on one worker [s]: large against dask's cost per task.
-TASK_SECONDS = 0.25
-# Keep at least this many chunks per worker in a group, so that workers finish together.
-MIN_CHUNKS_PER_WORKER = 4
-# Largest number of cases in one chunk, whatever the estimate says.
-MAX_CHUNK_CASES = 5000
+TASK_SECONDS = 0.25  # wall time of one chunk on one worker [s]: large against dask's per task
+MIN_CHUNKS_PER_WORKER = 4  # per group, so that workers finish together
+MAX_CHUNK_CASES = 5000  # whatever the estimate says
 # Cost of one modes case (a 4N x 4N eigenproblem) at N = 8 [s]; scales with N^3.
 MODES_CASE_SECONDS = 6e-4
 
@@ -75,22 +72,8 @@ def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
 
 
 def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers: int) -> int:
-    """Cases per chunk: about TASK_SECONDS of work, yet enough chunks to keep workers busy.
-
-    Parameters
-    ----------
-    scene : str
-    inputs : Mapping
-        Inputs of one case of the group.
-    n_group : int
-        Number of cases in the group.
-    workers : int
-        Number of parallel workers.
-
-    Returns
-    -------
-    int
-        Chunk size, >= 1.
+    """Cases per chunk (>= 1): about TASK_SECONDS of work, yet enough chunks to keep ``workers``
+    busy; ``inputs`` are those of one case of the group of ``n_group`` cases.
     """
     by_time = max(1, int(TASK_SECONDS / estimate_case_seconds(scene, inputs)))
     by_balance = max(1, math.ceil(n_group / (MIN_CHUNKS_PER_WORKER * max(1, workers))))
@@ -98,20 +81,11 @@ def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers
 
 
 def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> list[np.ndarray]:
-    """Split the grid into chunks of cases of one group each.
+    """Split the grid into chunks of cases of one group each: their flat case numbers (int64),
+    increasing within a chunk; every case appears once.
 
-    Parameters
-    ----------
-    grid : Grid
-    workers : int
-        Number of parallel workers (only used to size chunks automatically).
-    chunk_size : int, optional
-        Cases per chunk; by default :func:`auto_chunk_size` per group.
-
-    Returns
-    -------
-    list of ndarray of int64
-        Flat case numbers of each chunk, increasing within a chunk; every case appears once.
+    ``chunk_size`` is cases per chunk; by default :func:`auto_chunk_size` per group, for which
+    alone ``workers`` is used.
     """
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")

@@ -19,18 +19,13 @@ from hubrod_sweep.scenes import SCENES, common, modes, outputs
 from hubrod_sweep.study.load import ConfigError, Study
 from hubrod_sweep.version import __version__
 
-# CF conventions version the attributes follow.
-CONVENTIONS = "CF-1.10"
+CONVENTIONS = "CF-1.10"  # the CF conventions the attributes follow
 FLOAT_DTYPE = outputs.FLOAT_DTYPE
 STATUS_DTYPE = outputs.STATUS_DTYPE
-
-# Values of the whirl coordinate: forward (with the hub), backward.
-WHIRLS = modes.WHIRLS
-
+WHIRLS = modes.WHIRLS  # values of the whirl coordinate: forward (with the hub), backward
 # Value of a global input attribute whose input is a sweep axis.
 SWEPT_ATTR = "swept (see the coordinate of that name)"
-# With time.tolerance: the variables not stored (the modal coordinates' shape depends on
-# the N chosen per case).
+# Not stored with time.tolerance: the modal coordinates' shape depends on the N chosen.
 NOT_WITH_TOLERANCE = ("c", "e")
 # Value of the global attributes N and dt with time.tolerance.
 CHOSEN_ATTR = "chosen per case (see the variable {name}_chosen)"
@@ -97,18 +92,9 @@ def case_tails(scene: str, inputs: Mapping[str, Any]) -> dict[str, int]:
 class Layout:
     """Everything about a study's output that is known before it runs.
 
-    Attributes
-    ----------
-    grid : Grid
-        The case grid.
-    variables : tuple of str
-        Stored output variables, in output order.
-    tails : Mapping of str to int
-        Size of each tail dimension (tau, mode, mode_index) that the variables use.
-    coords : Mapping of str to ndarray
-        Values of every dimension coordinate: swept axes, then tails.
-    attrs : Mapping
-        Global attributes.
+    ``variables``: stored output variables, in output order; ``tails``: size of each tail
+    dimension (tau, mode, mode_index) they use; ``coords``: values of every dimension
+    coordinate (swept axes, then tails); ``attrs``: global attributes.
     """
 
     grid: Grid
@@ -182,23 +168,11 @@ def error_attrs(grid: Grid, errors: Mapping[int, str]) -> dict[str, Any]:
 
 
 def make_layout(study: Study, grid: Grid) -> Layout:
-    """Decide the variables, dimensions and coordinates of ``study``'s output.
+    """Decide the variables, dimensions and coordinates of ``study``'s output (``grid``:
+    ``grid.make_grid(study)``).
 
-    Parameters
-    ----------
-    study : Study
-    grid : Grid
-        ``grid.make_grid(study)``.
-
-    Returns
-    -------
-    Layout
-
-    Raises
-    ------
-    ConfigError
-        If ``save_dt`` is swept while full time histories are stored (their ``tau`` would
-        differ from case to case).
+    Raises ConfigError if ``save_dt`` is swept while full time histories are stored (their
+    ``tau`` would differ from case to case).
     """
     scene, store = study.info.scene, study.info.store
     variables = SCENES[scene].stored(store)
