@@ -25,17 +25,8 @@ class CaseTable:
     """The inputs of a chunk of cases in compact, picklable form (what a task carries).
 
     A list of one dict per case would be walked item by item by dask when the task is
-    submitted; this is one object holding the base inputs, each axis' updates and the
-    position of every case along every axis.
-
-    Attributes
-    ----------
-    base : dict
-        Inputs of the unswept study.
-    updates : tuple of tuple of dict
-        As ``Grid.updates``.
-    positions : ndarray of int64, shape (n_axes, n_cases)
-        Index of each case along each axis.
+    submitted; this is one object: the unswept study's inputs (``base``), each axis' updates
+    (as ``Grid.updates``) and ``positions`` (n_axes, n_cases), each case's index along each axis.
     """
 
     base: dict[str, Any]
@@ -64,12 +55,7 @@ class CaseTable:
 
 
 def from_inputs(cases: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
-    """Columns of a list of case inputs (all with the same keys).
-
-    Returns
-    -------
-    dict of str to ndarray, each of shape (n_cases,)
-    """
+    """Columns, each (n_cases,), of a list of case inputs (all with the same keys)."""
     names = list(cases[0]) if cases else []
     return {name: np.array([case[name] for case in cases]) for name in names}
 
@@ -117,14 +103,10 @@ def _distinct_small(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray,
 
 
 def distinct(columns: Columns, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct combinations of the ``names`` columns.
+    """Distinct combinations of the ``names`` columns: (first, which), int64.
 
-    Returns
-    -------
-    first : ndarray of int64, shape (n_distinct,)
-        The first case of each combination, in order of first appearance.
-    which : ndarray of int64, shape (n_cases,)
-        The combination of each case (an index into ``first``).
+    ``first`` (n_distinct,): the first case of each combination, in order of first appearance;
+    ``which`` (n_cases,): the combination of each case (an index into ``first``).
     """
     n = length(columns)
     if not names or n <= 1:  # nothing to tell apart (and the single case stays cheap)

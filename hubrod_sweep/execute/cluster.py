@@ -26,20 +26,17 @@ from hubrod_sweep.plan.layout import Layout
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
 IN_FLIGHT_PER_THREAD = 3
-# Seconds to wait when connecting to an existing scheduler.
-CONNECT_TIMEOUT = 20
+CONNECT_TIMEOUT = 20  # seconds, connecting to an existing scheduler
 # Log level of the local cluster's own messages (warnings and above would clutter stderr).
 CLUSTER_LOG_LEVEL = logging.ERROR
-# Where the local scheduler serves its HTTP endpoints (port 0: any free port).
+# Where the local scheduler serves its HTTP endpoints (port 0: any free port, not 8787).
 SCHEDULER_HTTP_ADDRESS = "127.0.0.1:0"
 # Estimated one-core work [s] from which local workers are processes rather than threads:
 # processes cost ~2 s to start but do not share the GIL with the Python work around kernels.
 AUTO_PROCESSES_SECONDS = 20.0
-# How local worker processes start. A forked worker inherits the imported modules instead of
-# importing numpy, numba, dask and the package again (a million-case sweep on 2 workers:
-# 18.7-19.8 s wall forked, 22.0-23.8 s spawned, dask's default); spawn where there is no
-# fork. The workers only run dask's worker code and the kernels, none of this process's
-# other threads' state.
+# A forked worker inherits the imported modules instead of importing numpy, numba, dask and
+# the package again (dask's default is spawn); safe, as the workers use none of this
+# process's other threads' state. Spawn where there is no fork.
 WORKER_START = "fork" if sys.platform.startswith("linux") else "spawn"
 
 
@@ -55,19 +52,9 @@ def connect(
 ) -> Iterator[Client]:
     """A dask client: an existing scheduler, or a local cluster started for the run.
 
-    Parameters
-    ----------
-    workers : int, optional
-        Local parallel workers (threads, or processes with ``processes``); default the
-        machine's cores. Ignored with ``scheduler``.
-    scheduler : str, optional
-        Address of a running dask.distributed scheduler, e.g. ``tcp://host:8786``.
-    processes : bool
-        Local worker processes (one thread each) instead of threads in this process.
-
-    Yields
-    ------
-    distributed.Client
+    ``scheduler``: address of a running dask.distributed scheduler, e.g. ``tcp://host:8786``;
+    else ``workers`` local workers (default the machine's cores): threads in this process, or
+    with ``processes`` processes of one thread each.
     """
     if scheduler:
         with Client(scheduler, timeout=CONNECT_TIMEOUT) as client:
@@ -80,7 +67,6 @@ def connect(
             threads_per_worker=1 if processes else k,
             processes=processes,
             dashboard_address=None,
-            # the scheduler's HTTP endpoints on a free local port (not 8787, maybe taken)
             scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS},
             silence_logs=CLUSTER_LOG_LEVEL,
         )
@@ -96,15 +82,8 @@ def execute(
 ) -> None:
     """Run every chunk of ``store.chunks`` not yet in ``store.done`` and store the results.
 
-    Parameters
-    ----------
-    client : distributed.Client
-    layout : Layout
-        The study's output layout (its grid gives each case's inputs).
-    store : MemoryStore or DiskStore
-        Receives each chunk as it finishes (``store.write``).
-    on_chunk : callable, optional
-        Called with the number of cases of each stored chunk (progress).
+    ``store.write`` receives each chunk as it finishes; ``on_chunk`` (progress) is called with
+    its number of cases.
     """
     grid = layout.grid
     todo = iter([c for c in range(len(store.chunks)) if c not in store.done])

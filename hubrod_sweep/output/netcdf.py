@@ -21,21 +21,15 @@ import numpy as np
 from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
 from hubrod_sweep.plan.layout import Layout
 
-# zlib compression level of every variable (1 fastest .. 9 smallest).
-ZLIB_LEVEL = 4
-# Target size of one HDF5 chunk [bytes].
-CHUNK_BYTES = 1 << 20
+ZLIB_LEVEL = 4  # zlib compression level of every variable (1 fastest .. 9 smallest)
+CHUNK_BYTES = 1 << 20  # target size of one HDF5 chunk [bytes]
 # Largest block copied from the case store into the file at once [bytes].
 SLAB_BYTES = 64 << 20
 
 
 def chunk_shape(shape: tuple[int, ...], itemsize: int, target: int = CHUNK_BYTES) -> tuple:
-    """HDF5 chunk shape of about ``target`` bytes, filled from the last dimension.
-
-    Returns
-    -------
-    tuple of int
-        Full trailing dimensions, at most one partial dimension, ones before it.
+    """HDF5 chunk shape of about ``target`` bytes, filled from the last dimension: full
+    trailing dimensions, at most one partial dimension, ones before it.
     """
     budget = max(1, target // itemsize)
     chunk = [1] * len(shape)
@@ -53,19 +47,10 @@ def slabs(
 ) -> Iterator[tuple[tuple, int, int]]:
     """Blocks of cases that are contiguous in flat order and rectangular in the grid.
 
-    Parameters
-    ----------
-    grid_shape : tuple of int
-        Shape of the swept dimensions.
-    case_bytes : int
-        Bytes of one case's part of the variable.
-    chunk : tuple of int, optional
-        HDF5 chunk shape over the swept dimensions; steps are whole chunks where possible.
-
-    Yields
-    ------
-    (key, start, stop)
-        Index into the variable's swept dimensions and the flat case range it covers.
+    Yields (key, start, stop): the index into the variable's swept dimensions (shape
+    ``grid_shape``) and the flat case range it covers. ``case_bytes``: one case's part of the
+    variable; ``chunk``: the HDF5 chunk shape over the swept dimensions, so that steps are
+    whole chunks where possible.
     """
     if not grid_shape:
         yield (), 0, 1
@@ -127,23 +112,10 @@ def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
 def write_netcdf(
     layout: Layout, store: Any, path: str | os.PathLike, attrs: Mapping[str, Any] | None = None
 ) -> Path:
-    """Write a finished study to ``path`` (temporary name, then ``os.replace``).
+    """Write a finished study to ``path`` (temporary name, then ``os.replace``); return it.
 
-    Parameters
-    ----------
-    layout : Layout
-        What the file holds.
-    store : MemoryStore or DiskStore
-        Filled case store (``read(name, start, stop)``).
-    path : str or PathLike
-        Target file; its directory must exist.
-    attrs : Mapping, optional
-        Global attributes known only after the run (``layout.error_attrs``).
-
-    Returns
-    -------
-    Path
-        The written file.
+    ``store``: the filled case store; ``path``'s directory must exist; ``attrs``: global
+    attributes known only after the run (``layout.error_attrs``).
     """
     path = Path(path)
     tmp = temporary_path(path)
