@@ -42,28 +42,22 @@ class Cost:
 class Probing:
     """How tolerance mode runs a method's probes (``tolerance/``).
 
-    Attributes
-    ----------
-    n_time : int
-        N at which the step is halved to measure the time error (the exponential method's
-        time error grows with N where the hub is light: it halves at the highest first rung).
-    measured_order : bool
-        The order is measured from three halved steps where the hub-rod coupling is not
-        weak (the exponential method's falls from 4 towards 2.5 there), not assumed.
-    coarse_probes : bool
-        The first rungs run on a coarser grid of samples (a run's cost is in its samples).
-    shared_rungs : bool
-        The first rungs may take a time probe's step (its runs cost about the same at any N).
-    batched_first_runs : bool
-        The time probes and the first rungs run side by side in one call, with a guess of
-        the final N (the modal method's batch kernel takes runs of any N together).
-    predict_span : float
-        The next N may be aimed up to this factor beyond the N the error model alone asks
-        for, where the guard will accept it too (a run's cost barely grows with N).
-    model_size : int
-        N of the one rod model the runs are truncated from (0: ``n_cap``). The modal
-        method builds only its first rungs' (up to N 5); its final runs build their own
-        bases.
+    - ``n_time``: N at which the step is halved to measure the time error (the exponential
+      method's time error grows with N where the hub is light: it halves at the highest first
+      rung).
+    - ``measured_order``: the order is measured from three halved steps where the hub-rod
+      coupling is not weak (the exponential method's falls from 4 towards 2.5 there), not
+      assumed.
+    - ``coarse_probes``: the first rungs run on a coarser grid of samples (a run's cost is in
+      its samples).
+    - ``shared_rungs``: the first rungs may take a time probe's step (its runs cost about the
+      same at any N).
+    - ``batched_first_runs``: the time probes and the first rungs run side by side in one call,
+      with a guess of the final N (the modal method's batch kernel takes runs of any N).
+    - ``predict_span``: the next N may be aimed up to this factor beyond the N the error model
+      alone asks for, where the guard will accept it too (a run's cost barely grows with N).
+    - ``model_size``: N of the one rod model the runs are truncated from (0: ``n_cap``). The
+      modal method builds only its first rungs' (up to N 5); its final runs build their own.
     """
 
     n_time: int = 2
@@ -79,37 +73,20 @@ class Probing:
 class Method:
     """One time integration method.
 
-    Attributes
-    ----------
-    name : str
-        The value of ``[time] method``.
-    module : str
-        Its module under ``hubrod_sweep.methods`` (or a full dotted path).
-    scenes : tuple of str
-        The time-stepped scenes it integrates.
-    order : float
-        Order p of its time error D dt^p.
-    n_cap : int
-        Largest N tolerance mode runs it at (a case needing more is returned there).
-    summary : str
-        What it is for, in one line (the README's method table).
-    step_limit : str
-        "" if any step is stable; else what limits the step (checked before a run).
-    worst_case_checkable : bool
-        Its step limit is monotone in the inputs, so one check of a grid's worst case
-        covers every case.
-    delta_linear : bool
-        Its prescribed-scene response is a linear map of the forcing, so exactly (to
-        round-off) proportional to delta: a delta axis shares one solve.
-    batch : bool
-        A chunk of cases runs in one call of its ``run_batch``.
-    default_for : tuple of str
-        The scenes whose tolerance mode uses it unless a study names a method.
-    cost : Cost
-    probing : Probing
-    ladder : str
-        Module under ``hubrod_sweep.methods`` of its fast runs for tolerance mode (a
-        ``Ladder`` class), or "" (runs through ``simulate``).
+    - ``name``: the value of ``[time] method``; ``module``: its module under
+      ``hubrod_sweep.methods`` (or a full dotted path); ``scenes``: the time-stepped scenes it
+      integrates; ``summary``: what it is for, in one line (the README's method table).
+    - ``order``: order p of its time error D dt^p; ``n_cap``: largest N tolerance mode runs it
+      at (a case needing more is returned there).
+    - ``step_limit``: "" if any step is stable; else what limits the step (checked before a
+      run). ``worst_case_checkable``: that limit is monotone in the inputs, so one check of a
+      grid's worst case covers every case.
+    - ``delta_linear``: its prescribed-scene response is a linear map of the forcing, so
+      exactly (to round-off) proportional to delta: a delta axis shares one solve.
+    - ``batch``: a chunk of cases runs in one call of its ``run_batch``.
+    - ``default_for``: the scenes whose tolerance mode uses it unless a study names a method.
+    - ``ladder``: module under ``hubrod_sweep.methods`` of its fast runs for tolerance mode (a
+      ``Ladder`` class), or "" (runs through ``simulate``).
     """
 
     name: str

@@ -64,19 +64,9 @@ def coordinate_attrs(name: str) -> dict[str, Any]:
 
 
 def build_dataset(layout: Layout, arrays: Mapping[str, np.ndarray]) -> xr.Dataset:
-    """The labelled Dataset of a finished run.
-
-    Parameters
-    ----------
-    layout : Layout
-    arrays : Mapping of str to ndarray
-        Each stored variable with shape (n_cases, *layout.tail_shape(name)), cases in flat
-        C order.
-
-    Returns
-    -------
-    xarray.Dataset
-        Variables with dims ``layout.dims(name)``, coordinates and attributes as declared.
+    """The labelled Dataset of a finished run: variables with dims ``layout.dims(name)``,
+    coordinates and attributes as declared. ``arrays``: each stored variable, shape
+    (n_cases, *layout.tail_shape(name)), cases in flat C order.
     """
     coords = {
         name: xr.Variable((name,), values, attrs=coordinate_attrs(name))

@@ -29,15 +29,8 @@ LINEAR_BOUND = 0.1
 
 @dataclass(frozen=True)
 class TimeGrid:
-    """Nodes the integrator lands on and which of them are stored.
-
-    Attributes
-    ----------
-    nodes : ndarray, shape (n_nodes,)
-    save_rows : ndarray of int64, shape (n_nodes,)
-        Row in the sample array, or -1.
-    tau : ndarray, shape (n_save,)
-        The stored sample times.
+    """Nodes the integrator lands on (n_nodes,), their rows in the sample array or -1
+    (``save_rows``), and the stored sample times ``tau`` (n_save,).
     """
 
     nodes: np.ndarray
@@ -75,13 +68,8 @@ def build_model(inputs: Mapping) -> rod.RodModel:
 
 
 def probes(model: rod.RodModel, offset_q: int, nq: int, with_modal: bool) -> np.ndarray:
-    """Rows giving tip_v, tip_w, root_mv, root_mw (and c, e) from the state y = (q, q').
-
-    ``offset_q`` is where c starts in q (1 when q begins with theta).
-
-    Returns
-    -------
-    probe : ndarray, shape (4 [+ 2N], 2 nq)
+    """Rows, shape (4 [+ 2N], 2 nq), giving tip_v, tip_w, root_mv, root_mw (and c, e) from the
+    state y = (q, q'); ``offset_q`` is where c starts in q (1 when q begins with theta).
     """
     n = model.n
     rows = []
