@@ -12,14 +12,10 @@ import threading
 import time
 from typing import TextIO
 
-# The bar appears only once a run has taken this long [s], so short runs stay silent.
-SHOW_AFTER = 2.0
-# Least time between two redraws [s].
-REDRAW_EVERY = 0.2
-# Width of the bar itself, in characters.
-BAR_WIDTH = 28
-# Redraw at least this often [s] while no chunk finishes (the elapsed time moves on).
-HEARTBEAT = 1.0
+SHOW_AFTER = 2.0  # [s] the bar appears only then, so short runs stay silent
+REDRAW_EVERY = 0.2  # [s] least time between two redraws
+BAR_WIDTH = 28  # characters of the bar itself
+HEARTBEAT = 1.0  # [s] redraw at least this often while no chunk finishes (the time moves on)
 
 
 def format_seconds(seconds: float) -> str:
@@ -34,20 +30,9 @@ def format_seconds(seconds: float) -> str:
 
 
 class Progress:
-    """Counts finished cases and redraws a bar on ``stream`` when enabled.
-
-    Parameters
-    ----------
-    total : int
-        Cases in the run.
-    enabled : bool
-        Draw the bar at all (callers pass False for ``--quiet`` or a non-terminal stderr).
-    done : int
-        Cases already finished (a resumed run).
-    stream : text stream, optional
-        Where to draw; stderr by default.
-    show_after : float
-        Seconds before the bar first appears.
+    """Counts finished cases and redraws a bar on ``stream`` (stderr by default) when
+    ``enabled`` (callers pass False for ``--quiet`` or a non-terminal stderr), from
+    ``show_after`` seconds on; ``done``: cases already finished (a resumed run).
     """
 
     def __init__(

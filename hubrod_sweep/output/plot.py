@@ -18,10 +18,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-# Largest number of cases drawn as separate curves in one panel.
-MAX_CURVES = 12
-# Resolution of the written figures [dots per inch].
-DPI = 130
+MAX_CURVES = 12  # cases drawn as separate curves in one panel, at most
+DPI = 130  # resolution of the written figures
 # Phase names of the prescribed speed profile, eq. (27), and their colours.
 PHASES = (
     ("spin-up", "tab:blue"),
@@ -213,14 +211,8 @@ def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
 
 
 def plot_file(path: str | Path, output_dir: str | Path | None = None) -> list[Path]:
-    """Draw the figures of a study output file; returns the PNG paths written.
-
-    Parameters
-    ----------
-    path : str or Path
-        A NetCDF file written by hubrod_sweep.
-    output_dir : str or Path, optional
-        Where to write the PNGs (default: beside the file).
+    """Draw the figures of a NetCDF file written by hubrod_sweep into ``output_dir`` (default:
+    beside the file); returns the PNG paths written.
     """
     path = Path(path)
     out_dir = Path(output_dir) if output_dir else path.parent

@@ -14,8 +14,7 @@ from typing import Any
 
 import numpy as np
 
-# Data type of the status codes (and of every other integer output).
-STATUS_DTYPE = np.dtype(np.int32)
+STATUS_DTYPE = np.dtype(np.int32)  # of the status codes and every other integer output
 # Data type of every other output variable.
 FLOAT_DTYPE = np.dtype(np.float64)
 
@@ -33,22 +32,13 @@ PEAK_DESCRIPTION = (
 class Output:
     """One output variable of a case.
 
-    Attributes
-    ----------
-    name : str
-    dims : tuple of str
-        Its dimensions after the sweep's (``tau``, ``mode_index``, ``mode`` ...).
-    units, long_name, description : str
-        Its metadata in the Dataset.
-    stores : tuple of str
-        The ``[study] store`` modes that keep it (empty: never written to the file).
-    monitored : bool
-        Watched at every step for divergence, with a ``*_max`` summary (probe-row order).
-    delta_scaled : bool
-        Proportional to delta in the prescribed scene (every other output does not
-        depend on delta there).
-    integer : bool
-        Stored as an integer (padding -1) rather than a float (padding NaN).
+    ``dims``: its dimensions after the sweep's (``tau``, ``mode_index``, ``mode`` ...);
+    ``units``, ``long_name``, ``description``: its metadata in the Dataset; ``stores``: the
+    ``[study] store`` modes that keep it (empty: never written to the file); ``monitored``:
+    watched at every step for divergence, with a ``*_max`` summary (probe-row order);
+    ``delta_scaled``: proportional to delta in the prescribed scene (every other output does
+    not depend on delta there); ``integer``: stored as an integer (padding -1) rather than a
+    float (padding NaN).
     """
 
     name: str
