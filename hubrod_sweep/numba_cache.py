@@ -1,10 +1,9 @@
 """Stale numba caches of the kernels are dropped before any kernel is loaded.
 
-``cache=True`` keys a kernel's cached code by the stamp of its own file only, and that code
-holds the kernels it calls compiled in: after an edit of ``kernels/bases.py``,
-``kernels.galerkin_runs`` (whose file did not change) still ran the old secular solver from
-the cache. So the digest of every kernel source is kept beside the caches, and the caches
-go when it changes. The package runs this on import (``hubrod_sweep/__init__.py``): the
+``cache=True`` keys a kernel's cached code by the stamp of its own file only, yet that code
+holds the kernels it calls compiled in (an edit of ``kernels/bases.py`` would leave
+``kernels.galerkin_runs`` running the old code). So the digest of every kernel source is
+kept beside the caches, and the caches go when it changes. The package runs this on import (``hubrod_sweep/__init__.py``): the
 kernels themselves import nothing but numba, numpy and math.
 
 A run that compiles kernels (their first use on a machine, or after such an edit) is
@@ -23,9 +22,8 @@ from typing import TextIO
 
 # The kernels' folder, whose ``__pycache__`` holds numba's cache files.
 KERNELS = pathlib.Path(__file__).parent / "kernels"
-# Where the digest of the kernels' sources is kept, beside numba's cache files (a CRC-32:
-# it only has to see a change, and zlib is loaded with numpy anyway, while hashlib's import
-# would add to every process's start).
+# The digest of the kernels' sources, beside numba's cache files. A CRC-32: it only has to
+# see a change, and zlib comes with numpy, while importing hashlib slows every start.
 SOURCES_STAMP = "kernel_sources.crc32"
 
 

@@ -70,12 +70,8 @@ def preflight(study: Study, grid: Grid) -> None:
 
     Where the one method's limit is monotone in the inputs (``worst_case_checkable``),
     one check of a worst case (:func:`_worst_case`) usually covers the grid; otherwise
-    each distinct combination of the inputs the check reads is checked.
-
-    Raises
-    ------
-    ConfigError
-        Naming the input, the limit and the case.
+    each distinct combination of the inputs the check reads is checked. Raises ConfigError
+    naming the input, the limit and the case.
     """
     if not SCENES[grid.scene].time_stepped:
         return

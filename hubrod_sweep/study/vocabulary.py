@@ -142,16 +142,8 @@ FIELDS["d_over_l"] = ("system", "eta_1")
 class ConfigError(ValueError):
     """An invalid study: one line naming the source, the dotted key, the value and the problem.
 
-    Parameters
-    ----------
-    source : str
-        Path of the study file, or ``"<dict>"``.
-    key : str
-        Dotted key such as ``"system.beta"``; ``""`` for file-level problems.
-    value : object
-        The offending value, or None.
-    problem : str
-        What is wrong.
+    ``source``: path of the study file, or ``"<dict>"``; ``key``: dotted, such as
+    ``"system.beta"``, ``""`` for file-level problems; ``value``: the offending one, or None.
     """
 
     def __init__(self, source: str, key: str, value: Any, problem: str) -> None:
