@@ -26,10 +26,8 @@ from hubrod_sweep.plan.grid import Grid, make_grid
 from hubrod_sweep.plan.layout import Layout, error_attrs, make_layout
 from hubrod_sweep.study.load import ConfigError, Study, load_study, with_inputs
 
-# Directory of the default output file results/<name>.nc (relative to the working directory).
-RESULTS_DIR = "results"
-# Suffix of the sidecar directory that holds an unfinished run's chunks next to the output
-# (results/x.nc -> results/x.ckpt/).
+RESULTS_DIR = "results"  # of the default output results/<name>.nc (in the working directory)
+# Suffix of the sidecar directory of an unfinished run's chunks: results/x.nc -> results/x.ckpt/
 SIDECAR_SUFFIX = ".ckpt"
 
 

@@ -3,8 +3,9 @@
 ``cache=True`` keys a kernel's cached code by the stamp of its own file only, yet that code
 holds the kernels it calls compiled in (an edit of ``kernels/bases.py`` would leave
 ``kernels.galerkin_runs`` running the old code). So the digest of every kernel source is
-kept beside the caches, and the caches go when it changes. The package runs this on import (``hubrod_sweep/__init__.py``): the
-kernels themselves import nothing but numba, numpy and math.
+kept beside the caches, and the caches go when it changes. The package runs this on import
+(``hubrod_sweep/__init__.py``): the kernels themselves import nothing but numba, numpy and
+math.
 
 A run that compiles kernels (their first use on a machine, or after such an edit) is
 silent for up to half a minute before its first case ends; ``compile_notice`` says why.

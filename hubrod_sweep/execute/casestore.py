@@ -77,9 +77,8 @@ class ResumeRefused(Exception):
 
 
 def read_manifest(directory: str | os.PathLike) -> dict | None:
-    """The manifest of the store in ``directory``; None without a (readable) one.
-
-    A store without a manifest was never completely created, so it holds no finished chunk.
+    """The manifest of the store in ``directory``; None without a (readable) one, which
+    means the store was never completely created, so holds no finished chunk.
     """
     try:
         manifest = json.loads((Path(directory) / MANIFEST).read_text())

@@ -30,17 +30,16 @@ from hubrod_sweep.model import rod as modal
 from hubrod_sweep.model.recent import RecentValues
 from hubrod_sweep.scenes import common as scenes
 
-# Growth the linearised step may have over a whole run (|largest eigenvalue|^n_steps): the
-# coupled modes of a stable step are neutral to round-off (about 1e-12 per step), those of
-# an unstable one grow by 1e-3 or more per step.
+# Growth the linearised step may have over a run (|largest eigenvalue|^n_steps): a stable
+# step's coupled modes are neutral to about 1e-12 per step, an unstable one's grow by >= 1e-3.
 GROWTH_MAX = 2.0
 # Largest turn of the hub per step (rad) at the largest speed the torque can give it. The
 # check at rest does not see the coupling at speed: a light hub driven past the rod's
 # first frequency (``studies/hard/light_hub.toml``, eta_h = 0.01, speed up to 17) diverged
 # at dt = 0.01 (a bound of 0.58 rad per step, 0.17 turned) and ran at 0.005 (0.29).
 MAX_TURN = 0.5
-# Size of the perturbation that linearises the step: its quadratic terms, O(eps^2), vanish
-# against it to round-off (and stay far above the smallest normal float).
+# Perturbation that linearises the step: its O(eps^2) terms vanish against it to round-off
+# (and stay far above the smallest normal float).
 LINEARISE_EPS = 1e-100
 
 
@@ -72,9 +71,8 @@ def spectral_radius(h: float, omega, pa, prm, j0: float) -> float:
     return _RADII.get(key, radius)
 
 
-# Recent spectral radii and modal bases (a run's step check is often a repeat: tolerance
-# mode checks a step, then runs it; a model's modes serve all its runs). A basis is kept
-# with its model, so that the model's id is not reused while it is cached.
+# Recent spectral radii and modal bases (tolerance mode checks a step, then runs it; a
+# model's modes serve all its runs). A basis is kept with its model, so its id stays unique.
 _RADII = RecentValues(64)
 # A mass matrix within this of I + v v^T (relative) is taken as rank-one (the Galerkin
 # rod's M = I + alpha phi(beta) phi(beta)^T, formed to round-off).
@@ -83,12 +81,12 @@ _MODES = RecentValues(16)
 
 
 def _modes(model: modal.RodModel):
-    """(omega, phi, phi_a, rows) of the model's M-orthonormal modes, reused for a recent
-    model; rows, shape (2, N): the tip and root-moment rows on the modes.
+    """(omega, phi, phi_a, rows (2, N): the tip and root-moment rows) of the model's
+    M-orthonormal modes, reused for a recent model.
 
-    A Galerkin rod (K0 = diag(k), M = I + v v^T) by the secular equation of its rank-one
-    mass, its projections in the same kernel call (``bases.rank_one_basis``, O(N^2)); any
-    other model by Cholesky and eigh.
+    A Galerkin rod (K0 = diag(k), M = I + v v^T) by the secular equation of its rank-one mass,
+    with its projections in the same kernel call (``bases.rank_one_basis``, O(N^2)); any other
+    model by Cholesky and eigh.
     """
 
     def basis():
@@ -114,11 +112,9 @@ def coupling_bound(delta: float, eta: float, m_t: float) -> float:
 def stable_at_any_n(
     h: float, n_steps: int, e0: float, t_pulse: float, eta: float, coupling: float
 ) -> bool:
-    """Whether ``check_growth`` passes the step h at every N, without building any modes.
-
-    The turn limit does not depend on N (the speed bound of ``check_growth`` is at most
-    |E0| T / (pi eta)), and if the coupling's bound (``coupling_bound``) is within the
-    weak-coupling skip, no N needs the eigenvalues.
+    """Whether ``check_growth`` passes the step h at every N, without building any modes: the
+    turn limit does not depend on N (the speed bound is at most |E0| T / (pi eta)), and within
+    the weak-coupling skip by ``coupling_bound`` no N needs the eigenvalues.
     """
     if h * abs(e0) * t_pulse / (math.pi * eta) > MAX_TURN:
         return False
@@ -161,9 +157,9 @@ def check_growth(h: float, n_steps: int, omega, pa, prm, j0: float) -> None:
 class Prepared:
     """What the kernel needs of one case's rod and drive, whatever the step and samples.
 
-    omega, pa : rest frequencies and phi^T a, shape (N,); phi : the modes, shape (N, N);
-    tip_row, root_row : the tip and root-moment rows on the modes, shape (N,); prm : E0,
-    T, delta, J_eff (``layout``); j0 : eta_H + eta_1 + delta^2 m_t.
+    omega, pa: rest frequencies and phi^T a, (N,); phi: the modes, (N, N); tip_row, root_row:
+    the tip and root-moment rows on the modes, (N,); prm: E0, T, delta, J_eff (``layout``);
+    j0: eta_H + eta_1 + delta^2 m_t.
     """
 
     omega: np.ndarray

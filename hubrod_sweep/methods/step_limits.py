@@ -70,14 +70,8 @@ def fastest_rate(
 def rk4_step(
     scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
 ) -> float:
-    """The largest step RK4 may take: dt, checked against its stability limit.
-
-    ``omega_max`` as in ``fastest_rate``.
-
-    Raises
-    ------
-    StabilityError
-        If dt is beyond the limit and ``substep`` is not set.
+    """The largest step RK4 may take: dt, checked against its stability limit (``omega_max``
+    as in ``fastest_rate``). Raises StabilityError if dt is beyond it and ``substep`` is not set.
     """
     dt = float(inputs["dt"])
     rate = fastest_rate(scene, inputs, model, omega_max)
