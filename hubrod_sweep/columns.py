@@ -1,8 +1,8 @@
 """Case inputs as columns: one array per input over the cases of a chunk.
 
 Batch runners and shortcuts work on whole columns (distinct rods, distinct profiles, delta
-families) with numpy, instead of looping over one dict per case in Python: that loop held
-the GIL long enough to stop two worker threads from scaling on a 100,000-case sweep.
+families) with numpy: a Python loop over one dict per case holds the GIL long enough to
+stop worker threads from scaling.
 :class:`CaseTable` is what a dask task carries (``grid.case_table`` builds it).
 """
 
