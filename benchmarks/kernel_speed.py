@@ -8,7 +8,7 @@ Run on demand from the repository root:
 (in results/benchmarks unless ``--out`` says otherwise).
 
 "kernel" times the scene's RK4 kernel on arguments prepared once (what the integrator
-costs: ``rk4.rk4_solve_decoupled`` and ``rk4_torque.rk4_solve_torque_decoupled``);
+costs: ``kernels.rk4.solve.rk4_modal_solve``);
 "case" times ``execute.worker.simulate`` (what a user pays per case, model set-up and output
 packing included). Both after a warm-up call (compile excluded), as the median and the
 minimum of repeats (the minimum is the figure least disturbed by other load). Checksums

@@ -31,9 +31,10 @@ from scipy.integrate import solve_ivp
 
 from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.rk4.solve import rk4_modal_solve
 from hubrod_sweep.methods import rk4 as rk4_method
-from hubrod_sweep.methods import step_limits
+from hubrod_sweep.methods import step_limits, stepped
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
@@ -273,13 +274,13 @@ def run_engine(case: Case, method: str, dt: float) -> dict:
 def kernel_call(case: Case, dt: float):
     """A closure running the scene's RK4 kernel alone on arguments built once.
 
-    No per-case set-up is timed. Both scenes' kernels run in modal coordinates, as
-    the rk4 method runs them (``methods.rk4.DECOUPLED``: ``rk4_solve_decoupled`` for the
-    prescribed scene, ``rk4_torque.rk4_solve_torque_decoupled`` for the torque scene).
+    No per-case set-up is timed. Both scenes run in modal coordinates, as the rk4 method
+    runs them (``kernels.rk4.solve.rk4_modal_solve``, probe rows from
+    ``methods.rk4.MODAL_PROBES``).
     """
     inputs = engine_inputs(case, "rk4", dt)
     model = scenes.build_model(inputs)
-    solve, to_modal = rk4_method.DECOUPLED[case.scene]
+    to_modal = rk4_method.MODAL_PROBES[case.scene]
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     prm = np.zeros(layout.N_PARAMS)
     prm[layout.P_T], prm[layout.P_DELTA] = inputs["T"], inputs["delta"]
@@ -301,9 +302,9 @@ def kernel_call(case: Case, dt: float):
     y0 = np.zeros(probe.shape[1])
 
     def call():
-        solve(
-            prm, w2, phi_a, y0, grid.nodes, grid.save_rows, dt, probe, n_mon,
-            scenes.DIVERGENCE_BOUND, samples, peaks,
+        rk4_modal_solve(
+            stepped.SCENE_IDS[case.scene], prm, w2, phi_a, y0, grid.nodes, grid.save_rows,
+            dt, probe, n_mon, scenes.DIVERGENCE_BOUND, samples, peaks,
         )  # fmt: skip
         return samples
 

@@ -6,7 +6,7 @@ Run on demand from the repository root:
     python benchmarks/rk4_roofline.py --quick --out DIR
 
 - Work: the floating-point operations per RK4 step, counted from the loops of
-  ``kernels/rk4.py``, ``kernels/rhs.py`` and ``kernels/output.py`` (loop-invariant products
+  ``kernels/rk4/`` and ``kernels/output.py`` (loop-invariant products
   such as 2 gamma counted once per evaluation, as the compiler hoists them); the speed
   profile's sin and cos are counted apart. Per case: times the steps of the run that
   reaches a relative tip error of 1e-6 (from ``work_precision_summary.json`` when present,
@@ -15,8 +15,8 @@ Run on demand from the repository root:
   thread: the OMP/OPENBLAS/MKL thread counts are set to 1 in a subprocess).
 - Where the time goes: the step is split into the kernels it runs (2 profile
   evaluations and the monitoring), each timed alone in a loop, next to the measured whole
-  step; the mode loops (both scenes run in modal coordinates: ``rk4_solve_decoupled``,
-  ``rk4_torque.rk4_solve_torque_decoupled``) are what the measured step leaves.
+  step; the mode loops (both scenes run in modal coordinates: ``rk4.prescribed_step``,
+  ``rk4.torque_step``) are what the measured step leaves.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import precision_common as pc
 
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.output import observe_support, row_support
-from hubrod_sweep.kernels.rk4 import forcing
+from hubrod_sweep.kernels.rk4.solve import forcing
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import torque as torque_scene
 
@@ -85,11 +85,11 @@ print(2.0 * n**3 / best / 1e9)
 def flops_per_step(scene: str, n: int) -> dict:
     """Floating-point operations of one RK4 step of the scene's kernel, by part.
 
-    prescribed (``rk4_solve_decoupled``, modal coordinates), per mode: stage 1 15 (its
+    prescribed (``rk4.prescribed.prescribed_step``, modal coordinates), per mode: stage 1 15 (its
     omega^2 - gamma^2 and two accelerations of 7), stages 2-4 8 for the stage state plus
     14 (+1 where gamma changes), the update 6 per entry (24), delta phi_a 1: 108; per step
     6 for 2 gamma and gamma^2 at three times.
-    torque (``rk4_solve_torque_decoupled``, modal coordinates): TORQUE_MODE_FLOPS per mode,
+    torque (``rk4.torque.torque_step``, modal coordinates): TORQUE_MODE_FLOPS per mode,
     TORQUE_STEP_FLOPS per step (see the constants).
     Both: monitoring 4 dot products over N entries (2 per entry), two profile evaluations.
     """

@@ -2,7 +2,7 @@
 
 ``cache=True`` keys a kernel's cached code by the stamp of its own file only, and that code
 holds the kernels it calls compiled in: after an edit of ``kernels/bases.py``,
-``kernels.galerkin_runs`` (whose file did not change) still ran the old secular solver from
+``kernels.modal.galerkin_runs`` (whose file did not change) still ran the old secular solver from
 the cache. So the digest of every kernel source is kept beside the caches, and the caches
 go when it changes. The package runs this on import (``hubrod_sweep/__init__.py``): the
 kernels themselves import nothing but numba, numpy and math.
@@ -30,16 +30,18 @@ SOURCES_STAMP = "kernel_sources.crc32"
 
 
 def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
-    """Drop numba's cache files in ``folder/__pycache__`` if any source in ``folder``
-    changed since they were written; returns whether they were dropped.
+    """Drop numba's cache files in the ``__pycache__`` folders of ``folder`` and its
+    sub-folders if any source there changed since they were written; returns whether they
+    were dropped.
 
     (A read-only install is left alone: numba then caches elsewhere, and a fresh install
     stamps every file anew.)
     """
-    sources = sorted(folder.glob("*.py"))
+    sources = sorted(folder.rglob("*.py"))
     digest = 0
     for path in sources:
-        digest = zlib.crc32(path.read_bytes(), zlib.crc32(path.name.encode(), digest))
+        name = path.relative_to(folder).as_posix().encode()
+        digest = zlib.crc32(path.read_bytes(), zlib.crc32(name, digest))
     text = f"{digest:08x} {len(sources)}"
     cache = folder / "__pycache__"
     stamp = cache / SOURCES_STAMP
@@ -49,7 +51,7 @@ def drop_stale_caches(folder: pathlib.Path = KERNELS) -> bool:
     except OSError:
         pass
     try:
-        for path in [*cache.glob("*.nbi"), *cache.glob("*.nbc")]:
+        for path in [*folder.rglob("__pycache__/*.nbi"), *folder.rglob("__pycache__/*.nbc")]:
             path.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(text)

@@ -25,7 +25,7 @@ def imported_modules(path: pathlib.Path) -> set[str]:
 
 
 def test_kernel_modules_import_only_numba_numpy_and_kernels():
-    files = sorted(KERNELS.glob("*.py"))
+    files = sorted(KERNELS.rglob("*.py"))
     assert len(files) >= 5
     for f in files:
         for mod in imported_modules(f):
@@ -36,7 +36,7 @@ def test_kernel_modules_import_only_numba_numpy_and_kernels():
 
 def test_importing_kernels_loads_no_api_layer():
     code = (
-        "import sys, hubrod_sweep.kernels.rk4, hubrod_sweep.kernels.newmark;"
+        "import sys, hubrod_sweep.kernels.rk4.solve, hubrod_sweep.kernels.newmark.step;"
         "bad = [m for m in ('xarray', 'dask', 'netCDF4', 'matplotlib', 'hubrod_sweep.study.load',"
         " 'hubrod_sweep.scenes.common') if m in sys.modules]; print(bad); sys.exit(bool(bad))"
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pathlib
+
 from hubrod_sweep.numba_cache import SOURCES_STAMP, drop_stale_caches
 
 
@@ -29,6 +31,37 @@ def test_caches_go_when_any_kernel_source_changes(tmp_path):
     assert drop_stale_caches(tmp_path)
     assert not any(p.suffix in (".nbi", ".nbc") for p in cache.iterdir())
     assert not drop_stale_caches(tmp_path)
+
+
+def test_caches_in_sub_folders_go_when_a_source_in_any_folder_changes(tmp_path):
+    """Kernels grouped in sub-folders: the stamp covers every source below the folder, and
+    an edit of any one drops the cache files of every folder."""
+    sub = tmp_path / "rk4"
+    sub.mkdir()
+    (tmp_path / "shared.py").write_text("x = 1\n")
+    (sub / "step.py").write_text("y = 2\n")
+    caches = [tmp_path / "__pycache__", sub / "__pycache__"]
+    for cache in caches:
+        cache.mkdir()
+
+    def cached() -> list[pathlib.Path]:
+        files = [cache / "step.f-10.py311.nbi" for cache in caches]
+        for path in files:
+            path.write_bytes(b"")
+        return files
+
+    cached()
+    assert drop_stale_caches(tmp_path)
+    files = cached()
+    assert not drop_stale_caches(tmp_path)
+    assert all(path.exists() for path in files)
+    (sub / "step.py").write_text("y = 3\n")
+    assert drop_stale_caches(tmp_path)
+    assert not any(path.exists() for path in files)
+    cached()
+    (tmp_path / "shared.py").write_text("x = 2\n")
+    assert drop_stale_caches(tmp_path)
+    assert not any(path.exists() for path in files)
 
 
 def test_the_packages_own_stamp_is_current():

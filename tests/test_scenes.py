@@ -85,7 +85,7 @@ def test_the_limit_is_sharp(fig05):
     model = modal.galerkin(0.1, 1.0, 6)
     rate = step_limits.fastest_rate("prescribed", fig05, model)
     from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_T, PRESCRIBED
-    from hubrod_sweep.kernels.rk4 import rk4_solve
+    from tests.kernels.coupled_rk4 import rk4_solve
 
     A, b = model.derived()
     prm = np.zeros(N_PARAMS)

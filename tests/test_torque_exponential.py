@@ -11,9 +11,10 @@ import xarray as xr
 
 from hubrod_sweep import cli
 from hubrod_sweep.execute.worker import simulate
-from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
+from hubrod_sweep.kernels.bases import rank_one_basis
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.exponential.solve import torque_exponential_solve
 from hubrod_sweep.kernels.layout import N_PARAMS, P_AMP, P_DELTA, P_JEFF, P_T
-from hubrod_sweep.kernels.torque_exponential import torque_exponential_solve
 from hubrod_sweep.methods import exponential as torque_exponential
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal

@@ -1,14 +1,11 @@
-"""Eigen-decompositions of rod models: one, or many in one call.
+"""Modes of Galerkin rods from the secular equation of their rank-one mass: one, or many.
 
-``modal_decoupling`` solves any model as scipy's generalised symmetric solver does
-(LAPACK through numba): M = L L^T (Cholesky), the ordinary symmetric problem of
-C = L^-1 K0 L^-T, eigenvectors phi = L^-T y. It serves the time-stepped scenes' preflight
-and RK4 in modal coordinates. ``galerkin_bases`` serves the modal method: a whole chunk of
-Galerkin rods, whose mass M = I + alpha u u^T is a rank-one update of the identity and
-whose K0 is diagonal, so each rod's modes come from the secular equation of that update
-(``rank_one_modes``): O(N^2) work instead of O(N^3) (at N = 55: 70 us against 420 us),
-every frequency to full relative accuracy. Each rod's result depends on its own inputs
-only (no product across the stack), so the chunking of a sweep changes no bit.
+A Galerkin rod's mass M = I + alpha u u^T is a rank-one update of the identity and its K0
+is diagonal, so its modes come from the secular equation of that update
+(``rank_one_modes``): O(N^2) work instead of the O(N^3) of Cholesky and eigh
+(``dense_modes``), every frequency to full relative accuracy. ``galerkin_bases`` serves the
+modal method, a whole chunk of rods in one call: each rod's result depends on its own
+inputs only (no product across the stack), so the chunking of a sweep changes no bit.
 """
 
 from __future__ import annotations
@@ -48,91 +45,6 @@ def shape_values(xi, lam, sigma, growth, out):
                 - growth[i] * math.exp(lam[i] * (x - 1.0))
                 - 0.5 * (1.0 + sigma[i]) * math.exp(-lx)
             )
-
-
-@kernel
-def lower_solve(low, rhs):
-    """X with low @ X = rhs, by forward substitution (``low`` lower triangular, (N, N)).
-
-    ``rhs`` has shape (N, m); a new array is returned. (np.linalg.solve would factorise the
-    triangle again, with pivoting: at N = 12 that was half the cost of ``modal_decoupling``.)
-    """
-    n, m = rhs.shape
-    x = np.empty((n, m))
-    for c in range(m):
-        for i in range(n):
-            acc = rhs[i, c]
-            for k in range(i):
-                acc -= low[i, k] * x[k, c]
-            x[i, c] = acc / low[i, i]
-    return x
-
-
-@kernel
-def lower_transpose_solve(low, rhs):
-    """X with low^T @ X = rhs, by back substitution (``low`` lower triangular, (N, N))."""
-    n, m = rhs.shape
-    x = np.empty((n, m))
-    for c in range(m):
-        for i in range(n - 1, -1, -1):
-            acc = rhs[i, c]
-            for k in range(i + 1, n):
-                acc -= low[k, i] * x[k, c]
-            x[i, c] = acc / low[i, i]
-    return x
-
-
-@kernel
-def modal_decoupling(M, K0, a):
-    """M-orthonormal modes of (K0, M): the change of variables of ``rk4_solve_decoupled``.
-
-    As scipy's generalised symmetric solver: M = L L^T (Cholesky), the ordinary symmetric
-    problem of C = L^-1 K0 L^-T, eigenvectors phi = L^-T y (in a kernel: on N = 4 scipy's
-    argument checks cost more than the factorisations).
-
-    Parameters
-    ----------
-    M : ndarray, shape (N, N)
-        Symmetric positive definite.
-    K0 : ndarray, shape (N, N)
-        Symmetric.
-    a : ndarray, shape (N,)
-
-    Returns
-    -------
-    w2 : ndarray, shape (N,)
-        Eigenvalues omega_k^2, ascending as eigh orders them (not clipped at zero: an
-        indefinite K0 stays so), refined to the Rayleigh quotients of their vectors.
-    phi : ndarray, shape (N, N)
-        Eigenvectors as columns, phi^T M phi = I, phi^T K0 phi = diag(w2).
-    phi_a : ndarray, shape (N,)
-        phi^T a.
-    """
-    low = np.linalg.cholesky(np.ascontiguousarray(M))
-    half = lower_solve(low, K0)  # L^-1 K0
-    w2, vec = np.linalg.eigh(lower_solve(low, np.ascontiguousarray(half.T)))
-    phi = lower_transpose_solve(low, vec)
-    n = a.shape[0]
-    phi_a = np.zeros(n)
-    for k in range(n):
-        # eigh's omega_k^2 is accurate to eps * omega_max^2, absolutely: 2.5e-13 of omega_2^2
-        # at N = 12 (alpha 100), a phase error that grows with time. The Rayleigh quotient
-        # of its eigenvector is accurate to ~eps relatively (the vector's error enters
-        # squared). Measured against RK4 in extended precision, spin-up to gamma0 = 40
-        # (N = 4): 1.1e-13 of max |tip| with it, 7e-13 without (rk4_solve: 4e-14)
-        kk = 0.0
-        mk = 0.0
-        for i in range(n):
-            ki = 0.0
-            mi = 0.0
-            for j in range(n):
-                ki += K0[i, j] * phi[j, k]
-                mi += M[i, j] * phi[j, k]
-            kk += phi[i, k] * ki
-            mk += phi[i, k] * mi
-            phi_a[k] += phi[i, k] * a[i]
-        w2[k] = kk / mk
-    return w2, phi, phi_a
 
 
 # |u_i| at most this times max |u| leaves mode i decoupled from the mass (deflated): its

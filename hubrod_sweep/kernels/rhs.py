@@ -12,12 +12,8 @@ side) and Re likewise, eliminating c'' and e'' leaves
     c'' = Rc + e gamma',   e'' = Re - (c + delta b) gamma'
 where J_eff = eta_H + eta_1 + delta^2 (m_t - a^T b) is constant (docs/model.md, "Torque scene").
 
-Two layers: ``prescribed_rates`` / ``torque_rates`` take the forcing already evaluated
-(gamma, gamma' or the torque) and read q, q' at offsets into their arrays; ``accel`` and
-the ``*_accel`` functions evaluate the forcing at t and call them. RK4 calls the rates
-directly: its stages share forcing values (two profile evaluations per step, not four) and
-it keeps q and q' in one vector y = (q, q') (offsets, not slice views: a view costs a
-reference-count update per call in numba, which at N = 4 is as dear as the arithmetic).
+``prescribed_rates`` / ``torque_rates`` take the forcing already evaluated (gamma, gamma'
+or the torque); ``accel`` evaluates it at t and calls them.
 """
 
 from __future__ import annotations
@@ -32,8 +28,13 @@ from hubrod_sweep.kernels.profiles import speed_profile, torque_profile
 FD_STEP = 1.4901161193847656e-08
 
 
+# Offset of the rod's entries (c, e or c', e') in the torque scene's q and q', after theta
+# and gamma.
+ROD = 1
+
+
 @kernel
-def prescribed_rates(g, gd, d, q, iq, qd, iqd, A, b, out, io):
+def prescribed_rates(g, gd, d, q, qd, A, b, out):
     """Accelerations (c'', e'') of the prescribed scene for given gamma, gamma'.
 
     Parameters
@@ -42,14 +43,12 @@ def prescribed_rates(g, gd, d, q, iq, qd, iqd, A, b, out, io):
         Speed ratio gamma and its rate gamma'.
     d : float
         Eccentricity delta.
-    q, qd : ndarray
-        (c, e) = q[iq : iq + 2N] and (c', e') = qd[iqd : iqd + 2N] (may be one array).
-    iq, iqd : int
+    q, qd : ndarray, shape (2N,)
+        (c, e) and (c', e').
     A : ndarray, shape (N, N)
     b : ndarray, shape (N,)
-    out : ndarray
-        (c'', e'') is written into out[io : io + 2N].
-    io : int
+    out : ndarray, shape (2N,)
+        (c'', e''), written.
     """
     n = b.shape[0]
     g2 = g * g
@@ -58,16 +57,16 @@ def prescribed_rates(g, gd, d, q, iq, qd, iqd, A, b, out, io):
         ac = 0.0
         ae = 0.0
         for j in range(n):
-            ac += A[i, j] * q[iq + j]
-            ae += A[i, j] * q[iq + n + j]
-        ci = q[iq + i]
-        ei = q[iq + n + i]
-        out[io + i] = 2.0 * g * qd[iqd + n + i] - ac + g2 * ci + gd * ei + g2 * d * b[i]
-        out[io + n + i] = -2.0 * g * qd[iqd + i] - ae + g2 * ei - gd * ci - gd * d * b[i]
+            ac += A[i, j] * q[j]
+            ae += A[i, j] * q[n + j]
+        ci = q[i]
+        ei = q[n + i]
+        out[i] = 2.0 * g * qd[n + i] - ac + g2 * ci + gd * ei + g2 * d * b[i]
+        out[n + i] = -2.0 * g * qd[i] - ae + g2 * ei - gd * ci - gd * d * b[i]
 
 
 @kernel
-def torque_rates(torque, d, j_eff, q, iq, qd, iqd, M, A, a, b, out, io):
+def torque_rates(torque, d, j_eff, q, qd, M, A, a, b, out):
     """Accelerations (gamma', c'', e'') of the torque scene for a given hub torque.
 
     Parameters
@@ -76,52 +75,47 @@ def torque_rates(torque, d, j_eff, q, iq, qd, iqd, M, A, a, b, out, io):
         Torque ratio E at the current time.
     d, j_eff : float
         Eccentricity delta and the constant coefficient J_eff of gamma'.
-    q, qd : ndarray
-        (theta, c, e) = q[iq : iq + 2N + 1], (gamma, c', e') = qd[iqd : iqd + 2N + 1].
-    iq, iqd : int
+    q, qd : ndarray, shape (2N + 1,)
+        (theta, c, e) and (gamma, c', e').
     M, A : ndarray, shape (N, N)
     a, b : ndarray, shape (N,)
-    out : ndarray
-        (gamma', c'', e'') is written into out[io : io + 2N + 1].
-    io : int
+    out : ndarray, shape (2N + 1,)
+        (gamma', c'', e''), written.
     """
     # three small kernels rather than one: numba then drops every reference-count update
     # on the arrays (it keeps them in a function this size, at a cost of a few atomic
     # operations per call, as dear as the arithmetic at N = 4)
-    g = qd[iqd]
-    _free_rod_rates(g, d, q, iq + 1, qd, iqd + 1, A, b, out, io + 1)
-    r_theta_sum, coupling = _hub_coupling(d, q, iq + 1, qd, iqd + 1, M, a, out, io + 1)
+    g = qd[0]
+    _free_rod_rates(g, d, q, qd, A, b, out)
+    r_theta_sum, coupling = _hub_coupling(d, q, qd, M, a, out)
     gdot = (torque - 2.0 * g * r_theta_sum + coupling) / j_eff
-    out[io] = gdot
-    _add_hub_rate(gdot, d, q, iq + 1, b, out, io + 1)
+    out[0] = gdot
+    _add_hub_rate(gdot, d, q, b, out)
 
 
 @kernel
-def _free_rod_rates(g, d, q, ic, qd, icd, A, b, out, ir):
-    """Rc, Re (the rod's accelerations at gamma' = 0) into out[ir : ir + 2N].
-
-    c = q[ic : ic + N], e follows; c' = qd[icd : icd + N], e' follows.
-    """
+def _free_rod_rates(g, d, q, qd, A, b, out):
+    """Rc, Re (the rod's accelerations at gamma' = 0) into the rod's entries of ``out``."""
     n = b.shape[0]
     g2 = g * g
     for i in range(n):
         ac = 0.0
         ae = 0.0
         for j in range(n):
-            ac += A[i, j] * q[ic + j]
-            ae += A[i, j] * q[ic + n + j]
-        ci = q[ic + i]
-        ei = q[ic + n + i]
-        out[ir + i] = 2.0 * g * qd[icd + n + i] + g2 * (d * b[i] + ci) - ac
-        out[ir + n + i] = -2.0 * g * qd[icd + i] + g2 * ei - ae
+            ac += A[i, j] * q[ROD + j]
+            ae += A[i, j] * q[ROD + n + j]
+        ci = q[ROD + i]
+        ei = q[ROD + n + i]
+        out[ROD + i] = 2.0 * g * qd[ROD + n + i] + g2 * (d * b[i] + ci) - ac
+        out[ROD + n + i] = -2.0 * g * qd[ROD + i] + g2 * ei - ae
 
 
 @kernel
-def _hub_coupling(d, q, ic, qd, icd, M, a, out, ir):
+def _hub_coupling(d, q, qd, M, a, out):
     """delta a.c' + c.M c' + e.M e' and (M e).Rc - (M c + delta a).Re, in one pass over M.
 
-    The hub equation reads J_eff gamma' = E - 2 gamma (first) + (second); Rc, Re are
-    out[ir : ir + 2N] from ``_free_rod_rates``.
+    The hub equation reads J_eff gamma' = E - 2 gamma (first) + (second); Rc, Re are the
+    rod's entries of ``out`` (``_free_rod_rates``).
     """
     n = a.shape[0]
     r_theta_sum = 0.0
@@ -132,64 +126,45 @@ def _hub_coupling(d, q, ic, qd, icd, M, a, out, ir):
         mcd = 0.0
         med = 0.0
         for j in range(n):
-            mc += M[i, j] * q[ic + j]
-            me += M[i, j] * q[ic + n + j]
-            mcd += M[i, j] * qd[icd + j]
-            med += M[i, j] * qd[icd + n + j]
-        r_theta_sum += d * a[i] * qd[icd + i] + q[ic + i] * mcd + q[ic + n + i] * med
-        coupling += me * out[ir + i] - (mc + d * a[i]) * out[ir + n + i]
+            mc += M[i, j] * q[ROD + j]
+            me += M[i, j] * q[ROD + n + j]
+            mcd += M[i, j] * qd[ROD + j]
+            med += M[i, j] * qd[ROD + n + j]
+        r_theta_sum += d * a[i] * qd[ROD + i] + q[ROD + i] * mcd + q[ROD + n + i] * med
+        coupling += me * out[ROD + i] - (mc + d * a[i]) * out[ROD + n + i]
     return r_theta_sum, coupling
 
 
 @kernel
-def _add_hub_rate(gdot, d, q, ic, b, out, ir):
-    """c'' = Rc + e gamma', e'' = Re - (c + delta b) gamma', in place in out[ir :]."""
+def _add_hub_rate(gdot, d, q, b, out):
+    """c'' = Rc + e gamma', e'' = Re - (c + delta b) gamma', in place in ``out``."""
     n = b.shape[0]
     for i in range(n):
-        out[ir + i] += q[ic + n + i] * gdot
-        out[ir + n + i] -= (q[ic + i] + d * b[i]) * gdot
-
-
-@kernel
-def prescribed_accel(t, q, qd, prm, M, A, a, b, out):
-    """Accelerations (c'', e'') of the prescribed scene, written into ``out``.
-
-    Parameters
-    ----------
-    t : float
-    q, qd : ndarray, shape (2N,)
-        (c, e) and (c', e').
-    prm : ndarray, shape (N_PARAMS,)
-    M, A : ndarray, shape (N, N)
-    a, b : ndarray, shape (N,)
-    out : ndarray, shape (2N,)
-    """
-    g, gd = speed_profile(t, prm[P_AMP], prm[P_T])
-    prescribed_rates(g, gd, prm[P_DELTA], q, 0, qd, 0, A, b, out, 0)
-
-
-@kernel
-def torque_accel(t, q, qd, prm, M, A, a, b, out):
-    """Accelerations (gamma', c'', e'') of the torque scene, written into ``out``.
-
-    Parameters
-    ----------
-    q, qd : ndarray, shape (2N + 1,)
-        (theta, c, e) and (gamma, c', e').
-    out : ndarray, shape (2N + 1,)
-    Other parameters as in ``prescribed_accel``.
-    """
-    torque = torque_profile(t, prm[P_AMP], prm[P_T])
-    torque_rates(torque, prm[P_DELTA], prm[P_JEFF], q, 0, qd, 0, M, A, a, b, out, 0)
+        out[ROD + i] += q[ROD + n + i] * gdot
+        out[ROD + n + i] -= (q[ROD + i] + d * b[i]) * gdot
 
 
 @kernel
 def accel(scene, t, q, qd, prm, M, A, a, b, out):
-    """q'' = g(t, q, q') of ``scene`` (an id from ``layout``), written into ``out``."""
+    """q'' = g(t, q, q') of ``scene`` (an id from ``layout``), written into ``out``.
+
+    Parameters
+    ----------
+    scene : int
+    t : float
+    q, qd : ndarray, shape (2N,) or (2N + 1,)
+        (c, e) and (c', e') (prescribed), or (theta, c, e) and (gamma, c', e') (torque).
+    prm : ndarray, shape (N_PARAMS,)
+    M, A : ndarray, shape (N, N)
+    a, b : ndarray, shape (N,)
+    out : ndarray, shape of q
+    """
     if scene == PRESCRIBED:
-        prescribed_accel(t, q, qd, prm, M, A, a, b, out)
+        g, gd = speed_profile(t, prm[P_AMP], prm[P_T])
+        prescribed_rates(g, gd, prm[P_DELTA], q, qd, A, b, out)
     else:
-        torque_accel(t, q, qd, prm, M, A, a, b, out)
+        torque = torque_profile(t, prm[P_AMP], prm[P_T])
+        torque_rates(torque, prm[P_DELTA], prm[P_JEFF], q, qd, M, A, a, b, out)
 
 
 @kernel

@@ -1,12 +1,12 @@
 """The torque scene by the "exponential" method: Krogstad's ETDRK4 in fixed axes.
 
-Numpy side of ``kernels.torque_exponential``: the rod's M-orthonormal modes, the stability
+Numpy side of ``kernels.exponential``: the rod's M-orthonormal modes, the stability
 check of the step, and the packing of the kernel's samples into the outputs of
 the other methods' outputs (same keys and shapes).
 
 The step has no limit from the highest mode (the oscillators are propagated exactly). It
 has one from the hub-rod coupling, which the stages treat explicitly: the map of one step
-linearised at rest (``kernels.torque_exponential.linear_step_map``) must not grow over the
+linearised at rest (``kernels.exponential.krogstad.linear_step_map``) must not grow over the
 run, checked before the run (``check_growth``).
 """
 
@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_basis
-from hubrod_sweep.kernels.torque_exponential import (
+from hubrod_sweep.kernels.bases import rank_one_basis
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.exponential.krogstad import linear_step_map
+from hubrod_sweep.kernels.exponential.solve import (
     ANCHOR_EVERY,
     N_SAMPLE_HEAD,
-    linear_step_map,
     torque_exponential_solve,
 )
 from hubrod_sweep.methods.step_limits import StabilityError
@@ -207,12 +208,12 @@ def solve(
     """Run the kernel on a checked grid (``checked_grid``).
 
     ``anchor_every``: how often the kernel makes cos and sin of theta and of the pulse's
-    phase anew by libm (``kernels.torque_exponential.ANCHOR_EVERY``; 1: at every step).
+    phase anew by libm (``kernels.exponential.solve.ANCHOR_EVERY``; 1: at every step).
 
     Returns
     -------
     samples : ndarray, shape (n_save, width)
-        The kernel's sample rows (``kernels.torque_exponential.torque_exponential_solve``).
+        The kernel's sample rows (``kernels.exponential.solve.torque_exponential_solve``).
     peaks : ndarray, shape (4,)
     status : int
     """

@@ -1,6 +1,6 @@
 """The "modal" method: the prescribed scene by exact modal propagation in fixed axes.
 
-Numpy side of ``kernels.fixed_axes`` and ``kernels.modal_batch``: the rods' modal bases
+Numpy side of ``kernels.modal.fixed_axes`` and ``kernels.modal.batch``: the rods' modal bases
 (``model.bases``), the forcing tables of the speed profiles, and the packing of the
 kernel's arrays into the same outputs as the other methods give (same keys and shapes).
 
@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep import columns
-from hubrod_sweep.kernels.galerkin_runs import N_ROWS, galerkin_runs
-from hubrod_sweep.kernels.modal_batch import modal_batch_solve
-from hubrod_sweep.kernels.profile_tables import profile_tables
+from hubrod_sweep.kernels.modal.batch import modal_batch_solve
+from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
+from hubrod_sweep.kernels.modal.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
@@ -88,7 +88,7 @@ def forcing_tables(
 ) -> ForcingTables:
     """Build the forcing tables of ``profiles``, each a row of PROFILE_KEYS values.
 
-    One kernel call for the whole list (``kernels.profile_tables``). ``theta`` at the
+    One kernel call for the whole list (``kernels.modal.forcing_tables``). ``theta`` at the
     samples (only the modal coordinates and the state need it) is left zero unless
     ``with_theta``.
     """
@@ -184,7 +184,7 @@ def solve_galerkin(
 ) -> dict[str, np.ndarray]:
     """Runs of one Galerkin rod at several N and time grids, in one kernel call.
 
-    What ``run_batch`` computes for such cases, bit for bit (``kernels.galerkin_runs``: the
+    What ``run_batch`` computes for such cases, bit for bit (``kernels.modal.galerkin_runs``: the
     same kernels in one call), without its grouping of the cases and its allocations in
     numpy: tolerance mode makes several such calls per case, where that glue cost as much
     as the kernels.
@@ -277,7 +277,7 @@ def simulate(
     ``inputs['dt']`` is the largest step (any size is stable; steps also land on every
     sample time and on T, 2T, 3T). ``inputs['method']`` is not
     read. The ``*_max`` peaks are those of the continuous solution (cubic Hermite between
-    steps, ``kernels.modal_batch``).
+    steps, ``kernels.modal.batch``).
 
     Returns
     -------

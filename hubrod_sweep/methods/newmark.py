@@ -11,8 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from hubrod_sweep.kernels import layout
-from hubrod_sweep.kernels.newmark import (
+from hubrod_sweep.kernels.newmark.step import (
     NEWMARK_BETA,
     NEWMARK_GAMMA,
     NEWTON_MAX_ITER,
@@ -23,8 +22,6 @@ from hubrod_sweep.methods import stepped
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common
 
-SCENE_IDS = {"prescribed": layout.PRESCRIBED, "torque": layout.TORQUE}
-
 
 def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe):
     """Newmark on the coupled form from rest: (status, samples, peaks) of one run."""
@@ -32,8 +29,8 @@ def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(common.MONITORED))
     status = newmark_solve(
-        SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
-        grid.save_rows, float(inputs["dt"]), probe, len(common.MONITORED),
+        stepped.SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]),
+        grid.nodes, grid.save_rows, float(inputs["dt"]), probe, len(common.MONITORED),
         common.DIVERGENCE_BOUND, NEWMARK_BETA, NEWMARK_GAMMA, NEWTON_TOL, NEWTON_MAX_ITER,
         samples, peaks,
     )  # fmt: skip

@@ -15,9 +15,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from hubrod_sweep.kernels.bases import modal_decoupling
-from hubrod_sweep.kernels.rk4 import modal_probe, rk4_solve_decoupled
-from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.rk4.prescribed import modal_probe
+from hubrod_sweep.kernels.rk4.solve import rk4_modal_solve
+from hubrod_sweep.kernels.rk4.torque import torque_modal_probe
 from hubrod_sweep.methods import stepped
 from hubrod_sweep.methods.step_limits import (
     RK4_STABILITY,
@@ -29,23 +30,20 @@ from hubrod_sweep.methods.step_limits import (
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common
 
-# By scene: (kernel, the map of output rows on the physical state to rows on the modal one).
-DECOUPLED = {
-    "prescribed": (rk4_solve_decoupled, modal_probe),
-    "torque": (rk4_solve_torque_decoupled, torque_modal_probe),
-}
+# By scene: the map of output rows on the physical state to rows on the modal one.
+MODAL_PROBES = {"prescribed": modal_probe, "torque": torque_modal_probe}
 
 
 def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe):
     """RK4 in modal coordinates: (status, samples, peaks) of one run."""
-    solve, to_modal = DECOUPLED[scene]
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     dt = rk4_step(scene, inputs, model, omega_max_of(w2))
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(common.MONITORED))
-    status = solve(
-        prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes, grid.save_rows, dt,
-        to_modal(probe, phi), len(common.MONITORED), common.DIVERGENCE_BOUND, samples, peaks,
+    status = rk4_modal_solve(
+        stepped.SCENE_IDS[scene], prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes,
+        grid.save_rows, dt, MODAL_PROBES[scene](probe, phi), len(common.MONITORED),
+        common.DIVERGENCE_BOUND, samples, peaks,
     )  # fmt: skip
     return int(status), samples, peaks
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes.torque import j_eff as torque_j_eff
 
@@ -36,8 +36,8 @@ class StabilityError(ValueError):
 def largest_frequency(model: modal.RodModel) -> float:
     """omega_max, the largest rest frequency of (K0, M) (negative omega^2 counts as zero).
 
-    From ``bases.modal_decoupling``, the kernel whose basis the prescribed scene's RK4 runs in:
-    on N = 4 scipy's eigh spends more time checking its arguments than solving.
+    From ``dense_modes.modal_decoupling``, the kernel whose basis RK4 runs in: on N = 4
+    scipy's eigh spends more time checking its arguments than solving.
     """
     return omega_max_of(modal_decoupling(model.M, model.K0, model.a)[0])
 

@@ -12,10 +12,13 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from hubrod_sweep.kernels import layout
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common, prescribed, torque
 from hubrod_sweep.scenes.common import MONITORED
 
+# The kernels' id of each scene.
+SCENE_IDS = {"prescribed": layout.PRESCRIBED, "torque": layout.TORQUE}
 # integrate(scene, inputs, model, prm, grid, probe) -> (status, samples, peaks)
 Integrate = Callable[..., tuple[int, np.ndarray, np.ndarray]]
 

@@ -1,9 +1,9 @@
 """Modal bases of rod models for the modal method: one, or a stack of many.
 
-A basis is what the batch kernel needs of a rod (``kernels.modal_batch``): its natural
+A basis is what the batch kernel needs of a rod (``kernels.modal.batch``): its natural
 frequencies at rest, Phi^T a and the output rows R Phi. ``modal_basis`` solves any model
-(Cholesky + eigh, ``kernels.bases.modal_decoupling``); ``galerkin_bases`` solves a whole
-stack of Galerkin rods at once from the secular equation of their rank-one mass
+(Cholesky + eigh, ``kernels.dense_modes.modal_decoupling``); ``galerkin_bases`` solves a
+whole stack of Galerkin rods at once from the secular equation of their rank-one mass
 (``kernels.bases.galerkin_bases``), each with its own N.
 """
 
@@ -16,7 +16,8 @@ from functools import cache
 import numpy as np
 
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
-from hubrod_sweep.kernels.bases import modal_decoupling, shape_values
+from hubrod_sweep.kernels.bases import shape_values
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
 from hubrod_sweep.model import rod as modal
 
 
@@ -115,7 +116,7 @@ def _pad(x: np.ndarray, n: int, axis: int = -1) -> np.ndarray:
 
 
 def modal_basis(model: modal.RodModel) -> ModalBasis:
-    """Eigen-decomposition of one rod model (``bases.modal_decoupling``)."""
+    """Eigen-decomposition of one rod model (``dense_modes.modal_decoupling``)."""
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     return ModalBasis(
         omega=np.sqrt(np.clip(w2, 0.0, None)),

@@ -15,14 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hubrod_sweep.kernels.error_shapes import (
+from hubrod_sweep.kernels.error_fit import (
     difference_and_scale,
-    error_shape_series,
     fit_series,
     fit_with_misfit,
-    free_hub_tail,
     model_errors,
 )
+from hubrod_sweep.kernels.error_shapes import error_shape_series, free_hub_tail
 from hubrod_sweep.model import rod as modal
 
 # Modes of the "converged" model behind the error shapes w(N), s(N).

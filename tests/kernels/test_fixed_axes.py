@@ -15,7 +15,7 @@ from numpy.polynomial.legendre import leggauss
 from scipy.integrate import quad
 
 from hubrod_sweep.execute.worker import simulate
-from hubrod_sweep.kernels.fixed_axes import (
+from hubrod_sweep.kernels.modal.fixed_axes import (
     N_MOMENTS,
     SERIES_BELOW,
     forcing_data,

@@ -8,19 +8,20 @@ from scipy.linalg import eigh
 from scipy.optimize import minimize_scalar
 
 from hubrod_sweep.execute.worker import simulate
-from hubrod_sweep.kernels import fixed_axes as step_rule
 from hubrod_sweep.kernels import status as status_codes
-from hubrod_sweep.kernels.bases import modal_decoupling, rank_one_modes, shape_values
-from hubrod_sweep.kernels.modal_batch import (
+from hubrod_sweep.kernels.bases import rank_one_modes, shape_values
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.modal import fixed_axes as step_rule
+from hubrod_sweep.kernels.modal.batch import (
     HERMITE_SLOPE_BOUND,
     N_COEF,
     VECTOR_LANES,
     _solve_one,
     _step_peak,
     cubic_peak,
-    forcing_table,
     lanes_of,
 )
+from hubrod_sweep.kernels.modal.forcing_tables import forcing_table
 from hubrod_sweep.methods import modal as fixed_axes
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes

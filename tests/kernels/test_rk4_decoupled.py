@@ -1,9 +1,9 @@
-"""RK4 in modal coordinates (``rk4_solve_decoupled``) against the coupled ``rk4_solve``.
+"""RK4 in modal coordinates (``rk4_modal_solve``) against RK4 on the coupled form.
 
 RK4 commutes with the constant change of variables c = phi z, e = phi s, so the two paths are
 the same numerical solution: they must agree to round-off on every output, peak and status.
-The coupled path is run through the same scene code with ``methods.rk4.integrate`` replaced
-by the coupled kernel ``rk4_solve``, so that only the kernel differs.
+The coupled path (``tests.kernels.coupled_rk4``) is run through the same scene code with
+``methods.rk4.integrate`` replaced, so that only the kernel differs.
 """
 
 from __future__ import annotations
@@ -14,18 +14,16 @@ from scipy.linalg import block_diag
 
 from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout, status
-from hubrod_sweep.kernels.bases import modal_decoupling
-from hubrod_sweep.kernels.rk4 import (
-    UNDERFLOW_GUARD,
-    modal_probe,
-    rk4_solve,
-    rk4_solve_decoupled,
-)
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.rk4.prescribed import modal_probe
+from hubrod_sweep.kernels.rk4.solve import rk4_modal_solve
+from hubrod_sweep.kernels.rk4.stages import UNDERFLOW_GUARD
 from hubrod_sweep.methods import rk4 as rk4_method
 from hubrod_sweep.methods import step_limits
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
+from tests.kernels.coupled_rk4 import rk4_solve
 
 # Agreement of the two paths, relative to the largest |value| of each output.
 ROUND_OFF = 1e-12
@@ -35,7 +33,7 @@ W1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]  # first frequency of the Fig.
 
 
 def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``methods.rk4.integrate`` returns, by the coupled kernel ``rk4_solve``."""
+    """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
     A, b = model.derived()
     dt = step_limits.rk4_step(scene, inputs, model)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
@@ -104,10 +102,10 @@ def test_substeps_are_those_of_the_coupled_path(fig05, monkeypatch):
     seen = []
 
     def spy(*args):
-        seen.append(args[6])  # dt
-        return rk4_solve_decoupled(*args)
+        seen.append(args[7])  # dt
+        return rk4_modal_solve(*args)
 
-    monkeypatch.setitem(rk4_method.DECOUPLED, "prescribed", (spy, modal_probe))
+    monkeypatch.setattr(rk4_method, "rk4_modal_solve", spy)
     new, old = both_paths(fig05, monkeypatch)
     assert_same(new, old)
     # the step is SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)
@@ -155,9 +153,9 @@ def kernel_pair(model, prm, dt, t_end, bound):
         probe, 4, bound, np.zeros((0, 4)), peaks_old,
     )  # fmt: skip
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
-    new = rk4_solve_decoupled(
-        prm, w2, phi_a, np.zeros(4 * n), nodes, rows, dt, modal_probe(probe, phi),
-        4, bound, np.zeros((0, 4)), peaks_new,
+    new = rk4_modal_solve(
+        layout.PRESCRIBED, prm, w2, phi_a, np.zeros(4 * n), nodes, rows, dt,
+        modal_probe(probe, phi), 4, bound, np.zeros((0, 4)), peaks_new,
     )  # fmt: skip
     return (old, peaks_old), (new, peaks_new)
 
@@ -195,9 +193,10 @@ def test_non_finite_outside_the_monitored_rows_is_caught():
     nodes = np.linspace(0.0, 1.0, 11)
     rows = -np.ones(11, dtype=np.int64)
     prm = np.array([0.2, 15.0, 0.1, 0.0])
-    code = rk4_solve_decoupled(
-        prm, w2, phi_a, y0, nodes, rows, 0.01, probe, 4, 1e6, np.zeros((0, 4)), np.zeros(4)
-    )
+    code = rk4_modal_solve(
+        layout.PRESCRIBED, prm, w2, phi_a, y0, nodes, rows, 0.01, probe, 4, 1e6,
+        np.zeros((0, 4)), np.zeros(4),
+    )  # fmt: skip
     assert code == status.NONFINITE
 
 
@@ -244,9 +243,9 @@ def test_modes_damped_by_rk4_leave_no_subnormal_numbers(fig05):
     probe = np.vstack([modal_probe(scenes.probes(model, 0, 24, False), phi), np.eye(48)])
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     prm = np.array([0.2, 15.0, 0.1, 0.0])
-    code = rk4_solve_decoupled(
-        prm, w2, phi_a, np.zeros(48), grid.nodes, grid.save_rows, fig05["dt"], probe, 4,
-        scenes.DIVERGENCE_BOUND, samples, np.zeros(4),
+    code = rk4_modal_solve(
+        layout.PRESCRIBED, prm, w2, phi_a, np.zeros(48), grid.nodes, grid.save_rows,
+        fig05["dt"], probe, 4, scenes.DIVERGENCE_BOUND, samples, np.zeros(4),
     )  # fmt: skip
     assert code == status.OK
     modal_state = samples[:, 4:]

@@ -1,11 +1,11 @@
-"""RK4 on the torque scene in modal coordinates (``rk4_torque``) against the coupled kernel.
+"""RK4 on the torque scene in modal coordinates (``kernels.rk4``) against the coupled form.
 
 RK4 commutes with the constant change of variables c = phi x, e = phi s, so the two paths are
 the same numerical solution: they must agree to round-off on every output, peak and status.
-The coupled path is run through the same scene code (the coupled kernel, what
-``simulate_torque`` ran before, and still runs for Newmark) with the integration swapped,
-so that only the kernel differs. The identities behind the modal equations are checked on
-random states, apart from any time stepping.
+The coupled path (``tests.kernels.coupled_rk4``, RK4 on the form Newmark runs on) is run
+through the same scene code with the integration swapped, so that only the kernel differs.
+The identities behind the modal equations are checked on random states, apart from any
+time stepping.
 """
 
 from __future__ import annotations
@@ -16,16 +16,18 @@ from scipy.linalg import block_diag
 
 from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import layout, status
-from hubrod_sweep.kernels.bases import modal_decoupling
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
 from hubrod_sweep.kernels.rhs import _hub_coupling, torque_rates
-from hubrod_sweep.kernels.rk4 import UNDERFLOW_GUARD, rk4_solve
-from hubrod_sweep.kernels.rk4_torque import rk4_solve_torque_decoupled, torque_modal_probe
+from hubrod_sweep.kernels.rk4.solve import rk4_modal_solve
+from hubrod_sweep.kernels.rk4.stages import UNDERFLOW_GUARD
+from hubrod_sweep.kernels.rk4.torque import torque_modal_probe
 from hubrod_sweep.methods import rk4 as rk4_method
 from hubrod_sweep.methods import step_limits
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import torque as torque_scene
+from tests.kernels.coupled_rk4 import rk4_solve
 
 # Agreement of the two paths, relative to the largest |value| of each output (measured on
 # the lockstep cases below, N <= 12: outputs 2e-14 on Fig. 8 and at most 7.2e-14, state
@@ -37,7 +39,7 @@ STATE_BLOCKS = ("theta", "c", "e", "gamma", "c'", "e'")
 
 
 def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``methods.rk4.integrate`` returns, by the coupled kernel ``rk4_solve``."""
+    """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
     A, b = model.derived()
     dt = step_limits.rk4_step(scene, inputs, model)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
@@ -139,10 +141,10 @@ def test_substeps_are_those_of_the_coupled_path(fig08, monkeypatch):
     seen = []
 
     def spy(*args):
-        seen.append(args[6])  # dt
-        return rk4_solve_torque_decoupled(*args)
+        seen.append(args[7])  # dt
+        return rk4_modal_solve(*args)
 
-    monkeypatch.setitem(rk4_method.DECOUPLED, "torque", (spy, torque_modal_probe))
+    monkeypatch.setattr(rk4_method, "rk4_modal_solve", spy)
     new, old = both_paths(fig08, monkeypatch)
     assert_same(new, old, 12)
     # SUBSTEP_SAFETY of the limit from the rest frequencies (scipy's solver here)
@@ -164,9 +166,9 @@ def test_newmark_stays_on_the_coupled_kernel(fig08, monkeypatch):
 
     def spy(*args):
         calls.append(args)
-        return rk4_solve_torque_decoupled(*args)
+        return rk4_modal_solve(*args)
 
-    monkeypatch.setitem(rk4_method.DECOUPLED, "torque", (spy, torque_modal_probe))
+    monkeypatch.setattr(rk4_method, "rk4_modal_solve", spy)
     fig08["t_end"] = 5.0
     simulate("torque", {**fig08, "method": "newmark"})
     assert not calls
@@ -202,8 +204,8 @@ def kernel_pair(model, prm, dt, t_end, bound, y0=None):
     )  # fmt: skip
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     new = np.zeros(4), np.full((nodes.size, probe.shape[0]), np.nan)
-    code_new = rk4_solve_torque_decoupled(
-        prm, w2, phi_a, to_modal(y0, model.M, phi), nodes, rows, dt,
+    code_new = rk4_modal_solve(
+        layout.TORQUE, prm, w2, phi_a, to_modal(y0, model.M, phi), nodes, rows, dt,
         torque_modal_probe(probe, phi), 4, bound, new[1], new[0],
     )  # fmt: skip
     return (code_old, *old), (code_new, *new)
@@ -274,8 +276,8 @@ def test_non_finite_outside_the_monitored_rows_is_caught(fig08):
     y0[17] = np.nan  # its s'
     nodes = np.linspace(0.0, 1.0, 11)
     rows = -np.ones(11, dtype=np.int64)
-    code = rk4_solve_torque_decoupled(
-        fig08_prm(model, fig08), w2, phi_a, y0, nodes, rows, 0.01, probe, 4, 1e6,
+    code = rk4_modal_solve(
+        layout.TORQUE, fig08_prm(model, fig08), w2, phi_a, y0, nodes, rows, 0.01, probe, 4, 1e6,
         np.zeros((0, 4)), np.zeros(4),
     )  # fmt: skip
     assert code == status.NONFINITE
@@ -325,7 +327,7 @@ def test_the_modal_identities(n, alpha, beta):
         q = np.r_[0.0, c, e]
         qd = np.r_[g, cd, ed]
         out = np.r_[0.0, rc, re]
-        r_sum, coupling = _hub_coupling(d, q, 1, qd, 1, M, a, out, 1)
+        r_sum, coupling = _hub_coupling(d, q, qd, M, a, out)
         assert d * phi_a @ xd + x @ xd + s @ sd == pytest.approx(r_sum, rel=1e-12, abs=1e-12)
         modal_coupling = s @ rx - (x + d * phi_a) @ rs
         assert modal_coupling == pytest.approx(coupling, rel=1e-12, abs=tol)
@@ -343,7 +345,8 @@ def test_modal_rates_are_the_physical_rates_transformed(n, alpha, beta):
     for y in random_states(model, rng, 10):
         torque = rng.normal()
         phys = np.empty(2 * n + 1)
-        torque_rates(torque, d, j_eff, y, 0, y, 2 * n + 1, model.M, A, model.a, b, phys, 0)
+        nq = 2 * n + 1
+        torque_rates(torque, d, j_eff, y[:nq], y[nq:], model.M, A, model.a, b, phys)
         z = to_modal(y, model.M, phi)
         x, s = z[1 : n + 1], z[n + 1 : 2 * n + 1]
         g, xd, sd = z[2 * n + 1], z[2 * n + 2 : 3 * n + 2], z[3 * n + 2 :]
@@ -414,9 +417,10 @@ def test_modes_left_free_leave_no_subnormal_numbers(fig08):
     monitored = torque_modal_probe(scenes.probes(model, 1, nq, False), phi)
     probe = np.vstack([monitored, np.eye(2 * nq)])  # the modal state itself
     samples = np.full((nodes.size, probe.shape[0]), np.nan)
-    code = rk4_solve_torque_decoupled(
-        prm, w2, phi_a, y0, nodes, rows, dt, probe, 4, np.inf, samples, np.zeros(4)
-    )
+    code = rk4_modal_solve(
+        layout.TORQUE, prm, w2, phi_a, y0, nodes, rows, dt, probe, 4, np.inf, samples,
+        np.zeros(4),
+    )  # fmt: skip
     assert code == status.OK
     state = samples[:, 4:]
     top = state[:, [n, 2 * n, nq + n, nq + 2 * n]]

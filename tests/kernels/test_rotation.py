@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hubrod_sweep.kernels import rotation
+from hubrod_sweep.kernels.exponential import rotation
+from hubrod_sweep.kernels.exponential.solve import ANCHOR_EVERY
 from hubrod_sweep.kernels.profiles import pulse_phase, torque_drive, torque_drive_stages
-from hubrod_sweep.kernels.torque_exponential import ANCHOR_EVERY
 from hubrod_sweep.methods import exponential as torque_exponential
 from hubrod_sweep.scenes import common as scenes
 

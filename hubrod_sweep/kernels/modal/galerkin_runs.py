@@ -1,9 +1,9 @@
 """Runs of Galerkin rods by the modal method in one call: bases, tables and the solve.
 
-``fixed_axes.run_batch`` groups a chunk's cases (distinct rods, distinct profiles) and
-then makes three kernel calls (``bases.galerkin_bases``, ``profile_tables``,
-``modal_batch_solve``) with their arrays allocated in numpy; for a chunk of a sweep that
-Python is shared by many cases. Tolerance mode's runs of one case (a few N, three time
+``methods.modal.run_batch`` groups a chunk's cases (distinct rods, distinct profiles) and
+then makes three kernel calls (``bases.galerkin_bases``, ``forcing_tables.profile_tables``,
+``batch.modal_batch_solve``) with their arrays allocated in numpy; for a chunk of a sweep
+that Python is shared by many cases. Tolerance mode's runs of one case (a few N, three time
 grids, several calls a case) know their rods and grids already, and for them the Python
 around the three kernels cost as much as the kernels themselves. Here the three are one
 call: the same kernels, in the same order, on the same inputs, so every number is the
@@ -16,8 +16,8 @@ import numpy as np
 
 from hubrod_sweep.kernels.bases import galerkin_bases, shape_values
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.modal_batch import modal_batch_solve
-from hubrod_sweep.kernels.profile_tables import profile_tables
+from hubrod_sweep.kernels.modal.batch import modal_batch_solve
+from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
 
 # Output rows of a basis: tip and root moment (both monitored), in ``scenes.MONITORED``
 # order; their samples and peaks have a (Re, Im) column each.
@@ -45,7 +45,7 @@ def galerkin_runs(
     rows : ndarray, shape (N_ROWS, N)
         The bare rod's output rows (tip, root moment).
     gamma0, T, t_end, save_dt, dt : ndarray, shape (n_prof,)
-        The distinct profiles and time grids (``fixed_axes.PROFILE_KEYS``).
+        The distinct profiles and time grids (``methods.modal.PROFILE_KEYS``).
     node_merge : float
         ``scenes.NODE_MERGE``.
     basis_of, profile_of : ndarray of int, shape (n_cases,)

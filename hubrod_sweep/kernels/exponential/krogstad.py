@@ -1,9 +1,10 @@
-"""The torque scene by an exponential integrator: Krogstad's ETDRK4 in fixed axes.
+"""The torque scene's exponential integrator: one step of Krogstad's ETDRK4 in fixed axes.
 
-With Z = (c + i e) e^{i theta} (the deflection in fixed axes) the rod's equations of the torque
-scene are those of the prescribed scene (docs/model.md, "Fixed-axes form"), M Z'' + K0 Z = delta a
-(gamma^2 - i gamma') e^{i theta}; in the M-orthonormal modes (``bases.modal_decoupling``: Z = phi q,
-phi_a = phi^T a) they are N independent oscillators driven by one complex scalar,
+With Z = (c + i e) e^{i theta} (the deflection in fixed axes) the rod's equations of the
+torque scene are those of the prescribed scene (docs/model.md, "Fixed-axes form"), M Z'' +
+K0 Z = delta a (gamma^2 - i gamma') e^{i theta}; in the M-orthonormal modes
+(``dense_modes.modal_decoupling``: Z = phi q, phi_a = phi^T a) they are N independent
+oscillators driven by one complex scalar,
 
     q_k'' + omega_k^2 q_k = phi_a,k f,    f = delta (gamma^2 - i gamma') e^{i theta}.
 
@@ -17,10 +18,9 @@ Each step propagates the oscillators exactly (cos, sin of omega_k h) and integra
 forcing with Krogstad's fourth-order exponential Runge-Kutta scheme (the phi_1..phi_3
 functions of i omega_k h and i omega_k h / 2, ``krogstad_coefficients``); theta takes the
 same stages, which for its zero linear part are classical RK4's. The stages' cos and sin
-of theta and of the torque's phase are those of the step's start turned by the stage's
-angle (``rotation.turned``, ``profiles.torque_drive_stages``), and those of the next
-step's start are turned from this one's, made anew by libm every ANCHOR_EVERY steps:
-libm calls were most of a step's fixed cost. No step limit comes from the highest mode,
+of theta are those of the step's start turned by the stage's angle (``rotation.turned``),
+and the torque and angular momentum at the stage times are the caller's (``solve``). No
+step limit comes from the highest mode,
 and the forcing is small (no omega^2 in it), so errors in the stage values of gamma,
 gamma' reach a fast mode divided by omega_k^2.
 
@@ -34,8 +34,7 @@ Costs O(N) per stage: four sums over the modes, then the stage states, mode by m
 state is kept as rows of real and imaginary parts, and the coefficients as rows by kind
 (shape (N_COEF, N)), so that the mode loops run over contiguous reals; the step's kernels
 may reassociate and contract (``jit.SUM_OPTIONS``: SIMD partial sums and FMAs; still IEEE
-for nan and inf, still the same bits for the same call). A step costs 259 ns at N = 4 and
-582 ns at N = 25 (520 ns and 1.39 us at session 10's start; ``benchmarks/exponential_step.py``).
+for nan and inf, still the same bits for the same call).
 """
 
 from __future__ import annotations
@@ -44,12 +43,9 @@ import math
 
 import numpy as np
 
+from hubrod_sweep.kernels.exponential.rotation import turned
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF, P_T
-from hubrod_sweep.kernels.output import LARGEST_FLOAT, substeps
-from hubrod_sweep.kernels.profiles import pulse_phase, torque_drive, torque_drive_stages
-from hubrod_sweep.kernels.rotation import turned
-from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
+from hubrod_sweep.kernels.layout import P_AMP, P_DELTA, P_JEFF
 
 # |z| below which phi_1..phi_3 come from their Taylor series (the recurrence phi_{k+1} =
 # (phi_k - 1/k!) / z loses about log10(1/|z|^3) digits; at 0.5 the series' 18 terms are
@@ -62,16 +58,6 @@ SERIES_TERMS = 18
 C_HALF, C_FULL = 0, 3
 C_A, C_B, C_C1, C_C2, C_FU, C_FAB, C_FC = 6, 8, 10, 12, 14, 16, 18
 N_COEF = 20
-# Columns of a sample row: the monitored outputs, theta, gamma, then (with the state) the
-# rotating-frame modal coordinates x, s (c = phi x, e = phi s) and their rates.
-N_SAMPLE_HEAD = 6
-# cos and sin of theta and of the pulse's phase are turned from one step to the next and
-# made anew by libm every ANCHOR_EVERY steps: each turn adds a few ulp of error, which
-# the anchor keeps from building up over a long run (4 libm calls were 60 ns of a step).
-ANCHOR_EVERY = 16
-# Steps within this relative difference share one set of coefficients: sample spacings
-# differ by round-off, and coefficients made for h + 1e-16 h change the step by as little.
-H_REUSE = 1e-12
 
 
 @kernel
@@ -136,7 +122,7 @@ def krogstad_coefficients(omega, h, pa, coef):
 
 
 @kernel(inline=True, sums=True)
-def _rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque):
+def stage_rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque):
     """theta' (= gamma) and the forcing scalar f = fr + i fi at (theta, q, q'), given cos
     and sin of theta, the angular momentum p and the torque at the stage's time; q = qr +
     i qi, q' = vr + i vi."""
@@ -192,7 +178,7 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
     n = q.shape[1]
     qr, qi, vr, vi = q[0], q[1], v[0], v[1]
     p, torque = drive[0, 0], drive[0, 1]
-    g_u, fur, fui = _rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque)
+    g_u, fur, fui = stage_rates(cos_t, sin_t, qr, qi, vr, vi, pa, w2pa, prm, j0, p, torque)
     for k in range(n):  # stage a
         hr, hi, hvr, hvi = _free(coef, C_HALF, k, qr, qi, vr, vi)
         wq, wv = coef[C_A, k], coef[C_A + 1, k]
@@ -202,7 +188,7 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
         work[3, k] = hvi + wv * fui
     cos_a, sin_a = turned(theta, cos_t, sin_t, 0.5 * h * g_u)
     p, torque = drive[1, 0], drive[1, 1]
-    g_a, far, fai = _rates(
+    g_a, far, fai = stage_rates(
         cos_a, sin_a, work[0], work[1], work[2], work[3], pa, w2pa, prm, j0, p, torque
     )
     dr, di = far - fur, fai - fui
@@ -213,7 +199,7 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
         work[6, k] = work[2, k] + wv * dr
         work[7, k] = work[3, k] + wv * di
     cos_b, sin_b = turned(theta, cos_t, sin_t, 0.5 * h * g_a)
-    g_b, fbr, fbi = _rates(
+    g_b, fbr, fbi = stage_rates(
         cos_b, sin_b, work[4], work[5], work[6], work[7], pa, w2pa, prm, j0, p, torque
     )
     dr, di = fbr - fur, fbi - fui
@@ -227,7 +213,7 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
         work[11, k] = hvi + uv * fui + wv * di
     cos_c, sin_c = turned(theta, cos_t, sin_t, h * g_b)
     p, torque = drive[2, 0], drive[2, 1]
-    g_c, fcr, fci = _rates(
+    g_c, fcr, fci = stage_rates(
         cos_c, sin_c, work[8], work[9], work[10], work[11], pa, w2pa, prm, j0, p, torque
     )
     abr, abi = far + fbr, fai + fbi
@@ -240,147 +226,6 @@ def krogstad_step(h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, 
         vr[k] = hvr + uv * fur + abv * abr + cv * fcr
         vi[k] = hvi + uv * fui + abv * abi + cv * fci
     return theta + h / 6.0 * (g_u + 2.0 * (g_a + g_b) + g_c)
-
-
-@kernel(sums=True)
-def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
-    """Monitored outputs of the state (q: shape (2, N), as ``krogstad_step``'s) into
-    out[0:4]; peaks updated; status."""
-    tr = ti = rr = ri = 0.0
-    for k in range(q.shape[1]):
-        tr += tip_row[k] * q[0, k]
-        ti += tip_row[k] * q[1, k]
-        rr += root_row[k] * q[0, k]
-        ri += root_row[k] * q[1, k]
-    out[0] = tr * cos_t + ti * sin_t  # (times e^{-i theta})
-    out[1] = ti * cos_t - tr * sin_t
-    out[2] = rr * cos_t + ri * sin_t
-    out[3] = ri * cos_t - rr * sin_t
-    for r in range(4):
-        a = abs(out[r])
-        if not a <= LARGEST_FLOAT:
-            return NONFINITE
-        if a > peaks[r]:
-            peaks[r] = a
-        if a > bound:
-            return DIVERGED
-    return OK
-
-
-@kernel
-def _store(theta, c, s, q, v, pa, w2pa, prm, j0, p, torque, head, row, samples):
-    """Sample row ``row``: the monitored outputs (``head``), theta, gamma, and the state if
-    ``samples`` has room for it (x + i s = e^{-i theta} q, x' + i s' = e^{-i theta} (q' -
-    i gamma q)); c, s: cos and sin of theta; p, torque: the drive at the sample's time; q,
-    v: shape (2, N), as ``krogstad_step``'s."""
-    gamma, _, _ = _rates(c, s, q[0], q[1], v[0], v[1], pa, w2pa, prm, j0, p, torque)
-    for r in range(4):
-        samples[row, r] = head[r]
-    samples[row, 4] = theta
-    samples[row, 5] = gamma
-    n = q.shape[1]
-    if samples.shape[1] >= N_SAMPLE_HEAD + 4 * n:
-        for k in range(n):
-            qr, qi = q[0, k], q[1, k]
-            dr, di = v[0, k] + gamma * qi, v[1, k] - gamma * qr  # q' - i gamma q
-            o = N_SAMPLE_HEAD + k
-            samples[row, o] = qr * c + qi * s
-            samples[row, o + n] = qi * c - qr * s
-            samples[row, o + 2 * n] = dr * c + di * s
-            samples[row, o + 3 * n] = di * c - dr * s
-
-
-@kernel(sums=True)
-def torque_exponential_solve(
-    prm, j0, omega, pa, tip_row, root_row, t_nodes, save_rows, dt, bound, samples, peaks,
-    anchor_every,
-):  # fmt: skip
-    """The torque scene from rest by Krogstad steps (module docstring).
-
-    Parameters
-    ----------
-    prm : ndarray, shape (N_PARAMS,)
-        E0, T, delta, J_eff at P_AMP, P_T, P_DELTA, P_JEFF.
-    j0 : float
-        eta_H + eta_1 + delta^2 m_t.
-    omega, pa : ndarray, shape (N,)
-        Rest frequencies and phi^T a of ``bases.modal_decoupling``.
-    tip_row, root_row : ndarray, shape (N,)
-        The tip and root-moment rows on the modal coordinates (row @ phi).
-    t_nodes : ndarray, shape (n_nodes,)
-        Increasing times the integration lands on.
-    save_rows : ndarray of int, shape (n_nodes,)
-        Row of ``samples`` to fill at each node, or -1.
-    dt : float
-        Largest step.
-    bound : float
-        Divergence bound on the monitored outputs.
-    samples : ndarray, shape (n_save, N_SAMPLE_HEAD) or (n_save, N_SAMPLE_HEAD + 4N)
-        Filled at the save nodes: tip_v, tip_w, root_mv, root_mw, theta, gamma (and the
-        rotating-frame modal state x, s, x', s' if there is room).
-    peaks : ndarray, shape (4,)
-        Largest |monitored output| over the steps, filled.
-    anchor_every : int
-        cos and sin of theta and of the pulse's phase are turned from one step to the next
-        (``rotation.turned``, ``profiles.torque_drive_stages``) and made anew by libm
-        every this many steps (ANCHOR_EVERY; 1: at every step).
-
-    Returns
-    -------
-    status : int
-    """
-    n = omega.shape[0]
-    q = np.zeros((2, n))  # (real and imaginary rows: ``krogstad_step``)
-    v = np.zeros((2, n))
-    w2pa = np.empty(n)
-    for k in range(n):
-        w2pa[k] = omega[k] * omega[k] * pa[k]
-    work = np.empty((12, n))
-    coef = np.empty((N_COEF, n))
-    head = np.zeros(4)
-    peaks[:] = 0.0
-    theta = 0.0
-    cos_t, sin_t = 1.0, 0.0
-    drive = np.empty((3, 2))
-    if save_rows[0] >= 0:
-        p, torque = torque_drive(t_nodes[0], prm[P_AMP], prm[P_T])
-        _store(theta, cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque, head, save_rows[0], samples)
-    h_coef = -1.0  # the step the coefficients were made for
-    cos_half, sin_half = 1.0, 0.0
-    cos_p, sin_p = 1.0, 0.0  # of the pulse's phase at the step's start
-    count = 0  # steps made
-    for node in range(t_nodes.shape[0] - 1):
-        t0 = t_nodes[node]
-        span = t_nodes[node + 1] - t0
-        nsub = substeps(span, dt)
-        h = span / nsub
-        if abs(h - h_coef) > H_REUSE * h:  # (the sample spacings differ by round-off)
-            krogstad_coefficients(omega, h, pa, coef)
-            h_coef = h
-            half = math.pi * h / prm[P_T]  # (the torque pulse's phase over h / 2)
-            cos_half, sin_half = math.cos(half), math.sin(half)
-        for j in range(nsub):
-            t = t0 + j * h
-            if count % anchor_every == 0:  # (cos and sin anew from libm: no drift)
-                cos_t, sin_t = math.cos(theta), math.sin(theta)
-                cos_p, sin_p = pulse_phase(t, prm[P_T])
-            count += 1
-            cos_p, sin_p = torque_drive_stages(
-                t, h, prm[P_AMP], prm[P_T], cos_half, sin_half, cos_p, sin_p, drive
-            )
-            start = theta
-            theta = krogstad_step(
-                h, theta, cos_t, sin_t, q, v, coef, pa, w2pa, prm, j0, drive, work
-            )
-            cos_t, sin_t = turned(start, cos_t, sin_t, theta - start)
-            status = _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, head)
-            if status != OK:
-                return status
-        row = save_rows[node + 1]
-        if row >= 0:  # (the drive at the node: the last step's end, drive[2])
-            p, torque = drive[2, 0], drive[2, 1]
-            _store(theta, cos_t, sin_t, q, v, pa, w2pa, prm, j0, p, torque, head, row, samples)
-    return OK
 
 
 @kernel

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.linalg import lu_factor, lu_solve
+from hubrod_sweep.kernels.newmark.lu import lu_factor, lu_solve
 from hubrod_sweep.kernels.output import (
     observe_support,
     start_outputs,
@@ -36,34 +36,22 @@ REFRESH_AFTER = 3
 JAC_STEP_CHANGE = 0.01
 
 
+@kernel(inline=True)
+def _corrected(qs, qds, x, hb, hg, q1, qd1):
+    """The step's new state for the acceleration x: q1 = qs + h^2 beta x, q1' = qds + h gamma x.
+
+    ``qs``, ``qds``: the parts known before the new acceleration (the predictors).
+    """
+    for i in range(x.shape[0]):
+        q1[i] = qs[i] + hb * x[i]
+        qd1[i] = qds[i] + hg * x[i]
+
+
 @kernel
 def newmark_step(
-    scene,
-    t1,
-    h,
-    q,
-    qd,
-    acc,
-    prm,
-    M,
-    A,
-    a,
-    b,
-    nm_beta,
-    nm_gamma,
-    tol,
-    max_iter,
-    q1,
-    qd1,
-    x,
-    g,
-    Jq,
-    Jqd,
-    Jmat,
-    piv,
-    jac_h,
-    dx,
-):
+    scene, t1, h, q, qd, acc, prm, M, A, a, b, nm_beta, nm_gamma, tol, max_iter,
+    q1, qd1, x, g, qs, qds, Jq, Jqd, Jmat, piv, jac_h, dx,
+):  # fmt: skip
     """One Newmark step to time ``t1``; new (q, q', q'') go into (q1, qd1, x).
 
     The inputs q, qd, acc are not modified. ``Jmat``/``piv`` carry the LU factors of the
@@ -79,15 +67,10 @@ def newmark_step(
     hb = h * h * nm_beta
     hg = h * nm_gamma
     for i in range(nq):
-        # predictors: the parts of q1, q1' known before the new acceleration
-        q1[i] = q[i] + h * qd[i] + h * h * (0.5 - nm_beta) * acc[i]
-        qd1[i] = qd[i] + h * (1.0 - nm_gamma) * acc[i]
+        qs[i] = q[i] + h * qd[i] + h * h * (0.5 - nm_beta) * acc[i]
+        qds[i] = qd[i] + h * (1.0 - nm_gamma) * acc[i]
         x[i] = acc[i]
-    qs = q1.copy()
-    qds = qd1.copy()
-    for i in range(nq):
-        q1[i] = qs[i] + hb * x[i]
-        qd1[i] = qds[i] + hg * x[i]
+    _corrected(qs, qds, x, hb, hg, q1, qd1)
     accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
     # a factorisation for a step within JAC_STEP_CHANGE of h still converges (chord method)
     refresh = abs(jac_h[0] - h) > JAC_STEP_CHANGE * h
@@ -109,20 +92,20 @@ def newmark_step(
             dx[i] = g[i] - x[i]
         lu_solve(Jmat, piv, dx)
         step = 0.0
-        q_size = 0.0
-        qd_size = 0.0
         for i in range(nq):
             x[i] += dx[i]
             step = max(step, abs(dx[i]))
-            q1[i] = qs[i] + hb * x[i]
-            qd1[i] = qds[i] + hg * x[i]
-            q_size = max(q_size, abs(q1[i]))
-            qd_size = max(qd_size, abs(qd1[i]))
+        _corrected(qs, qds, x, hb, hg, q1, qd1)
         if not np.isfinite(step):
             return NONFINITE
         accel(scene, t1, q1, qd1, prm, M, A, a, b, g)
         # converged when the change of the new state, not of the acceleration, is below
         # tol: the acceleration carries the round-off of A q (|A| ~ lambda_N^4) itself
+        q_size = 0.0
+        qd_size = 0.0
+        for i in range(nq):
+            q_size = max(q_size, abs(q1[i]))
+            qd_size = max(qd_size, abs(qd1[i]))
         if hb * step <= tol * q_size and hg * step <= tol * qd_size:
             return OK
         if not fresh and it + 1 >= REFRESH_AFTER:
@@ -132,30 +115,47 @@ def newmark_step(
 
 @kernel
 def newmark_solve(
-    scene,
-    prm,
-    M,
-    A,
-    a,
-    b,
-    y0,
-    t_nodes,
-    save_rows,
-    dt,
-    probe,
-    n_peak,
-    bound,
-    nm_beta,
-    nm_gamma,
-    tol,
-    max_iter,
-    samples,
-    peaks,
-):
+    scene, prm, M, A, a, b, y0, t_nodes, save_rows, dt, probe, n_peak, bound,
+    nm_beta, nm_gamma, tol, max_iter, samples, peaks,
+):  # fmt: skip
     """Integrate with Newmark steps of at most ``dt``, landing on every node.
 
-    Parameters and result as ``rk4.rk4_solve``, plus the Newmark parameters ``nm_beta``,
-    ``nm_gamma`` and the Newton tolerance ``tol`` and iteration cap ``max_iter``.
+    Parameters
+    ----------
+    scene : int
+        ``layout.PRESCRIBED`` or ``layout.TORQUE``.
+    prm : ndarray, shape (N_PARAMS,)
+    M, A : ndarray, shape (N, N)
+    a, b : ndarray, shape (N,)
+    y0 : ndarray, shape (ny,)
+        Initial state (q, q').
+    t_nodes : ndarray, shape (n_nodes,)
+        Increasing times the integration must land on.
+    save_rows : ndarray of int, shape (n_nodes,)
+        Row of ``samples`` to fill at each node, or -1.
+    dt : float
+        Largest step.
+    probe : ndarray, shape (n_out, ny)
+        Outputs are probe @ y.
+    n_peak : int
+        The first n_peak outputs are monitored at every step.
+    bound : float
+        Divergence bound on |monitored output|.
+    nm_beta, nm_gamma : float
+        Newmark's parameters.
+    tol : float
+        Newton's tolerance (relative change of q and q', max-norm).
+    max_iter : int
+        Newton's iteration cap.
+    samples : ndarray, shape (n_save, n_out)
+        Filled at the save nodes (rows after a failure are left untouched).
+    peaks : ndarray, shape (n_peak,)
+        Largest |output| over the steps, filled.
+
+    Returns
+    -------
+    status : int
+        A code from ``status``.
     """
     ny = y0.shape[0]
     nq = ny // 2
@@ -167,6 +167,8 @@ def newmark_solve(
     qd1 = np.empty(nq)
     x = np.empty(nq)
     g = np.empty(nq)
+    qs = np.empty(nq)
+    qds = np.empty(nq)
     Jq = np.empty((nq, nq))
     Jqd = np.empty((nq, nq))
     Jmat = np.empty((nq, nq))
@@ -184,32 +186,9 @@ def newmark_solve(
         h = span / nsub
         for j in range(nsub):
             status = newmark_step(
-                scene,
-                t0 + (j + 1) * h,
-                h,
-                q,
-                qd,
-                acc,
-                prm,
-                M,
-                A,
-                a,
-                b,
-                nm_beta,
-                nm_gamma,
-                tol,
-                max_iter,
-                q1,
-                qd1,
-                x,
-                g,
-                Jq,
-                Jqd,
-                Jmat,
-                piv,
-                jac_h,
-                dx,
-            )
+                scene, t0 + (j + 1) * h, h, q, qd, acc, prm, M, A, a, b, nm_beta, nm_gamma,
+                tol, max_iter, q1, qd1, x, g, qs, qds, Jq, Jqd, Jmat, piv, jac_h, dx,
+            )  # fmt: skip
             if status != OK:
                 return status
             q, q1 = q1, q

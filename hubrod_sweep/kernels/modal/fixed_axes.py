@@ -37,8 +37,8 @@ Outputs are rotating-frame quantities r . (c + i e) = e^{-i theta} (r^T Phi) eta
 rows r (tip, root moment, ...): the caller passes out_rows = R Phi and gets the real and
 imaginary part of each row (tip_v = Re, tip_w = Im for the tip row).
 
-This module holds the step rule; ``kernels.modal_batch`` builds the forcing tables and runs
-the cases with it.
+This module holds the step rule; ``forcing_tables`` builds the forcing tables and
+``batch`` runs the cases with it.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Many prescribed-scene cases by exact modal propagation, sharing what they have in common.
 
-The step rule is that of ``kernels.fixed_axes`` (exact propagation of each fixed-axes
+The step rule is that of ``fixed_axes`` (exact propagation of each fixed-axes
 oscillator, Hermite-quintic forcing integrated Filon-style). What a case needs splits into
 
-- a *forcing table* (``forcing_table``): the step lengths, the forcing data of every step,
-  e^{i theta} and gamma at every node. It depends only on the speed profile (gamma0, T)
-  and the time grid, so every case with the same profile shares one table;
+- a *forcing table* (``forcing_tables``): the step lengths, the forcing data of every
+  step, e^{i theta} and gamma at every node. It depends only on the speed profile (gamma0,
+  T) and the time grid, so every case with the same profile shares one table;
 - a *basis* (omega, Phi^T a, output rows): one per rod model (alpha, beta, N);
 - the eccentricity delta, a plain factor on the forcing.
 
@@ -32,16 +32,8 @@ import math
 
 import numpy as np
 
-from hubrod_sweep.kernels.fixed_axes import (
-    N_DATA,
-    N_MOMENTS,
-    STEP_REUSE_RTOL,
-    forcing_data,
-    phase_of,
-    step_coefficients,
-)
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.output import substeps
+from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Lanes of one vector loop: LLVM vectorises a loop of doubles 4 wide and 4 interleaved, so
@@ -61,100 +53,6 @@ N_COEF = 3 + 2 * N_DATA
 # max |u (1 - u)^2| = max |u^2 (1 - u)| on [0, 1]: the largest weight of an end slope in a
 # cubic Hermite interpolant (whose value weights lie in [0, 1] and sum to 1).
 HERMITE_SLOPE_BOUND = 4.0 / 27.0
-
-
-@kernel
-def count_steps(t_nodes, dt):
-    """Number of steps of at most ``dt`` that land on every node of ``t_nodes``."""
-    total = 0
-    for kn in range(t_nodes.shape[0] - 1):
-        total += substeps(t_nodes[kn + 1] - t_nodes[kn], dt)
-    return total
-
-
-@kernel
-def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, rot, gam):
-    """Everything about the steps of one profile that does not depend on the rod.
-
-    Parameters
-    ----------
-    t_nodes : ndarray, shape (n_nodes,)
-        Increasing times the integration lands on (``scenes.time_grid``), with T, 2T, 3T.
-    save_rows : ndarray of int, shape (n_nodes,)
-        Sample row of each node, or -1.
-    dt : float
-        Largest step.
-    gamma0, T : float
-        Speed profile of eq. (27).
-    h_unique : ndarray, shape (>= n_nodes - 1,)
-        Filled with the distinct step lengths (within STEP_REUSE_RTOL).
-    hid : ndarray of int, shape (n_steps,)
-        Filled: index in ``h_unique`` of each step's length.
-    save : ndarray of int, shape (n_steps + 1,)
-        Filled: sample row at the start (``save[0]``) and after each step, or -1.
-    data : ndarray, shape (n_steps, 2, N_DATA)
-        Filled: real and imaginary part of the step data (``fixed_axes.HERMITE`` order).
-    rot : ndarray, shape (n_steps + 1, 2)
-        Filled: cos theta, sin theta at the start and after each step.
-    gam : ndarray, shape (n_steps + 1,)
-        Filled: gamma at the start and after each step.
-
-    Returns
-    -------
-    n_h : int
-        Number of distinct step lengths.
-    """
-    n_h = 0
-    s = 0
-    t_start = t_nodes[0]
-    phase = phase_of(t_start, T)
-    h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(t_start, gamma0, T, phase)
-    rot[0, 0] = ct
-    rot[0, 1] = st
-    gam[0] = g
-    save[0] = save_rows[0]
-    for kn in range(t_nodes.shape[0] - 1):
-        t0 = t_nodes[kn]
-        span = t_nodes[kn + 1] - t0
-        nsub = substeps(span, dt)
-        h = span / nsub
-        idx = -1
-        for j in range(n_h):
-            if abs(h - h_unique[j]) <= STEP_REUSE_RTOL * h:
-                idx = j
-                break
-        if idx < 0:
-            h_unique[n_h] = h
-            idx = n_h
-            n_h += 1
-        for j in range(nsub):
-            ta = t0 + j * h
-            tb = t_nodes[kn + 1] if j == nsub - 1 else ta + h
-            step_phase = phase_of(ta + 0.5 * h, T)
-            if step_phase != phase:
-                # a breakpoint: the left data from this step's phase (one-sided gamma'')
-                phase = step_phase
-                h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(ta, gamma0, T, phase)
-            h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
-            hh = h * h
-            data[s, 0, 0] = h1r - h0r
-            data[s, 1, 0] = h1i - h0i
-            data[s, 0, 1] = h * f0r
-            data[s, 1, 1] = h * f0i
-            data[s, 0, 2] = hh * g0r
-            data[s, 1, 2] = hh * g0i
-            data[s, 0, 3] = h * f1r
-            data[s, 1, 3] = h * f1i
-            data[s, 0, 4] = hh * g1r
-            data[s, 1, 4] = hh * g1i
-            hid[s] = idx
-            save[s + 1] = save_rows[kn + 1] if j == nsub - 1 else -1
-            rot[s + 1, 0] = ct
-            rot[s + 1, 1] = st
-            gam[s + 1] = g
-            h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
-            s += 1
-    return n_h
 
 
 @kernel

@@ -1,0 +1,1 @@
+"""The exponential method: the torque scene by Krogstad's ETDRK4 in fixed axes."""

@@ -1,0 +1,200 @@
+"""The modal method's forcing tables: what the steps of one speed profile need of it.
+
+A table (``forcing_table``) holds the step lengths, the forcing data of every step, e^{i
+theta} and gamma at every node; it depends only on the speed profile (gamma0, T) and the
+time grid, so every case with the same profile shares one. ``profile_tables`` makes those
+of a whole list of profiles in one call (a profile's fixed work of grid, step count and
+arrays is as much as filling an 800-step table): grids (``time_nodes``, the merge of
+``scenes.time_grid``), step counts, tables and the speed samples, padded to the longest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.modal.fixed_axes import (
+    N_DATA,
+    STEP_REUSE_RTOL,
+    forcing_data,
+    phase_of,
+    profile_samples,
+)
+from hubrod_sweep.kernels.ordering import stable_order
+from hubrod_sweep.kernels.output import substeps
+from hubrod_sweep.kernels.profiles import speed_samples
+from hubrod_sweep.kernels.time_nodes import time_nodes
+
+# Breakpoints of a speed profile besides t_end: T, 2T, 3T (eq. 27).
+N_BREAKS = 3
+
+
+@kernel
+def count_steps(t_nodes, dt):
+    """Number of steps of at most ``dt`` that land on every node of ``t_nodes``."""
+    total = 0
+    for kn in range(t_nodes.shape[0] - 1):
+        total += substeps(t_nodes[kn + 1] - t_nodes[kn], dt)
+    return total
+
+
+@kernel
+def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, rot, gam):
+    """Everything about the steps of one profile that does not depend on the rod.
+
+    Parameters
+    ----------
+    t_nodes : ndarray, shape (n_nodes,)
+        Increasing times the integration lands on (``scenes.time_grid``), with T, 2T, 3T.
+    save_rows : ndarray of int, shape (n_nodes,)
+        Sample row of each node, or -1.
+    dt : float
+        Largest step.
+    gamma0, T : float
+        Speed profile of eq. (27).
+    h_unique : ndarray, shape (>= n_nodes - 1,)
+        Filled with the distinct step lengths (within STEP_REUSE_RTOL).
+    hid : ndarray of int, shape (n_steps,)
+        Filled: index in ``h_unique`` of each step's length.
+    save : ndarray of int, shape (n_steps + 1,)
+        Filled: sample row at the start (``save[0]``) and after each step, or -1.
+    data : ndarray, shape (n_steps, 2, N_DATA)
+        Filled: real and imaginary part of the step data (``fixed_axes.HERMITE`` order).
+    rot : ndarray, shape (n_steps + 1, 2)
+        Filled: cos theta, sin theta at the start and after each step.
+    gam : ndarray, shape (n_steps + 1,)
+        Filled: gamma at the start and after each step.
+
+    Returns
+    -------
+    n_h : int
+        Number of distinct step lengths.
+    """
+    n_h = 0
+    s = 0
+    t_start = t_nodes[0]
+    phase = phase_of(t_start, T)
+    h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(t_start, gamma0, T, phase)
+    rot[0, 0] = ct
+    rot[0, 1] = st
+    gam[0] = g
+    save[0] = save_rows[0]
+    for kn in range(t_nodes.shape[0] - 1):
+        t0 = t_nodes[kn]
+        span = t_nodes[kn + 1] - t0
+        nsub = substeps(span, dt)
+        h = span / nsub
+        idx = -1
+        for j in range(n_h):
+            if abs(h - h_unique[j]) <= STEP_REUSE_RTOL * h:
+                idx = j
+                break
+        if idx < 0:
+            h_unique[n_h] = h
+            idx = n_h
+            n_h += 1
+        for j in range(nsub):
+            ta = t0 + j * h
+            tb = t_nodes[kn + 1] if j == nsub - 1 else ta + h
+            step_phase = phase_of(ta + 0.5 * h, T)
+            if step_phase != phase:
+                # a breakpoint: the left data from this step's phase (one-sided gamma'')
+                phase = step_phase
+                h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(ta, gamma0, T, phase)
+            h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
+            hh = h * h
+            data[s, 0, 0] = h1r - h0r
+            data[s, 1, 0] = h1i - h0i
+            data[s, 0, 1] = h * f0r
+            data[s, 1, 1] = h * f0i
+            data[s, 0, 2] = hh * g0r
+            data[s, 1, 2] = hh * g0i
+            data[s, 0, 3] = h * f1r
+            data[s, 1, 3] = h * f1i
+            data[s, 0, 4] = hh * g1r
+            data[s, 1, 4] = hh * g1i
+            hid[s] = idx
+            save[s + 1] = save_rows[kn + 1] if j == nsub - 1 else -1
+            rot[s + 1, 0] = ct
+            rot[s + 1, 1] = st
+            gam[s + 1] = g
+            h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
+            s += 1
+    return n_h
+
+
+@kernel
+def _grid(T, t_end, save_dt, min_gap):
+    """Nodes and sample rows of one profile: the grid of ``scenes.time_grid``."""
+    n_save = int(math.floor(t_end / save_dt + 1e-9)) + 1
+    extra = np.empty(N_BREAKS + 1)
+    count = 0
+    for t in (T, 2.0 * T, 3.0 * T, t_end):
+        if 0.0 < t <= t_end:
+            extra[count] = t
+            count += 1
+    extra = extra[:count]
+    return n_save, time_nodes(n_save, save_dt, extra[stable_order(extra)], min_gap)
+
+
+@kernel
+def profile_tables(gamma0, T, t_end, save_dt, dt, node_merge, with_theta):
+    """Forcing tables and samples of k profiles, padded to the longest.
+
+    Parameters
+    ----------
+    gamma0, T, t_end, save_dt, dt : ndarray, shape (k,)
+        The profiles (``methods.modal.PROFILE_KEYS``).
+    node_merge : float
+        Nodes within node_merge * dt of the one before are merged (``scenes.NODE_MERGE``).
+    with_theta : bool
+        Fill theta at the samples (else zeros).
+
+    Returns
+    -------
+    tuple of ndarray
+        n_steps (k,), n_h (k,), h_unique (k, max_nodes), hid (k, max_steps),
+        save (k, max_steps + 1), data (k, max_steps, 2, N_DATA), rot (k, max_steps + 1, 2),
+        gam (k, max_steps + 1), tau, gamma, gamma_dot, theta (k, max_save; NaN after a
+        profile's own samples, theta 0): the fields of ``methods.modal.ForcingTables``.
+    """
+    k = gamma0.shape[0]
+    n_save = np.empty(k, dtype=np.int64)
+    n_nodes = np.empty(k, dtype=np.int64)
+    n_steps = np.empty(k, dtype=np.int64)
+    grids = []
+    for p in range(k):
+        n_save[p], (nodes, rows) = _grid(T[p], t_end[p], save_dt[p], node_merge * dt[p])
+        n_nodes[p] = nodes.shape[0]
+        n_steps[p] = count_steps(nodes, dt[p])
+        grids.append((nodes, rows))
+    steps = max(1, n_steps.max()) if k else 1
+    most_nodes = max(1, n_nodes.max()) if k else 1
+    most_save = max(1, n_save.max()) if k else 1
+    n_h = np.zeros(k, dtype=np.int64)
+    h_unique = np.zeros((k, most_nodes))
+    hid = np.zeros((k, steps), dtype=np.int64)
+    save = np.full((k, steps + 1), -1, dtype=np.int64)
+    data = np.zeros((k, steps, 2, N_DATA))
+    rot = np.zeros((k, steps + 1, 2))
+    gam = np.zeros((k, steps + 1))
+    tau = np.full((k, most_save), np.nan)
+    gamma = np.full((k, most_save), np.nan)
+    gamma_dot = np.full((k, most_save), np.nan)
+    theta = np.zeros((k, most_save))
+    work = np.empty(most_save)
+    for p in range(k):
+        nodes, rows = grids[p]
+        n_h[p] = forcing_table(
+            nodes, rows, dt[p], gamma0[p], T[p],
+            h_unique[p], hid[p], save[p], data[p], rot[p], gam[p],
+        )  # fmt: skip
+        own = n_save[p]
+        for i in range(own):
+            tau[p, i] = i * save_dt[p]
+        speed_samples(tau[p, :own], gamma0[p], T[p], gamma[p, :own], gamma_dot[p, :own])
+        if with_theta:
+            profile_samples(tau[p, :own], gamma0[p], T[p], work[:own], theta[p, :own])
+    return n_steps, n_h, h_unique, hid, save, data, rot, gam, tau, gamma, gamma_dot, theta
