@@ -2,8 +2,7 @@
 
 ``scenes.time_grid`` in one pass: the sample times k save_dt and the breakpoints (each
 sorted) are merged like a stable sort of their concatenation, and a node within ``min_gap``
-of the one before it joins it (keeping the earlier time and any sample row). Done in numpy
-this was a quarter of a whole modal-method run at N = 5.
+of the one before it joins it (keeping the earlier time and any sample row).
 """
 
 from __future__ import annotations

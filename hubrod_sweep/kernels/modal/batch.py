@@ -155,7 +155,7 @@ def _solve_one(
     the output rows are summed over the lanes (SIMD partial sums: SUM_OPTIONS) once for
     both uses: the peaks and divergence of the first ``n_peak`` rows, and the samples.
     The observation is written out here rather than in a helper: a helper taking the
-    arrays cost about 50 ns per step in reference counting, more than its work.
+    arrays would pay reference counting at every step, more than its work.
     """
     state = np.zeros((4, n_lanes))
     prev = np.zeros((n_peak, 4))  # (v, w, v', w') of each watched row at the step's start

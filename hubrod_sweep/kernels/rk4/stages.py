@@ -19,13 +19,16 @@ N_STAGES = 4
 UNDERFLOW_GUARD = 1e-250
 
 
-@kernel(inline=True)
+@kernel
 def rk4_update(y, k1, k2, k3, k4, h6):
-    """y + h/6 (k1 + 2 (k2 + k3) + k4) of one entry, ``h6`` = h / 6."""
+    """y + h/6 (k1 + 2 (k2 + k3) + k4) of one entry, ``h6`` = h / 6.
+
+    (Scalars only, as ``flushed``: LLVM inlines the call, and no reference count is kept.)
+    """
     return y + h6 * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-@kernel(inline=True)
+@kernel
 def flushed(x, s, u, v):
     """The mode's four numbers, or four zeros if they sum below UNDERFLOW_GUARD in size.
 
