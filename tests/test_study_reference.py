@@ -1,6 +1,6 @@
 """docs/study-file.md is the study-file reference the vocabulary generates, unedited.
 
-Regenerate it with ``python -m hubrod_sweep.study.reference > docs/study-file.md``.
+Regenerate it with ``python docs/study_reference.py > docs/study-file.md``.
 """
 
 from __future__ import annotations
@@ -12,11 +12,14 @@ import subprocess
 import sys
 import typing
 
-from hubrod_sweep.study import reference, types, vocabulary
+from hubrod_sweep.study import types, vocabulary
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "docs"))
+import study_reference as reference  # noqa: E402
+
 REFERENCE = ROOT / "docs" / "study-file.md"
-COMMAND = "python -m hubrod_sweep.study.reference > docs/study-file.md"
+COMMAND = "python docs/study_reference.py > docs/study-file.md"
 
 
 def key_rows() -> dict[tuple[str, str], list[str]]:
@@ -43,7 +46,7 @@ def test_the_committed_reference_is_the_generators_output():
 
 def test_the_command_line_prints_the_same_text():
     res = subprocess.run(
-        [sys.executable, "-m", "hubrod_sweep.study.reference"],
+        [sys.executable, str(ROOT / "docs" / "study_reference.py")],
         cwd=ROOT,
         capture_output=True,
         text=True,
