@@ -2,7 +2,7 @@
 
     python benchmarks/compare_versions.py write DIR          # every study of studies/ and
                                                              # studies/hard/ -> DIR/<name>.nc
-    python benchmarks/compare_versions.py compare DIR_A DIR_B [--rtol 1e-12]
+    python benchmarks/compare_versions.py compare DIR_A DIR_B [--rtol 1e-12] [--data-only]
     python benchmarks/compare_versions.py choices FILE.json  # tolerance mode's choices on
                                                              # the validation's random cases
     python benchmarks/compare_versions.py compare-choices A.json B.json
@@ -215,7 +215,7 @@ def _attr_diff(a, b) -> str:
     return ", ".join(f"{k}: {a.get(k)!r} / {b.get(k)!r}" for k in keys)
 
 
-def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
+def compare_one(a_path: Path, b_path: Path, check_attrs: bool = True) -> tuple[float, str]:
     import xarray as xr
 
     a, b = xr.open_dataset(a_path).load(), xr.open_dataset(b_path).load()
@@ -224,11 +224,11 @@ def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
         only_a, only_b = sorted(names_a - names_b), sorted(names_b - names_a)
         return np.inf, f"variables differ: only in A {only_a}, only in B {only_b}"
     worst, where = 0.0, ""
-    if _attrs(a.attrs) != _attrs(b.attrs):
+    if check_attrs and _attrs(a.attrs) != _attrs(b.attrs):
         return np.inf, f"global attributes differ: {_attr_diff(a.attrs, b.attrs)}"
     for name in sorted(names_a):
         va, vb = a[name], b[name]
-        if _attrs(va.attrs) != _attrs(vb.attrs):
+        if check_attrs and _attrs(va.attrs) != _attrs(vb.attrs):
             return np.inf, f"{name}: attributes differ: {_attr_diff(va.attrs, vb.attrs)}"
         if va.dims != vb.dims or va.shape != vb.shape:
             return np.inf, f"{name}: dims {va.dims}{va.shape} against {vb.dims}{vb.shape}"
@@ -240,7 +240,7 @@ def compare_one(a_path: Path, b_path: Path) -> tuple[float, str]:
     return worst, f"largest relative difference {worst:.2e} ({where})"
 
 
-def compare(a_dir: Path, b_dir: Path, rtol: float) -> int:
+def compare(a_dir: Path, b_dir: Path, rtol: float, check_attrs: bool = True) -> int:
     bad = 0
     ref_a = json.loads((a_dir / "refusals.json").read_text())
     ref_b = json.loads((b_dir / "refusals.json").read_text())
@@ -255,7 +255,7 @@ def compare(a_dir: Path, b_dir: Path, rtol: float) -> int:
             print(f"{a_path.stem}: missing in {b_dir}")
             bad += 1
             continue
-        worst, text = compare_one(a_path, b_path)
+        worst, text = compare_one(a_path, b_path, check_attrs)
         bad += worst > rtol
         print(f"{a_path.stem}: {text}")
     print(f"{bad} studies differ by more than {rtol:g}")
@@ -271,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
     c.add_argument("--rtol", type=float, default=1e-12)
+    c.add_argument("--data-only", action="store_true", help="compare values, not attributes")
     ch = sub.add_parser("choices")
     ch.add_argument("file", type=Path)
     cc = sub.add_parser("compare-choices")
@@ -294,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.verb == "compare-choices":
         return compare_choices(args.a, args.b)
-    return compare(args.a, args.b, args.rtol)
+    return compare(args.a, args.b, args.rtol, not args.data_only)
 
 
 if __name__ == "__main__":
