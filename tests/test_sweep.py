@@ -143,3 +143,20 @@ def test_worker_module_stays_light():
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_a_run_that_gives_only_its_status_is_padded(monkeypatch):
+    """A failed run may return its status alone (tolerance mode's failed probe): the case
+    keeps that status and NaN numbers, the others theirs."""
+    real = worker.simulate
+
+    def diverges(scene, inputs, **options):
+        if inputs["alpha"] == 0.3 and inputs["beta"] == 1.0 and inputs["N"] == 2:
+            return {"status": status.DIVERGED}
+        return real(scene, inputs, **options)
+
+    monkeypatch.setattr(worker, "simulate", diverges)
+    ds = api.run(SWEEP, workers=1)
+    bad = {"alpha": 0.3, "beta": 1.0, "N": 2}
+    assert int(ds.status.sel(bad)) == status.DIVERGED and np.isnan(ds.tip_v_max.sel(bad))
+    assert int((ds.status == 0).sum()) == ds.status.size - 1

@@ -118,15 +118,16 @@ def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dic
 
 
 def _stack(scene: str, results: list[dict | None], fields: Sequence[str]) -> dict:
-    """The cases' outputs stacked; a failed case (None) gets CASE_ERROR and no numbers."""
-    done = next((r for r in results if r is not None), None)
+    """The cases' outputs stacked; a failed case (None) gets CASE_ERROR and no numbers, a
+    failed run's missing outputs their padding."""
+    done = next((r for r in results if r is not None and all(f in r for f in fields)), None)
     out: dict[str, Any] = {}
     for f in fields:
         decl = declaration(f)
         shape = np.shape(done[f]) if done is not None else (0,) * len(decl.dims)
         out[f] = np.full((len(results), *shape), decl.fill, decl.dtype)
         for i, r in enumerate(results):
-            if r is not None:
+            if r is not None and f in r:  # (a failed run may give its status alone)
                 out[f][i] = r[f]
             elif f == "status":
                 out[f][i] = CASE_ERROR
