@@ -109,3 +109,16 @@ def test_other_benchmarks_quick_write_json(tmp_path, script):
     outputs = list(tmp_path.glob("*.json"))
     assert len(outputs) == 1
     assert json.loads(outputs[0].read_text())
+
+
+def test_tolerance_sweep_quick_finds_a_uniform_choice(tmp_path):
+    run_quick("tolerance_sweep.py", tmp_path)
+    summary = json.loads((tmp_path / "tolerance_sweep.json").read_text())
+    assert summary["quick"] is True and {r["scene"] for r in summary["rows"]} == {
+        "prescribed",
+        "torque",
+    }
+    for r in summary["rows"]:
+        assert r["uniform"]["worst"] <= r["tolerance"] and r["ratio"] > 0
+        assert r["tolerance_mode"]["reported_met"] <= r["cases"]
+    assert (tmp_path / "tolerance_sweep.md").read_text().startswith("| scene |")
