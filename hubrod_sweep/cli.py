@@ -166,6 +166,11 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
 
     study, layout = prepared.study, prepared.layout
     print(f"study {study.info.name} from {study.source}: store = {study.info.store!r}")
+    if study.system.physical:  # what the SI tables convert to
+        base = prepared.grid.base
+        names = ("alpha", "beta", "delta", "eta_h", "eta_1", "gamma0", "T", "t_end", "dt")
+        shown = ", ".join(f"{k} = {base[k]:.6g}" for k in names if isinstance(base.get(k), float))
+        print(f"from SI: {shown}; time scale {study.system.time_scale:.6g} 1/s")
     for line in describe(prepared.grid):
         print(line)
     print(f"variables: {', '.join(layout.variables)}")

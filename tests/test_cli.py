@@ -207,3 +207,10 @@ def test_a_run_that_compiles_kernels_says_so_unless_quiet(tmp_path, monkeypatch,
     assert code == cli.EXIT_OK, err
     assert err.count(numba_cache.COMPILE_NOTICE) == (0 if quiet else 1)
     assert "all ok" in out
+
+
+def test_dry_run_shows_what_an_si_study_converts_to(capsys):
+    assert cli.main(["studies/fig02_table1_spinup.toml", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "from SI: alpha = 19.6488" in out and "delta = 0.333333" in out
+    assert "time scale 31.0565 1/s" in out

@@ -69,3 +69,15 @@ def test_plot_command_line(tmp_path, capsys):
     assert (tmp_path / "f" / "p_trajectory.png").is_file()
     assert plot.main([str(tmp_path / "missing.nc")]) == 2
     assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_a_summaries_only_file_is_refused_with_a_reason(tmp_path, capsys):
+    study = {
+        "study": {"name": "summ", "scene": "prescribed", "store": "summary"},
+        "time": {"t_end": 2.0, "method": "modal", "dt": 0.05},
+    }
+    hubrod_sweep.run(study, output=tmp_path / "summ.nc", workers=1)
+    code = plot.main([str(tmp_path / "summ.nc"), "--output-dir", str(tmp_path / "png")])
+    err = capsys.readouterr().err
+    assert code == 2 and "nothing to plot" in err and "store = 'full'" in err
+    assert not list((tmp_path / "png").glob("*.png"))

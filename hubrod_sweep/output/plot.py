@@ -231,7 +231,8 @@ def plot_file(path: str | Path, output_dir: str | Path | None = None) -> list[Pa
 def main(argv: list[str]) -> int:
     """``python -m hubrod_sweep plot FILE.nc [FILE.nc ...] [--output-dir DIR]``.
 
-    Returns the exit status: 0, or 2 when a file cannot be read (one line on stderr).
+    Returns the exit status: 0, or 2 when a file cannot be read or holds nothing to plot
+    (one line on stderr).
     """
     import argparse
     import sys
@@ -247,9 +248,17 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     for name in args.files:
         try:
-            for path in plot_file(name, args.output_dir):
-                print(path)
+            paths = plot_file(name, args.output_dir)
         except (OSError, ValueError, KeyError) as exc:
             print(f"error: {name}: cannot plot: {exc}".replace("\n", " "), file=sys.stderr)
+            return 2
+        for path in paths:
+            print(path)
+        if not paths:
+            print(
+                f"error: {name}: nothing to plot: it holds no time histories or frequencies "
+                "(a store = 'summary' study); rerun it with store = 'full'",
+                file=sys.stderr,
+            )
             return 2
     return 0
