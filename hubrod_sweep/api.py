@@ -15,8 +15,7 @@ from typing import Any
 
 import xarray as xr
 
-from hubrod_sweep.execute import casestore
-from hubrod_sweep.execute import cluster as sweep
+from hubrod_sweep.execute import casestore, cluster
 from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
 from hubrod_sweep.output import netcdf
@@ -160,7 +159,7 @@ def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume:
 def _run_chunks(client: Any, layout: Layout, store: Any, bar: Progress) -> None:
     """Run the chunks not yet done (a case's own failure is its status, not the run's)."""
     try:
-        sweep.execute(client, layout, store, bar.advance)
+        cluster.execute(client, layout, store, bar.advance)
     except BaseException:
         store.close(remove=False)  # a DiskStore stays for --resume
         raise
@@ -201,8 +200,8 @@ def execute(
         if resume:  # refuse a changed study before starting any worker
             _check_resume(study, layout, path)
     if processes is None:
-        processes = sweep.choose_processes(grid, workers)
-    with sweep.connect(workers, scheduler, processes) as client:
+        processes = cluster.choose_processes(grid, workers)
+    with cluster.connect(workers, scheduler, processes) as client:
         chunks = plan_chunks(grid, sum(client.nthreads().values()), chunk_size)
         store = _open_store(study, layout, path, chunks, resume)
         reused = sum(store.chunks[c].size for c in store.done)

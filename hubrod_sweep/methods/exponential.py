@@ -27,9 +27,9 @@ from hubrod_sweep.kernels.exponential.solve import (
     torque_exponential_solve,
 )
 from hubrod_sweep.methods.step_limits import StabilityError
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 from hubrod_sweep.model.recent import RecentValues
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import common
 
 # Growth the linearised step may have over a run (|largest eigenvalue|^n_steps): a stable
 # step's coupled modes are neutral to about 1e-12 per step, an unstable one's grow by >= 1e-3.
@@ -81,7 +81,7 @@ RANK_ONE_TOL = 1e-14
 _MODES = RecentValues(16)
 
 
-def _modes(model: modal.RodModel):
+def _modes(model: rod.RodModel):
     """(omega, phi, phi_a, rows (2, N): the tip and root-moment rows) of the model's
     M-orthonormal modes, reused for a recent model.
 
@@ -172,7 +172,7 @@ class Prepared:
     j0: float
 
 
-def prepare(inputs: Mapping, model: modal.RodModel) -> Prepared:
+def prepare(inputs: Mapping, model: rod.RodModel) -> Prepared:
     """The kernel's inputs of a case that do not depend on its step or samples."""
     T, delta = float(inputs["T"]), float(inputs["delta"])
     omega, phi, pa, rows = _modes(model)
@@ -190,7 +190,7 @@ def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=N
     """The time grid of a run with step dt (``grid`` if given), after its step check
     (``check_growth``; raises ``StabilityError``)."""
     if grid is None:
-        grid = scenes.time_grid(t_end, save_dt, dt, (float(prep.prm[layout.P_T]),))
+        grid = common.time_grid(t_end, save_dt, dt, (float(prep.prm[layout.P_T]),))
     spans = np.diff(grid.nodes)
     n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
     check_growth(min(dt, float(spans.max())), n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
@@ -207,17 +207,17 @@ def solve(
     theta and of the pulse's phase anew by libm (``ANCHOR_EVERY`` there; 1: at every step).
     """
     samples = np.full((grid.tau.size, width), np.nan)
-    peaks = np.zeros(len(scenes.MONITORED))
+    peaks = np.zeros(len(common.MONITORED))
     status = torque_exponential_solve(
         prep.prm, prep.j0, prep.omega, prep.pa, prep.tip_row, prep.root_row, grid.nodes,
-        grid.save_rows, dt, scenes.DIVERGENCE_BOUND, samples, peaks, anchor_every,
+        grid.save_rows, dt, common.DIVERGENCE_BOUND, samples, peaks, anchor_every,
     )  # fmt: skip
     return samples, peaks, int(status)
 
 
-def preflight(inputs: Mapping, model: modal.RodModel | None = None) -> None:
+def preflight(inputs: Mapping, model: rod.RodModel | None = None) -> None:
     """Check a case's step before running it (``check_growth``); raises StabilityError."""
-    prep = prepare(inputs, model or scenes.build_model(inputs))
+    prep = prepare(inputs, model or common.build_model(inputs))
     checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), float(inputs["dt"]))
 
 
@@ -226,7 +226,7 @@ def simulate(
     inputs: Mapping,
     with_modal: bool = False,
     full_state: bool = False,
-    model: modal.RodModel | None = None,
+    model: rod.RodModel | None = None,
 ) -> dict:
     """One case of the torque scene by the exponential method (module docstring).
 
@@ -234,7 +234,7 @@ def simulate(
     step (steps also land on every sample time and on T). Raises StabilityError if the step
     would grow (``check_growth``).
     """
-    model = model or scenes.build_model(inputs)
+    model = model or common.build_model(inputs)
     prep = prepare(inputs, model)
     dt = float(inputs["dt"])
     grid = checked_grid(prep, float(inputs["t_end"]), float(inputs["save_dt"]), dt)
@@ -246,8 +246,8 @@ def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=Fa
     n = prep.omega.shape[0]
     width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
     samples, peaks, status = solve(prep, grid, dt, width)
-    out = {name: samples[:, i] for i, name in enumerate(scenes.MONITORED)}
-    out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(scenes.MONITORED)})
+    out = {name: samples[:, i] for i, name in enumerate(common.MONITORED)}
+    out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(common.MONITORED)})
     out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
     if with_modal or full_state:
         modal_state = samples[:, N_SAMPLE_HEAD:].reshape(grid.tau.size, 4, n)
@@ -260,9 +260,9 @@ def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=Fa
             )
     out["status"] = status
     out["tau"] = grid.tau
-    return scenes.flag_linear_limit(out)
+    return common.flag_linear_limit(out)
 
 
-def check_step(scene: str, inputs: Mapping, model: modal.RodModel | None = None) -> None:
+def check_step(scene: str, inputs: Mapping, model: rod.RodModel | None = None) -> None:
     """Raise StabilityError if the case's step would grow (``check_growth``)."""
     preflight(inputs, model)

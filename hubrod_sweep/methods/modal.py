@@ -21,9 +21,9 @@ from hubrod_sweep.kernels.modal.batch import modal_batch_solve
 from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
 from hubrod_sweep.kernels.modal.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.scenes import common
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
@@ -54,7 +54,7 @@ def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.n
     for j, case in enumerate(first):
         if names[case] != "galerkin":
             inputs = {k: np.asarray(rods[k])[case].item() for k in MODEL_KEYS}
-            parts.append(modal_basis(scenes.build_model(inputs)))
+            parts.append(modal_basis(common.build_model(inputs)))
             order.append(j)
     stacked = Bases.stack(parts)
     position = np.empty(len(order), dtype=np.int64)
@@ -92,14 +92,14 @@ def forcing_tables(
     columns_of = np.array(profiles, dtype=float).reshape(-1, len(PROFILE_KEYS)).T
     gamma0, T, t_end, save_dt, dt = (np.ascontiguousarray(c) for c in columns_of)
     return ForcingTables(
-        *profile_tables(gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE, with_theta)
+        *profile_tables(gamma0, T, t_end, save_dt, dt, common.NODE_MERGE, with_theta)
     )
 
 
 def run_batch(
     cases: Sequence[Mapping],
     fields: Sequence[str],
-    models: Sequence[modal.RodModel] | None = None,
+    models: Sequence[rod.RodModel] | None = None,
     monitor: bool | np.ndarray = True,
 ) -> dict[str, np.ndarray]:
     """Run prescribed-scene cases in one call; each of ``fields`` stacked over the cases.
@@ -123,7 +123,7 @@ def run_batch(
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
-    want_samples = any(f in fields for f in scenes.MONITORED)
+    want_samples = any(f in fields for f in common.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
     tables = forcing_tables(np.column_stack(values), with_theta=want_states)
     m = basis_of.shape[0]
@@ -147,7 +147,7 @@ def run_batch(
         delta,
         tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
         tables.data, tables.rot, tables.gam,
-        n_peak, scenes.DIVERGENCE_BOUND, samples, peaks, status, states,
+        n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
     )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
     out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
@@ -180,10 +180,10 @@ def solve_galerkin(
     gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
     samples, peaks, status, tau, gamma, gamma_dot = galerkin_runs(
         alpha, beta, np.asarray(n_modes, dtype=np.int64),
-        *modal.mode_constants(n_max), *modal.bare_rod(n_max)[:2], bare_rows(n_max),
-        gamma0, T, t_end, save_dt, dt, scenes.NODE_MERGE,
+        *rod.mode_constants(n_max), *rod.bare_rod(n_max)[:2], bare_rows(n_max),
+        gamma0, T, t_end, save_dt, dt, common.NODE_MERGE,
         basis_of, profile_of, delta, np.asarray(monitor, dtype=np.bool_),
-        scenes.DIVERGENCE_BOUND, any(f in fields for f in scenes.MONITORED),
+        common.DIVERGENCE_BOUND, any(f in fields for f in common.MONITORED),
     )  # fmt: skip
     speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
     out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
@@ -195,12 +195,12 @@ def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
     linear-range flag, the profile samples asked for (``speeds``: tau, gamma, gamma_dot by
     profile)."""
     out: dict[str, np.ndarray] = {}
-    for i, name in enumerate(scenes.MONITORED):
+    for i, name in enumerate(common.MONITORED):
         out[f"{name}_max"] = peaks[:, i]
         if samples.shape[1]:
             out[name] = samples[:, :, i]
-    # the linear-range flag of the other methods (scenes.flag_linear_limit), vectorised
-    beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > scenes.LINEAR_BOUND
+    # the linear-range flag of the other methods (common.flag_linear_limit), vectorised
+    beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > common.LINEAR_BOUND
     out["status"] = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     for name in PROFILE_FIELDS:
         if name in fields:
@@ -233,7 +233,7 @@ def simulate(
     inputs: Mapping,
     with_modal: bool = False,
     full_state: bool = False,
-    model: modal.RodModel | None = None,
+    model: rod.RodModel | None = None,
 ) -> dict:
     """One case of the prescribed scene by exact modal propagation in fixed axes.
 
@@ -268,5 +268,5 @@ def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = Non
     return case
 
 
-def check_step(scene: str, inputs: Mapping, model: modal.RodModel | None = None) -> None:
+def check_step(scene: str, inputs: Mapping, model: rod.RodModel | None = None) -> None:
     """Any step is stable."""

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from hubrod_sweep.kernels.dense_modes import modal_decoupling
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 from hubrod_sweep.scenes.torque import j_eff as torque_j_eff
 
 # RK4's stability interval on the imaginary axis is |h lambda| <= 2 sqrt(2); keep a margin.
@@ -33,7 +33,7 @@ class StabilityError(ValueError):
         self.key, self.value, self.problem = key, value, problem
 
 
-def largest_frequency(model: modal.RodModel) -> float:
+def largest_frequency(model: rod.RodModel) -> float:
     """omega_max, the largest rest frequency of (K0, M) (negative omega^2 counts as zero).
 
     From ``dense_modes.modal_decoupling``, the kernel whose basis RK4 runs in: on N = 4
@@ -48,7 +48,7 @@ def omega_max_of(w2: np.ndarray) -> float:
 
 
 def fastest_rate(
-    scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
+    scene: str, inputs: Mapping, model: rod.RodModel, omega_max: float | None = None
 ) -> float:
     """Largest |eigenvalue| of the linearised rotating-frame system over the run.
 
@@ -68,7 +68,7 @@ def fastest_rate(
 
 
 def rk4_step(
-    scene: str, inputs: Mapping, model: modal.RodModel, omega_max: float | None = None
+    scene: str, inputs: Mapping, model: rod.RodModel, omega_max: float | None = None
 ) -> float:
     """The largest step RK4 may take: dt, checked against its stability limit (``omega_max``
     as in ``fastest_rate``). Raises StabilityError if dt is beyond it and ``substep`` is not set.

@@ -18,7 +18,7 @@ import numpy as np
 from hubrod_sweep.kernels.bases import galerkin_bases as bases_kernel
 from hubrod_sweep.kernels.bases import shape_values
 from hubrod_sweep.kernels.dense_modes import modal_decoupling
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def _pad(x: np.ndarray, n: int, axis: int = -1) -> np.ndarray:
     return out
 
 
-def modal_basis(model: modal.RodModel) -> ModalBasis:
+def modal_basis(model: rod.RodModel) -> ModalBasis:
     """Eigen-decomposition of one rod model (``dense_modes.modal_decoupling``)."""
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     return ModalBasis(
@@ -128,8 +128,8 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
     n_modes = np.full(m, n, dtype=np.int64) if np.ndim(n) == 0 else np.asarray(n, np.int64)
     n_max = int(n_modes.max())
     u = np.empty((m, n_max))
-    shape_values(beta, *modal.mode_constants(n_max), u)
-    k0, integrals, _, _ = modal.bare_rod(n_max)
+    shape_values(beta, *rod.mode_constants(n_max), u)
+    k0, integrals, _, _ = rod.bare_rod(n_max)
     rows = bare_rows(n_max)
     padded = bool((n_modes < n_max).any())
     empty = np.zeros if padded else np.empty
@@ -149,7 +149,7 @@ def galerkin_bases(alpha: np.ndarray, beta: np.ndarray, n: int | np.ndarray) -> 
 @cache
 def bare_rows(n: int) -> np.ndarray:
     """The output rows (tip, root moment) of the bare rod's N modes, shape (2, N)."""
-    _, _, tip, root_moment = modal.bare_rod(n)
+    _, _, tip, root_moment = rod.bare_rod(n)
     rows = np.vstack([tip, root_moment])
     rows.setflags(write=False)
     return rows

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hubrod_sweep.methods import registry
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 from hubrod_sweep.tolerance.first_runs import N_FIRST, first_runs
 from hubrod_sweep.tolerance.runs import Run, RunCache
 from hubrod_sweep.tolerance.space_model import Fit, SpaceModel, case_shapes
@@ -217,7 +217,7 @@ def simulate(
     inputs: Mapping,
     with_modal: bool = False,
     full_state: bool = False,
-    model: modal.RodModel | None = None,
+    model: rod.RodModel | None = None,
 ) -> dict:
     """One case in tolerance mode: the outputs of the chosen run plus the choice.
 

@@ -22,7 +22,7 @@ from hubrod_sweep.kernels.error_fit import (
     model_errors,
 )
 from hubrod_sweep.kernels.error_shapes import error_shape_series, free_hub_tail
-from hubrod_sweep.model import rod as modal
+from hubrod_sweep.model import rod
 
 # Modes of the "converged" model behind the error shapes w(N), s(N).
 N_SHAPES = 400
@@ -82,7 +82,7 @@ def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> Err
     where M = I and the radial modes are exact); w is then the sum of the two relative
     frequency errors (``free_hub_error``).
     """
-    lam, sigma, growth = modal.mode_constants(N_SHAPES)
+    lam, sigma, growth = rod.mode_constants(N_SHAPES)
     k4, a, u = np.empty(N_SHAPES), np.empty(N_SHAPES), np.empty(N_SHAPES)
     w, s, env = np.empty(n_max + 1), np.empty(n_max + 1), np.empty(n_max + 1)
     error_shape_series(float(alpha), float(beta), lam, sigma, growth, n_max, k4, a, u, w, s, env)

@@ -20,8 +20,8 @@ from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.methods import registry
 from hubrod_sweep.methods.step_limits import StabilityError
-from hubrod_sweep.model import rod as modal
-from hubrod_sweep.scenes import common as scenes
+from hubrod_sweep.model import rod
+from hubrod_sweep.scenes import common
 
 # Steps per sample spacing at most (a guard against absurd time estimates).
 MAX_SUBSTEPS = 1 << 16
@@ -60,19 +60,19 @@ class TruncatedModels:
         self.inputs = inputs
         self.size = size  # N of the model built (one build costs about what N = 4 does)
         self.kind = inputs.get("model", "galerkin")
-        self.big: modal.RodModel | None = None
-        self.cache: dict[int, modal.RodModel] = {}
+        self.big: rod.RodModel | None = None
+        self.cache: dict[int, rod.RodModel] = {}
 
-    def get(self, n: int) -> modal.RodModel:
+    def get(self, n: int) -> rod.RodModel:
         """The case's rod model with N = n modes."""
         if n not in self.cache:
             if self.kind != "galerkin":
-                self.cache[n] = scenes.build_model({**self.inputs, "N": n})
+                self.cache[n] = common.build_model({**self.inputs, "N": n})
             else:
                 if self.big is None or self.big.n < n:
-                    self.big = scenes.build_model({**self.inputs, "N": max(n, self.size)})
+                    self.big = common.build_model({**self.inputs, "N": max(n, self.size)})
                 b = self.big
-                self.cache[n] = modal.RodModel(
+                self.cache[n] = rod.RodModel(
                     M=b.M[:n, :n].copy(),
                     K0=b.K0[:n, :n].copy(),
                     a=b.a[:n].copy(),
@@ -98,11 +98,11 @@ class RunCache:
         self.models = TruncatedModels(self.inputs, method.probing.model_size or method.n_cap)
         self.save_dt = float(inputs["save_dt"])
         t_end = float(inputs["t_end"])
-        self.n_save = scenes.n_samples(t_end, self.save_dt)  # the study's samples
+        self.n_save = common.n_samples(t_end, self.save_dt)  # the study's samples
         coarse = method.probing.coarse_probes
         self.stride = max(1, self.n_save // PROBE_SAMPLES) if coarse else 1
         # the ladder's samples, as rows of the study's
-        self.rows = np.arange(scenes.n_samples(t_end, self.stride * self.save_dt)) * self.stride
+        self.rows = np.arange(common.n_samples(t_end, self.stride * self.save_dt)) * self.stride
         self.runs: list[Run] = []  # in the order made (only ever added to)
         self._stable: dict[tuple[int, float], int] = {}  # (N, spacing) -> stable substeps
         self._ladder: tuple[int, list[Run]] = (-1, [])  # (runs made, ladder) when last built
