@@ -11,7 +11,7 @@ from hubrod_sweep.scenes import SCENES, modes
 
 def method_of(inputs: Mapping) -> registry.Method:
     """The record of the case's method."""
-    return registry.get(str(inputs.get("method") or "rk4"))
+    return registry.get(str(inputs.get("method") or registry.DEFAULT))
 
 
 def simulate(

@@ -119,6 +119,8 @@ class Method:
 
 
 _METHODS: dict[str, Method] = {}
+#: The method of a case whose inputs name none (the study file's default, ``[time] method``).
+DEFAULT = "rk4"
 
 
 def register(method: Method) -> Method:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep.methods import registry
+from hubrod_sweep.methods.case import method_of
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES
 
@@ -28,7 +28,7 @@ def estimate_case_seconds(scene: str, inputs: Mapping[str, Any]) -> float:
     n = int(inputs["N"]) if inputs.get("model", "galerkin") == "galerkin" else 1
     if not SCENES[scene].time_stepped:
         return MODES_CASE_SECONDS * max(1.0, (n / 8.0) ** 3)
-    method = registry.get(str(inputs.get("method") or "rk4"))
+    method = method_of(inputs)
     t_end, dt, save_dt = (float(inputs[k]) for k in ("t_end", "dt", "save_dt"))
     return method.cost_seconds(t_end, dt, save_dt, n)
 
@@ -42,7 +42,7 @@ def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
     """
     if scene != "prescribed" or not inputs.get("shortcuts", True):
         return False
-    return registry.get(str(inputs.get("method") or "rk4")).delta_linear
+    return method_of(inputs).delta_linear
 
 
 def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> int:

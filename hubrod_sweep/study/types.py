@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hubrod_sweep.methods import registry
+
 
 @dataclass(frozen=True)
 class StudyInfo:
@@ -68,7 +70,7 @@ class Time:
 
     t_end: float = 60.0
     dt: float = 0.01
-    method: str = "rk4"
+    method: str = registry.DEFAULT
     save_dt: float = 0.05
     substep: bool = False  # take smaller steps when dt is beyond RK4's stability limit
     # target relative tip error: N and dt are then chosen per case (hubrod_sweep/tolerance)
