@@ -150,7 +150,7 @@ def _best_seconds(run, repeats: int) -> float:
     return best
 
 
-def times(out: Path) -> None:
+def times(out: Path, repeats: int = TIME_REPEATS) -> None:
     simulate = _one_case()
     rows = {}
     for name, (scene, base, n) in LADDER_CASES.items():
@@ -279,11 +279,12 @@ def main(argv: list[str] | None = None) -> int:
     cc.add_argument("b", type=Path)
     ti = sub.add_parser("times")
     ti.add_argument("file", type=Path)
+    ti.add_argument("--repeats", type=int, default=TIME_REPEATS, help="warm calls per point")
     ct = sub.add_parser("compare-times")
     ct.add_argument("files", type=Path, nargs="+")
     args = parser.parse_args(argv)
     if args.verb == "times":
-        times(args.file)
+        times(args.file, args.repeats)
         return 0
     if args.verb == "compare-times":
         return compare_times(args.files)
