@@ -162,7 +162,7 @@ def times(out: Path, repeats: int = TIME_REPEATS) -> None:
             for m in ms:
                 case = {**inputs, "method": method, "dt": SAVE_DT / m}
                 seconds = _best_seconds(
-                    lambda case=case, scene=scene: simulate(scene, case), TIME_REPEATS
+                    lambda case=case, scene=scene: simulate(scene, case), repeats
                 )
                 rows[f"{name} {method} m={m}"] = seconds
         print(f"{name}: done", flush=True)
