@@ -12,9 +12,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.output import observe_support, start_outputs, store_support, substeps
 from hubrod_sweep.kernels.rhs import accel
 from hubrod_sweep.kernels.status import OK
+from hubrod_sweep.methods import step_limits
+from hubrod_sweep.scenes import common
 
 
 @numba.njit(error_model="numpy")
@@ -61,3 +64,19 @@ def rk4_solve(
         if save_rows[node + 1] >= 0:
             store_support(probe, lo, hi, y, save_rows[node + 1], samples)
     return OK
+
+
+SCENE_IDS = {"prescribed": layout.PRESCRIBED, "torque": layout.TORQUE}
+
+
+def coupled_integrate(scene, inputs, model, prm, grid, probe):
+    """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
+    A, b = model.derived()
+    dt = step_limits.rk4_step(scene, inputs, model)
+    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    peaks = np.zeros(len(common.MONITORED))
+    status = rk4_solve(
+        SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
+        grid.save_rows, dt, probe, len(common.MONITORED), common.DIVERGENCE_BOUND, samples, peaks,
+    )  # fmt: skip
+    return int(status), samples, peaks

@@ -23,26 +23,13 @@ from hubrod_sweep.methods import step_limits
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
-from tests.kernels.coupled_rk4 import rk4_solve
+from tests.kernels.coupled_rk4 import coupled_integrate, rk4_solve
 
 # Agreement of the two paths, relative to the largest |value| of each output.
 ROUND_OFF = 1e-12
 # Outputs compared between the paths.
 SERIES = ("tip_v", "tip_w", "root_mv", "root_mw", "c", "e", "state")
 W1 = modal.galerkin(0.1, 1.0, 4).frequencies()[0]  # first frequency of the Fig. 5 rod
-
-
-def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
-    A, b = model.derived()
-    dt = step_limits.rk4_step(scene, inputs, model)
-    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(scenes.MONITORED))
-    status = rk4_solve(
-        layout.PRESCRIBED, prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
-        grid.save_rows, dt, probe, len(scenes.MONITORED), scenes.DIVERGENCE_BOUND, samples, peaks,
-    )  # fmt: skip
-    return int(status), samples, peaks
 
 
 def both_paths(inputs, monkeypatch, **options):

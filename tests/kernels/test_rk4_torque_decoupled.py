@@ -27,7 +27,7 @@ from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import torque as torque_scene
-from tests.kernels.coupled_rk4 import rk4_solve
+from tests.kernels.coupled_rk4 import coupled_integrate, rk4_solve
 
 # Agreement of the two paths, relative to the largest |value| of each output (measured on
 # the lockstep cases below, N <= 12: outputs 2e-14 on Fig. 8 and at most 7.2e-14, state
@@ -36,19 +36,6 @@ ROUND_OFF = 1e-12
 # Outputs compared between the paths; "state" block by block (theta dwarfs the rod).
 SERIES = ("tip_v", "tip_w", "root_mv", "root_mw", "theta", "gamma", "c", "e")
 STATE_BLOCKS = ("theta", "c", "e", "gamma", "c'", "e'")
-
-
-def coupled_integrate(scene, inputs, model, prm, grid, probe):
-    """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
-    A, b = model.derived()
-    dt = step_limits.rk4_step(scene, inputs, model)
-    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(scenes.MONITORED))
-    status = rk4_solve(
-        layout.TORQUE, prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
-        grid.save_rows, dt, probe, len(scenes.MONITORED), scenes.DIVERGENCE_BOUND, samples, peaks,
-    )  # fmt: skip
-    return int(status), samples, peaks
 
 
 def both_paths(inputs, monkeypatch, **options):
