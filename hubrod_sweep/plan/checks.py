@@ -7,7 +7,7 @@ is refused with the case named.
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.methods import registry
@@ -15,8 +15,8 @@ from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.scenes import SCENES
 from hubrod_sweep.study.load import ConfigError, Study
 
-if TYPE_CHECKING:
-    from hubrod_sweep.plan.grid import Grid
+# (A grid here is a ``plan.grid.Grid``, which calls these checks: not imported, no cycle.)
+Grid = Any
 
 # Inputs a step check (``methods.check_step``) reads.
 STABILITY_KEYS = (
