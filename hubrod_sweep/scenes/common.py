@@ -57,8 +57,9 @@ def n_samples(t_end: float, save_dt: float) -> int:
 
 
 def model_size(inputs: Mapping) -> int:
-    """N of the rod model ``inputs`` describe (Liu's model has one mode per direction)."""
-    return build_model(inputs).n
+    """N of the rod model ``inputs`` describe (Liu's model has one mode per direction),
+    without building it."""
+    return 1 if inputs.get("model", "galerkin") == "liu" else int(inputs["N"])
 
 
 def build_model(inputs: Mapping) -> rod.RodModel:
