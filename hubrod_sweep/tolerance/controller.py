@@ -15,16 +15,20 @@ a few cheap runs of the case itself, by three parts joined here:
   carry the response). Every step is stable and the sample spacing over a whole number,
   so the recorded choice reruns as an ordinary study.
 - the space model (``space_model.SpaceModel``): the Galerkin error of N modes,
-  E_N(t) = w(N) G(t) + s(N) H(t). w(N), the relative error of the first natural
-  frequency, and s(N), the tail beyond mode N of the static tip compliance, are closed
-  forms of the model (``error_model``) that carry the irregular, beta-dependent way the
-  error falls with N (plateaus, lucky N), which a power law does not. G, H are fitted by
-  least squares to the runs' differences; the error of any N is then max_t |w G + s H|
-  (|s| by its envelope, so that a zero crossing of the tail is no lucky N), widened by
-  the fit's misfit. A run not far above a run below it is also held to their difference
-  (the guard): at low N the few rungs below can mislead the fit.
+  E_N(t) = w(N) G(t) + s(N) H(t) + j(N) J(t). w(N), the relative error of the first
+  natural frequency, s(N), the tail beyond mode N of the static tip compliance, and, with
+  the hub free and no mass, j(N), the missed share of the rod's coupling inertia, are
+  closed forms of the model (``error_model``) that carry the irregular, beta-dependent way
+  the error falls with N (plateaus, lucky N), which a power law does not. G, H, J are
+  fitted by least squares to the runs' differences; the error of any N is then
+  max_t |w G + s H + j J| (|s| by its envelope, so that a zero crossing of the tail is no
+  lucky N), widened by the fit's misfit. A run not far above a run below it is also held
+  to their difference (the guard): at low N the few rungs below can mislead the fit. With
+  the hub free every accepted run is held so (a run at half its N is made if need be),
+  and the guard also aims the next N: a mass near the clamp is resolved only from
+  lambda_N beta ~ pi, and rungs below that mislead any fit.
 
-The choice: the time probes and the first rungs (``first_runs``), then a loop: fit G, H;
+The choice: the time probes and the first rungs (``first_runs``), then a loop: fit G, H, J;
 if a final run's estimated space + time error is at most ACCEPT times the tolerance,
 return the one estimated most accurate (its time error measured once more where the
 method's order is measured); else run the smallest N estimated within AIM times the
@@ -116,6 +120,10 @@ class _Controller:
                     best, e_best = min(done, key=lambda d: (d[1] + time.error(d[0].dt), d[0].n))
                     if time.recheck(best):  # its time error was more than thought
                         continue
+                    below = space.missing_guard(best.n)
+                    if below is not None and len(cache.runs) < MAX_RUNS:
+                        cache.run(below, time.step(below, final=False), final=False)
+                        continue  # (the guard now holds it: accepted again, or not)
                 else:  # out of modes or runs: the most accurate, on the study's grid
                     best = cache.run(top, time.step(top, final=True), final=True)
                     e_best = max(float(fit.errors([top])[0]), space.free_estimate(best))
@@ -159,6 +167,9 @@ class _Controller:
         tried = [r.n for r in finals if r.n >= target and r.dt <= step(r.n, final=True)]
         if tried:
             target = min(self.n_max, max(tried) + 1)
+        if self.space.guard_required:  # where the guard binds, it aims the next N too
+            by_guard = [self.space.guard_target(r, self.aim) for r in finals]
+            target = min(self.n_max, max([target, *by_guard]))
         if target > EXTRAPOLATE * top:
             return max(top + 1, math.ceil(target / 2)), False
         return target, True

@@ -1,7 +1,7 @@
-"""Tolerance mode's spatial-error model of one case: G, H fitted to its runs, and the guard.
+"""Tolerance mode's spatial-error model of one case: G, H, J fitted to its runs, and the guard.
 
-The error of the N-mode tip series is E_N(t) = w(N) G(t) + s(N) H(t) (the closed-form
-shapes w, s and the least squares are ``error_model``'s). The fit takes one run per N
+The error of the N-mode tip series is E_N(t) = w(N) G(t) + s(N) H(t) + j(N) J(t) (the
+closed-form shapes w, s, j and the least squares are ``error_model``'s). The fit takes one run per N
 (``RunCache.ladder``), each less its time error (``TimeModel``), and its estimates are
 widened by its misfit. The guard holds a run not far above a run below it to their
 difference too (``free_estimate``): at low N the few rungs below can mislead the fit.
@@ -9,6 +9,7 @@ difference too (``free_estimate``): at low N the few rungs below can mislead the
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -31,14 +32,25 @@ MISFIT_FACTOR = 1.0
 # The guard holds a run at N to the nearest run below it at N_below <= N / MIN_RATIO, if
 # N <= reach * N_below, by d / ((N / N_below)^q - 1), d their difference.
 MIN_RATIO = 1.5
-# (reach, q) by scene: with the hub free the error falls more slowly and less regularly in
-# N (the tangential modes' mass is M - hub a a^T), so the guard reaches further.
-FREE_GUARD = {"prescribed": (2.5, 4.0), "torque": (4.0, 2.5)}
+# (reach, q, required) by scene: with the hub free the error falls more slowly and less
+# regularly in N (the tangential modes' mass is M - hub a a^T), so the guard reaches
+# further; and there it is required: every run accepted above GUARD_FROM modes is held to
+# a run at about half its N (``missing_guard``). The reason is a mass near the clamp: on
+# the short clamp segment it has a local mode that the modes resolve only from
+# lambda_N beta ~ pi (``resolved_n``). Below that the local mode's phase error is radians,
+# its error saturates at its amplitude (far below w(N) G), and a fit on such rungs
+# understates the error of every N above; a difference between two unresolved N is then
+# taken as the error itself (the error need not fall with N there). Between resolved N it
+# falls as w(N) does (about N^-3 for a point mass, the tail of sum phi_i(beta)^2 /
+# lambda_i^4), so the difference divided by (N / N_below)^q - 1 with q below 3 bounds it.
+FREE_GUARD = {"prescribed": (2.5, 4.0, False), "torque": (4.0, 2.5, True)}
+# Runs at this N or below need no guard run (they are the first rungs themselves).
+GUARD_FROM = 5
 
 
 @dataclass(frozen=True)
 class Fit:
-    """G, H (``gh``) fitted to the runs, the anchor's max |tip| and the fit's misfit."""
+    """G, H, J (``gh``) fitted to the runs, the anchor's max |tip| and the fit's misfit."""
 
     shapes: ErrorShapes
     gh: np.ndarray
@@ -67,6 +79,15 @@ def case_shapes(scene: str, inputs: dict, n_max: int) -> ErrorShapes:
     return error_shapes(alpha, float(inputs["beta"]), n_max, hub)
 
 
+def resolved_n(inputs: dict) -> int:
+    """The smallest N whose modes resolve the mass's distance from the clamp,
+    lambda_N beta >= pi with lambda_N ~ (N - 1/2) pi (0 without a mass)."""
+    alpha, beta = float(inputs["alpha"]), float(inputs["beta"])
+    if alpha <= 0.0 or beta <= 0.0:
+        return 0
+    return math.ceil(1.0 / beta + 0.5)
+
+
 class SpaceModel:
     """The spatial error of one case's runs: the fit of G, H (redone as runs are added or
     the time model changes) and the guard of FREE_GUARD."""
@@ -75,7 +96,8 @@ class SpaceModel:
         self.cache = cache
         self.time = time
         self.shapes = shapes
-        self.reach, self.q_free = FREE_GUARD[cache.scene]
+        self.reach, self.q_free, self.guard_required = FREE_GUARD[cache.scene]
+        self.resolved = resolved_n(cache.inputs) if self.guard_required else 0
         self._fit: tuple[tuple | None, Fit | None] = (None, None)  # (key, fit) of the last
 
     @property
@@ -104,7 +126,28 @@ class SpaceModel:
         below = [r for r in self.cache.ladder() if r.n * MIN_RATIO <= n]
         if not below or n > self.reach * below[-1].n:
             return None
+        if below[-1].n < self.resolved:  # the error need not fall between unresolved N
+            return below[-1], 1.0
         return below[-1], (n / below[-1].n) ** self.q_free - 1.0
+
+    def missing_guard(self, n: int) -> int | None:
+        """The N of the rung a run at N = n still needs below it where the scene requires
+        the guard (half its N), or None if it has one or needs none."""
+        if not self.guard_required or n <= GUARD_FROM or self.guard_below(n) is not None:
+            return None
+        return n // 2
+
+    def guard_target(self, run: Run, aim: float) -> int:
+        """The N the guard's estimate of ``run`` points to for an error of ``aim``: past
+        twice the resolved N where the run is held to an unresolved one (the next run's
+        guard is then resolved), else by the error's fall (N_below / N)^q."""
+        guard = self.guard_below(run.n)
+        free = self.free_estimate(run)
+        if guard is None or free <= aim:
+            return run.n
+        if guard[0].n < self.resolved:
+            return max(run.n + 1, 2 * self.resolved)
+        return max(run.n + 1, math.ceil(run.n * (free / aim) ** (1.0 / self.q_free)))
 
     def free_estimate(self, run: Run) -> float:
         """The guard's estimate of a run's error: its scaled difference to the run below."""
@@ -121,8 +164,8 @@ class SpaceModel:
         if guard is None or fit.scale <= 0.0:
             return 0.0
         b, divisor = guard[0].n, guard[1]
-        w, s = self.shapes.w, self.shapes.s
-        diff = (w[b] - w[n]) * fit.gh[0] + (s[b] - s[n]) * fit.gh[1]
+        rows = self.shapes.fitted
+        diff = (rows[:, b] - rows[:, n]) @ fit.gh
         return float(np.abs(diff).max()) / fit.scale / divisor
 
     def guard_shortfall(self, fit: Fit, guarded: list[tuple[Run, float]]) -> float:
