@@ -9,9 +9,9 @@ Draws ``--count`` random torque cases over a designer's range (``random_cases.dr
 beta from 0.01, light and heavy hubs, mass ratio log-uniform, each run to its own t_end of
 ``random_cases.draw``), runs each in tolerance mode at 1e-3, 1e-5 and 1e-7, and measures
 the error reached against a reference converged in N and dt that does not come from the
-engine's estimate: the exponential method at N = N_REF, dt = save_dt / M_REF (a power of
-two smaller where the step check asks). Its own error is measured too (against N = N_CHECK)
-and reported per case.
+engine's estimate: the exponential method at N = N_REF, with steps halved until a halving
+changes the tip by less than TIME_REF (``converged_steps``). Its own errors are measured too
+(in N against N = N_CHECK, in dt the last halving's change) and reported per case.
 
 A case is *dishonest* if it reports ``target_met`` while its error is above 1.5 times the
 tolerance. Writes ``tolerance_honesty_seed<seed>.json`` to ``results/benchmarks`` (or
@@ -42,32 +42,51 @@ print = functools.partial(print, flush=True)
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "results" / "benchmarks"
 TOLERANCES = (1e-3, 1e-5, 1e-7)
-# The reference (N, steps per sample) and the N its own error is measured against.
+# The reference (N, first steps per sample) and the N its own error is measured against;
+# its steps are doubled (at N_TIME, up to M_MAX) until a doubling changes the tip by less
+# than TIME_REF.
 N_REF, M_REF, N_CHECK = 320, 16, 224
+N_TIME, M_MAX, TIME_REF = 96, 1024, 2e-9
 # A case that reports its target met is honest while its error is at most this times the
 # tolerance.
 HONEST = 1.5
 QUICK = {"count": 2, "t_end": 3.0, "n_ref": 24, "n_check": 16, "tolerances": (1e-3,)}
 
 
-def converged_run(inputs: dict, n: int) -> np.ndarray:
-    """The tip series at N = n and the smallest of M_REF, 2 M_REF, ... steps per sample
-    the exponential method's step check lets through (a light hub needs more)."""
-    m = M_REF
+def stable_run(inputs: dict, n: int, m: int) -> tuple[np.ndarray, int]:
+    """The tip series at N = n and the smallest of m, 2 m, 4 m, ... steps per sample the
+    exponential method's step check lets through (a light hub needs more), and that."""
     while True:
         try:
-            return tc.tip(tc.run("torque", inputs, n, m, method="exponential"))
+            return tc.tip(tc.run("torque", inputs, n, m, method="exponential")), m
         except StabilityError:
             m *= 2
 
 
-def reference(inputs: dict, n_ref: int, n_check: int) -> tuple[np.ndarray, float]:
-    """The reference tip series and its own relative error (against N = n_check)."""
-    ref = converged_run(inputs, n_ref)
-    return ref, error_model.relative_difference(converged_run(inputs, n_check), ref)
+def converged_steps(inputs: dict) -> tuple[int, float]:
+    """Steps per sample converged to TIME_REF (doubled until a doubling changes the tip
+    by less, at N = N_TIME: the time error is the low modes'), and that last change."""
+    tip, m = stable_run(inputs, N_TIME, M_REF)
+    while m < M_MAX:
+        finer, m2 = stable_run(inputs, N_TIME, 2 * m)
+        change = error_model.relative_difference(tip, finer)
+        tip, m = finer, m2
+        if change < TIME_REF:
+            return m, change
+    return m, change
 
 
-def row(i: int, inputs: dict, tol: float, ref: np.ndarray, ref_error: float) -> dict:
+def reference(inputs: dict, n_ref: int, n_check: int) -> tuple[np.ndarray, dict]:
+    """The reference tip series (N = n_ref at converged steps) and its own errors: in N
+    (against N = n_check) and in dt (the last doubling's change)."""
+    m, time_change = converged_steps(inputs)
+    ref, _ = stable_run(inputs, n_ref, m)
+    check, _ = stable_run(inputs, n_check, m)
+    space = error_model.relative_difference(check, ref)
+    return ref, {"steps_per_sample": m, "space": space, "time": time_change}
+
+
+def row(i: int, inputs: dict, tol: float, ref: np.ndarray, ref_error: dict) -> dict:
     """One tolerance-mode run of a case and what it reached."""
     t0 = time.perf_counter()
     out = simulate("torque", {**inputs, "tolerance": tol})
@@ -139,7 +158,7 @@ def main(argv=None) -> int:
         last = rows[-len(tols) :]
         print(
             f"{i}: beta {inputs['beta']:.3f} alpha {inputs['alpha']:.2f} reference error "
-            f"{ref_error:.1e}; "
+            f"{ref_error['space']:.1e} in N, {ref_error['time']:.1e} in dt; "
             + ", ".join(
                 f"{r['tolerance']:g}: N {r['N_chosen']} {r['error_achieved'] / r['tolerance']:.2f}"
                 f"{'' if r['target_met'] else ' flagged'}{' DISHONEST' if r['dishonest'] else ''}"
@@ -149,8 +168,8 @@ def main(argv=None) -> int:
     summary = {
         "quick": args.quick,
         "seed": args.seed,
-        "reference": {"method": "exponential", "N": n_ref, "steps_per_sample": M_REF,
-                      "checked_against_N": n_check},
+        "reference": {"method": "exponential", "N": n_ref, "checked_against_N": n_check,
+                      "steps_converged_to": TIME_REF},
         "honest_factor": HONEST,
         "by_tolerance": summarise(rows, tols),
         "dishonest": [r for r in rows if r["dishonest"]],

@@ -56,6 +56,10 @@ TOLERANCES = (1e-3, 1e-5)
 # estimate, not a loose bound; at most 4/3 (1 / tolerance mode's acceptance share 0.75):
 # a run accepted on its estimate meets its tolerance.
 HONEST = (0.25, 4.0 / 3.0)
+# ... in the torque scene the guard holds every accepted run to a run at half its N with a
+# rate q = 2.5 below the error's (about 3), and takes the difference of unresolved N as the
+# error itself: estimates up to ten times the truth, never below 3/4 of it.
+HONEST_TORQUE = (0.1, 4.0 / 3.0)
 # ... except for RK4 and Newmark runs accepted at the first rungs' largest N, whose
 # estimate is extrapolated from three rungs with no misfit to widen it: at most this.
 EXTRAPOLATED = (0.25, 2.5)
@@ -141,7 +145,7 @@ def test_torque_case_meets_its_tolerance(tol, method, torque_ref):
     case = {**TORQUE, "tolerance": tol, **({"method": method} if method else {})}
     out = simulate("torque", case)
     assert out["method_chosen"] == (method or registry.default_for("torque"))
-    meets(out, torque_ref, tol)
+    meets(out, torque_ref, tol, honest=HONEST_TORQUE)
 
 
 # Torque cases that exercise the default method's harder paths, each with its reference
@@ -179,7 +183,7 @@ def test_hard_torque_case_meets_its_tolerance(name):
     inputs, tol, n_ref, n_check = HARD_TORQUE[name]
     case = {"eta_1": 1e-5, "save_dt": 0.05, "model": "galerkin", **inputs}
     out = simulate("torque", {**case, "tolerance": tol})
-    meets(out, torque_reference(case, n_ref, n_check, tol), tol)
+    meets(out, torque_reference(case, n_ref, n_check, tol), tol, honest=HONEST_TORQUE)
     reproducible("torque", {**case, "tolerance": tol}, out)
 
 
@@ -208,7 +212,7 @@ def test_mass_near_the_clamp_meets_its_tolerance(tol):
     ref = exponential_reference(NEAR_CLAMP, 320, 224, tol)
     out = simulate("torque", {**NEAR_CLAMP, "tolerance": tol})
     assert out["target_met"] == 1 and out["N_chosen"] >= 2 * space_model.resolved_n(NEAR_CLAMP)
-    meets(out, ref, tol)
+    meets(out, ref, tol, honest=HONEST_TORQUE)
 
 
 # --------------------------------------------------------------------------- the choice
@@ -339,52 +343,10 @@ def test_space_bounds_bound_the_errors():
     """``space_bounds`` is non-increasing and at least ``space_errors`` at every N."""
     shapes = error_model.error_shapes(0.6, 0.45, 40)
     rng = np.random.default_rng(3)
-    free = error_model.error_shapes(0.0, 0.45, 40, hub=0.02)  # (with the coupling tail j)
-    for sh in (shapes, free):
-        gh = rng.normal(size=(3, 50)) + 1j * rng.normal(size=(3, 50))
-        errors = error_model.space_errors(sh, gh, 2.0)
-        bounds = error_model.space_bounds(sh, gh, 2.0)
-        assert np.all(bounds >= errors * (1.0 - 1e-12)) and np.all(np.diff(bounds) <= 0.0)
-
-
-def test_coupling_tail_is_the_missed_share_of_a_M_inverse_a():
-    """j(N) = (C - C_N) / C with C_N = a_N^T M_N^-1 a_N by a dense solve, C the limit; it
-    falls as about 1/N (the reason it is a shape of its own)."""
-    alpha, beta, n_max = 0.7, 0.3, 40
-    shapes = error_model.error_shapes(alpha, beta, n_max, hub=0.02)
-    a, u = shapes.a, shapes.u
-    c_n = [
-        a[:n] @ np.linalg.solve(np.eye(n) + alpha * np.outer(u[:n], u[:n]), a[:n])
-        for n in range(1, a.size + 1)
-    ]
-    c_inf = 2.0 * c_n[-1] - c_n[a.size // 2 - 1]
-    tail = error_model.coupling_tail(alpha, a, u, n_max)
-    for n in (1, 5, 17, 40):
-        assert tail[n] == pytest.approx((c_inf - c_n[n - 1]) / c_inf, rel=1e-9)
-    assert 1.5 < tail[10] / tail[20] < 2.5 and np.all(np.diff(tail) <= 0.0)
-    # a shape of the fit only without a mass (``error_model.COUPLING_TAIL``)
-    assert not shapes.j.any() and error_model.error_shapes(0.0, beta, n_max, 0.02).j.any()
-
-
-def test_fit_recovers_three_series_with_a_free_hub():
-    """With the coupling tail as a third shape, exact model data give back the slow
-    series J and the model's error at the anchor and beyond (w and s nearly parallel
-    without a mass: G and H alone are less well determined, their sum is)."""
-    shapes = error_model.error_shapes(0.0, 0.45, 40, hub=0.03)
-    rng = np.random.default_rng(8)
-    y, g, h, j = (rng.normal(size=(4, 60)) + 1j * rng.normal(size=(4, 60))) * [
-        [1.0], [1e-2], [1e-3], [1e-4]
-    ]  # fmt: skip
-    ns = [2, 3, 5, 9, 17, 30]
-    tips = [y + shapes.w[n] * g + shapes.s[n] * h + shapes.j[n] * j for n in ns]
-    gh, others = error_model.fit_errors(shapes, ns, tips, leave_out=True)
-    assert len(others) == len(ns) - 1
-    assert np.max(np.abs(gh[2] - j)) < 1e-3 * np.max(np.abs(j))
-    scale = float(np.max(np.abs(tips[-1])))
-    for n in (30, 40):
-        exact = np.max(np.abs(shapes.w[n] * g + shapes.s[n] * h + shapes.j[n] * j)) / scale
-        model = error_model.space_errors(shapes, gh, scale, [n])[0]
-        assert model == pytest.approx(exact, rel=1e-3)
+    gh = rng.normal(size=(2, 50)) + 1j * rng.normal(size=(2, 50))
+    errors = error_model.space_errors(shapes, gh, 2.0)
+    bounds = error_model.space_bounds(shapes, gh, 2.0)
+    assert np.all(bounds >= errors * (1.0 - 1e-12)) and np.all(np.diff(bounds) <= 0.0)
 
 
 def test_error_shapes_mode_values_are_the_direct_ones():

@@ -1,8 +1,8 @@
-"""Tolerance mode's fit of the error shapes to runs: E_N = sum_c shape_c(N) X_c, and its use.
+"""Tolerance mode's fit of the error shapes to runs: E_N = w(N) G + s(N) H, and its use.
 
 ``error_model.fit_errors`` and ``error_model.space_errors`` document the model; the shapes
-(w, s and, with a free hub, j) come from ``error_shapes``. The fits are small normal
-equations (one row and column a shape) per sample, formed without temporaries.
+w, s come from ``error_shapes``. The fits are small 2 x 2 normal equations per sample,
+formed without temporaries.
 """
 
 from __future__ import annotations
@@ -15,31 +15,31 @@ from hubrod_sweep.kernels.jit import kernel
 
 
 @kernel
-def model_errors(shapes, ns, fits, j, out):
-    """out[a] = max_t |sum_c shapes[c, N] X_c(t)| at N = ns[a], X = fits[j].
+def model_errors(w, s, s_env, ns, gh, j, out):
+    """out[a] = max_t |w(N) G(t) + s~(N) H(t)| at N = ns[a], s~ = sign(s) s_env (fit j).
 
-    The error model at several N, no temporaries (``error_model.space_errors``).
+    The error model at several N, no temporaries; |s| is replaced by its envelope
+    (``error_model.space_errors``).
 
     Parameters
     ----------
-    shapes : ndarray, shape (n_shapes, n_max + 1)
-        The error shapes as the model evaluates them.
+    w, s, s_env : ndarray, shape (n_max + 1,)
+        The error shapes.
     ns : ndarray of int, shape (n_a,)
-    fits : ndarray of complex, shape (n_fits, n_shapes, n_samples)
-        Fitted series; fit j is used.
+    gh : ndarray of complex, shape (n_fits, 2, n_samples)
+        Fitted series G and H; fit j is used.
     j : int
     out : ndarray, shape (n_a,)
         Filled.
     """
     for a in range(ns.shape[0]):
         n = ns[a]
+        wa = w[n]
+        sa = -s_env[n] if s[n] < 0.0 else s_env[n]
         best = 0.0
-        for t in range(fits.shape[2]):
-            zr = 0.0
-            zi = 0.0
-            for c in range(shapes.shape[0]):
-                zr += shapes[c, n] * fits[j, c, t].real
-                zi += shapes[c, n] * fits[j, c, t].imag
+        for t in range(gh.shape[2]):
+            zr = wa * gh[j, 0, t].real + sa * gh[j, 1, t].real
+            zi = wa * gh[j, 0, t].imag + sa * gh[j, 1, t].imag
             best = max(best, zr * zr + zi * zi)
         out[a] = math.sqrt(best)
 
@@ -77,37 +77,20 @@ def _solve_2x2(g00, g01, g10, g11, b0, b1, d0, d1, rhs, n0, n1, out, j):
 
 
 @kernel
-def _solve(g, b, norms, out, j):
-    """out[j] = g^-1 b, unscaled by the column norms (g symmetric positive definite)."""
-    inv = np.linalg.inv(g)
-    m = g.shape[0]
-    for c in range(m):
-        scale = 1.0 / norms[c]
-        for t in range(b.shape[1]):
-            z = 0.0j
-            for d in range(m):
-                z += inv[c, d] * b[d, t]
-            out[j, c, t] = z * scale
-
-
-@kernel
-def fit_series(cols, tips, ridge, leave_out, out):
-    """The series X_c of E_N = sum_c shape_c(N) X_c from runs at several N.
-
-    (``error_model.fit_errors``.)
+def fit_series(w, s, tips, ridge, leave_out, out):
+    """G, H of E_N = w(N) G + s(N) H from runs at several N (``error_model.fit_errors``).
 
     Parameters
     ----------
-    cols : ndarray, shape (k, n_shapes)
+    w, s : ndarray, shape (k,)
         The shapes at each run's N; the last run is the anchor.
     tips : ndarray of complex, shape (k, n_samples)
         Each run's tip series.
     ridge : float
         Added to the diagonal of the (unit-column) normal equations.
     leave_out : bool
-        Also fit without each equation in turn (when there are more equations than
-        shapes that do not vanish, and at least three).
-    out : ndarray of complex, shape (k, n_shapes, n_samples)
+        Also fit without each equation in turn (when there are at least three).
+    out : ndarray of complex, shape (k, 2, n_samples)
         Filled: out[0] the fit, out[1 : 1 + n_others] the leave-one-out fits.
 
     Returns
@@ -116,9 +99,8 @@ def fit_series(cols, tips, ridge, leave_out, out):
         Equations used (runs whose tip differs from the anchor's) and leave-out fits made.
     """
     k, n_t = tips.shape
-    m = cols.shape[1]
     a = k - 1
-    rows = np.zeros((k, m))
+    rows = np.zeros((k, 2))
     rhs = np.zeros((k, n_t), dtype=np.complex128)
     n_rows = 0
     for i in range(k - 1):
@@ -129,8 +111,8 @@ def fit_series(cols, tips, ridge, leave_out, out):
         size = math.sqrt(size)
         if size == 0.0:
             continue
-        for c in range(m):
-            rows[n_rows, c] = (cols[i, c] - cols[a, c]) / size
+        rows[n_rows, 0] = (w[i] - w[a]) / size
+        rows[n_rows, 1] = (s[i] - s[a]) / size
         inv = 1.0 / size  # (a complex divided by a float is a complex division in numba)
         for t in range(n_t):
             rhs[n_rows, t] = (tips[i, t] - tips[a, t]) * inv
@@ -138,53 +120,51 @@ def fit_series(cols, tips, ridge, leave_out, out):
     if n_rows == 0:
         out[0, :, :] = 0.0
         return 0, 0
-    norms = np.ones(m)
-    live = 0
-    for c in range(m):
-        norm = math.sqrt((rows[:n_rows, c] ** 2).sum())
-        if norm != 0.0:
-            norms[c] = norm
-            live += 1
+    n0 = math.sqrt((rows[:n_rows, 0] ** 2).sum())
+    n1 = math.sqrt((rows[:n_rows, 1] ** 2).sum())
+    n0 = n0 if n0 != 0.0 else 1.0
+    n1 = n1 if n1 != 0.0 else 1.0
     for r in range(n_rows):
-        for c in range(m):
-            rows[r, c] /= norms[c]
-    g = np.zeros((m, m))
-    b = np.zeros((m, n_t), dtype=np.complex128)
-    for c in range(m):
-        g[c, c] = ridge
+        rows[r, 0] /= n0
+        rows[r, 1] /= n1
+    g00 = ridge
+    g01 = 0.0
+    g11 = ridge
     for r in range(n_rows):
-        for c in range(m):
-            for d in range(m):
-                g[c, d] += rows[r, c] * rows[r, d]
-            for t in range(n_t):
-                b[c, t] += rows[r, c] * rhs[r, t]
-    _solve(g, b, norms, out, 0)
-    if not leave_out or n_rows < max(3, live + 1):
+        g00 += rows[r, 0] * rows[r, 0]
+        g01 += rows[r, 0] * rows[r, 1]
+        g11 += rows[r, 1] * rows[r, 1]
+    b0 = np.zeros(n_t, dtype=np.complex128)
+    b1 = np.zeros(n_t, dtype=np.complex128)
+    for r in range(n_rows):
+        for t in range(n_t):
+            b0[t] += rows[r, 0] * rhs[r, t]
+            b1[t] += rows[r, 1] * rhs[r, t]
+    _solve_2x2(g00, g01, g01, g11, b0, b1, 0.0, 0.0, rhs[0], n0, n1, out, 0)
+    if not leave_out or n_rows < 3:
         return n_rows, 0
-    g_r = np.empty((m, m))
-    b_r = np.empty((m, n_t), dtype=np.complex128)
     for r in range(n_rows):
-        for c in range(m):
-            for d in range(m):
-                g_r[c, d] = g[c, d] - rows[r, c] * rows[r, d]
-            for t in range(n_t):
-                b_r[c, t] = b[c, t] - rows[r, c] * rhs[r, t]
-        _solve(g_r, b_r, norms, out, 1 + r)
+        d0 = rows[r, 0]
+        d1 = rows[r, 1]
+        _solve_2x2(
+            g00 - d0 * d0, g01 - d0 * d1, g01 - d1 * d0, g11 - d1 * d1,
+            b0, b1, d0, d1, rhs[r], n0, n1, out, 1 + r,
+        )  # fmt: skip
     return n_rows, n_rows
 
 
 @kernel
-def fit_with_misfit(fit_shapes, eval_shapes, ns, tips, dt_p, k_time, ridge, out):
+def fit_with_misfit(w, s, s_env, ns, tips, dt_p, k_time, ridge, out):
     """The fit of ``fit_series`` on time-corrected tips, its misfit and the tips' scale.
 
-    ``error_model.fit_model`` in one call: each run's tip less its time error dt^p K
-    (``k_time``), the fit with each equation left out in turn, and how far the anchor's
-    (the last run's) estimate moves when one is.
+    ``tolerance._Chooser.space_errors`` in one call: each run's tip less its time error
+    dt^p K (``k_time``), the fit with each equation left out in turn, and how far the
+    anchor's (the last run's) estimate moves when one is.
 
     Parameters
     ----------
-    fit_shapes, eval_shapes : ndarray, shape (n_shapes, n_max + 1)
-        The error shapes as fitted and as evaluated (``error_model.ErrorShapes``).
+    w, s, s_env : ndarray, shape (n_max + 1,)
+        The error shapes (``error_model.ErrorShapes``).
     ns : ndarray of int, shape (k,)
         N of each run, increasing; the last is the anchor.
     tips : ndarray of complex, shape (k, n_samples)
@@ -195,7 +175,7 @@ def fit_with_misfit(fit_shapes, eval_shapes, ns, tips, dt_p, k_time, ridge, out)
         The time error's series (time error = dt^p K).
     ridge : float
         As ``fit_series``.
-    out : ndarray of complex, shape (k, n_shapes, n_samples)
+    out : ndarray of complex, shape (k, 2, n_samples)
         Filled as ``fit_series``: out[0] is the fit.
 
     Returns
@@ -207,16 +187,16 @@ def fit_with_misfit(fit_shapes, eval_shapes, ns, tips, dt_p, k_time, ridge, out)
         max |tip| of the anchor run (uncorrected).
     """
     k, n_t = tips.shape
-    m = fit_shapes.shape[0]
     corrected = np.empty((k, n_t), dtype=np.complex128)
     for i in range(k):
         for t in range(n_t):
             corrected[i, t] = tips[i, t] - dt_p[i] * k_time[t]
-    cols = np.empty((k, m))
+    w_ns = np.empty(k)
+    s_ns = np.empty(k)
     for i in range(k):
-        for c in range(m):
-            cols[i, c] = fit_shapes[c, ns[i]]
-    _, n_others = fit_series(cols, corrected, ridge, True, out)
+        w_ns[i] = w[ns[i]]
+        s_ns[i] = s[ns[i]]
+    _, n_others = fit_series(w_ns, s_ns, corrected, ridge, True, out)
     scale = 0.0
     for t in range(n_t):
         scale = max(scale, abs(tips[k - 1, t]))
@@ -224,9 +204,9 @@ def fit_with_misfit(fit_shapes, eval_shapes, ns, tips, dt_p, k_time, ridge, out)
     anchor = ns[k - 1 :]
     est = np.empty(1)
     other = np.empty(1)
-    model_errors(eval_shapes, anchor, out, 0, est)
+    model_errors(w, s, s_env, anchor, out, 0, est)
     if est[0] > 0.0:
         for j in range(1, 1 + n_others):
-            model_errors(eval_shapes, anchor, out, j, other)
+            model_errors(w, s, s_env, anchor, out, j, other)
             misfit = max(misfit, abs(other[0] - est[0]) / est[0])
     return misfit, scale

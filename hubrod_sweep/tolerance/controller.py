@@ -15,20 +15,19 @@ a few cheap runs of the case itself, by three parts joined here:
   carry the response). Every step is stable and the sample spacing over a whole number,
   so the recorded choice reruns as an ordinary study.
 - the space model (``space_model.SpaceModel``): the Galerkin error of N modes,
-  E_N(t) = w(N) G(t) + s(N) H(t) + j(N) J(t). w(N), the relative error of the first
-  natural frequency, s(N), the tail beyond mode N of the static tip compliance, and, with
-  the hub free and no mass, j(N), the missed share of the rod's coupling inertia, are
-  closed forms of the model (``error_model``) that carry the irregular, beta-dependent way
-  the error falls with N (plateaus, lucky N), which a power law does not. G, H, J are
-  fitted by least squares to the runs' differences; the error of any N is then
-  max_t |w G + s H + j J| (|s| by its envelope, so that a zero crossing of the tail is no
-  lucky N), widened by the fit's misfit. A run not far above a run below it is also held
-  to their difference (the guard): at low N the few rungs below can mislead the fit. With
-  the hub free every accepted run is held so (a run at half its N is made if need be),
-  and the guard also aims the next N: a mass near the clamp is resolved only from
-  lambda_N beta ~ pi, and rungs below that mislead any fit.
+  E_N(t) = w(N) G(t) + s(N) H(t). w(N), the relative error of the first natural
+  frequency, and s(N), the tail beyond mode N of the static tip compliance, are closed
+  forms of the model (``error_model``) that carry the irregular, beta-dependent way the
+  error falls with N (plateaus, lucky N), which a power law does not. G, H are fitted by
+  least squares to the runs' differences; the error of any N is then max_t |w G + s H|
+  (|s| by its envelope, so that a zero crossing of the tail is no lucky N), widened by
+  the fit's misfit. A run not far above a run below it is also held to their difference
+  (the guard): at low N the few rungs below can mislead the fit. With the hub free every
+  accepted run is held so (a run at half its N is made if need be), and the guard also
+  aims the next N: a mass near the clamp is resolved only from lambda_N beta ~ pi, and
+  rungs below that mislead any fit.
 
-The choice: the time probes and the first rungs (``first_runs``), then a loop: fit G, H, J;
+The choice: the time probes and the first rungs (``first_runs``), then a loop: fit G, H;
 if a final run's estimated space + time error is at most ACCEPT times the tolerance,
 return the one estimated most accurate (its time error measured once more where the
 method's order is measured); else run the smallest N estimated within AIM times the
@@ -126,6 +125,8 @@ class _Controller:
                         continue  # (the guard now holds it: accepted again, or not)
                 else:  # out of modes or runs: the most accurate, on the study's grid
                     best = cache.run(top, time.step(top, final=True), final=True)
+                    if len(cache.runs) < MAX_RUNS and time.recheck(best):
+                        continue
                     e_best = max(float(fit.errors([top])[0]), space.free_estimate(best))
                 return self._finish(best, e_best, time.error(best.dt))
             aimed = [(r, f) for r, f in zip(finals, frees, strict=True) if r.n > max(N_FIRST)]

@@ -1,13 +1,11 @@
 """The closed forms of tolerance mode's spatial error: how the tip error depends on N.
 
 The error of the N-mode tip series is, to a good approximation, E_N(t) = w(N) G(t) + s(N)
-H(t) + j(N) J(t) (``controller``'s module docstring): w(N), the relative error of the first
-natural frequency, s(N), the static tip-compliance tail, and, with the hub free, j(N), the
-share of the rod's coupling inertia a^T M^-1 a the first N modes miss, are closed forms of
-the model (``error_shapes``); G, H and J are fitted to the differences of a few runs
-(``fit_errors``, ``fit_model``), which then give the error of any N (``space_errors``,
-``space_bounds``). Pure functions of the rod's mode shapes and the runs' tips, no time
-stepping.
+H(t) (``controller``'s module docstring): w(N), the relative error of the first natural
+frequency, and s(N), the static tip-compliance tail, are closed forms of the model
+(``error_shapes``); G and H are fitted to the differences of a few runs (``fit_errors``,
+``fit_model``), which then give the error of any N (``space_errors``, ``space_bounds``).
+Pure functions of the rod's mode shapes and the runs' tips, no time stepping.
 """
 
 from __future__ import annotations
@@ -30,11 +28,6 @@ from hubrod_sweep.model import rod
 N_SHAPES = 400
 # Relative cut-off of the least-squares fit of G, H (nearly parallel shapes).
 FIT_RCOND = 1e-6
-# The coupling tail j(N) is a shape of the fit only without a mass. Without one, the
-# rod's own w and s fall as N^-5 and N^-4 and the tail (about 1/N) is the error; with one,
-# the mass's terms in w and s lead by orders of magnitude at every N up to the methods'
-# caps, and a j fitted to the first rungs (where every shape is far from its asymptote)
-# takes their differences for a slow tail and overstates the error of large N tenfold.
 # Modes of the eigen-solve that gives the free-hub tangential mode (its projections on
 # phi(beta) and a converge fast; the tail beyond comes from the closed forms).
 N_HUB_EIGEN = 32
@@ -52,9 +45,6 @@ class ErrorShapes:
         Signed static tip-compliance tail of the N-mode model, relative to the whole.
     s_env : ndarray
         max_{j >= N} |s(j)|, a non-increasing envelope of |s|.
-    j : ndarray
-        With a free hub, the relative share of the coupling inertia a^T M^-1 a missed by
-        the first N modes (``coupling_tail``); zeros with the hub prescribed.
     k4, a, u : ndarray, shape (N_SHAPES,)
         lambda_i^4, a_i and phi_i(beta) of the modes behind them.
     """
@@ -62,26 +52,9 @@ class ErrorShapes:
     w: np.ndarray
     s: np.ndarray
     s_env: np.ndarray
-    j: np.ndarray
     k4: np.ndarray
     a: np.ndarray
     u: np.ndarray
-
-    @property
-    def fitted(self) -> np.ndarray:
-        """The shapes as the fit takes them, one row each: w, s, j."""
-        return np.stack([self.w, self.s, self.j])
-
-    @property
-    def evaluated(self) -> np.ndarray:
-        """The shapes as the model's errors take them: w, s by its envelope (with the sign
-        of s), j."""
-        return np.stack([self.w, np.where(self.s < 0.0, -self.s_env, self.s_env), self.j])
-
-    @property
-    def envelopes(self) -> np.ndarray:
-        """Non-increasing bounds of each shape's size: w, s_env, j."""
-        return np.stack([self.w, self.s_env, self.j])
 
 
 def relative_difference(tip: np.ndarray, ref: np.ndarray) -> float:
@@ -113,30 +86,9 @@ def error_shapes(alpha: float, beta: float, n_max: int, hub: float = 0.0) -> Err
     k4, a, u = np.empty(N_SHAPES), np.empty(N_SHAPES), np.empty(N_SHAPES)
     w, s, env = np.empty(n_max + 1), np.empty(n_max + 1), np.empty(n_max + 1)
     error_shape_series(float(alpha), float(beta), lam, sigma, growth, n_max, k4, a, u, w, s, env)
-    j = np.zeros(n_max + 1)
     if hub > 0.0:
         w = w + free_hub_error(alpha, hub, k4, a, u, n_max)
-    if hub > 0.0 and alpha == 0.0:  # (with a mass, its terms in w and s lead: COUPLING_TAIL)
-        j = coupling_tail(alpha, a, u, n_max)
-    return ErrorShapes(w=w, s=s, s_env=env, j=j, k4=k4, a=a, u=u)
-
-
-def coupling_tail(alpha: float, a: np.ndarray, u: np.ndarray, n_max: int) -> np.ndarray:
-    """(C - C_N) / C for N = 0..n_max: the share of the rod's coupling inertia the first N
-    modes miss, C_N = a_N^T M_N^-1 a_N with M_N = I + alpha u_N u_N^T.
-
-    By Sherman-Morrison C_N = sum a_i^2 - alpha (sum u_i a_i)^2 / (1 + alpha sum u_i^2),
-    the sums over i <= N; C_N grows to C as about 1/N (a_i ~ 2 / lambda_i), so the hub's
-    response to the torque, and with it the tip's, converges that slowly where this is
-    what the error is made of (no mass, or a light one). C by Richardson on that rate
-    from the last modes of the shapes.
-    """
-    sa, su, sx = np.cumsum(a * a), np.cumsum(u * u), np.cumsum(u * a)
-    c_n = sa - alpha * sx * sx / (1.0 + alpha * su)  # c_n[i]: the first i + 1 modes
-    half = c_n.size // 2
-    c_inf = 2.0 * c_n[-1] - c_n[half - 1]  # (C - C_N ~ 1/N: N and N/2)
-    c_by_n = np.concatenate([[0.0], c_n[:n_max]])
-    return np.maximum(c_inf - c_by_n, 0.0) / c_inf if c_inf > 0.0 else np.zeros(n_max + 1)
+    return ErrorShapes(w=w, s=s, s_env=env, k4=k4, a=a, u=u)
 
 
 def free_hub_error(
@@ -155,7 +107,7 @@ def free_hub_error(
 
 
 def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
-    """The time series G, H, J of E_N = w(N) G + s(N) H + j(N) J from runs at several N.
+    """The time series G, H of E_N = w(N) G + s(N) H from runs at several N.
 
     The last entry of ``ns``/``tips`` is the anchor (the largest N); each other run gives
     y_i - y_anchor = (w_i - w_a) G + (s_i - s_a) H at every sample, solved by least
@@ -165,22 +117,21 @@ def fit_errors(shapes: ErrorShapes, ns, tips, leave_out: bool = False):
 
     Returns
     -------
-    GH : ndarray, shape (3, n_samples)
-        G, H and J (complex).
+    GH : ndarray, shape (2, n_samples)
+        G and H (complex).
     others : list of ndarray
         With ``leave_out`` and at least three equations: GH of the fit without each one of
         them in turn (what the misfit of ``fit_model`` is measured with); else [].
     """
     ns = np.asarray(ns, dtype=np.int64)
     tips = np.array(tips, dtype=complex)
-    out = np.empty((len(ns), 3, tips.shape[1]), dtype=complex)
-    cols = np.ascontiguousarray(shapes.fitted[:, ns].T)
-    _, n_others = fit_series(cols, tips, FIT_RCOND, leave_out, out)
+    out = np.empty((len(ns), 2, tips.shape[1]), dtype=complex)
+    _, n_others = fit_series(shapes.w[ns], shapes.s[ns], tips, FIT_RCOND, leave_out, out)
     return out[0], list(out[1 : 1 + n_others])
 
 
 def fit_model(shapes: ErrorShapes, ns, tips, dt_p, k_time) -> tuple[np.ndarray, float, float]:
-    """G, H, J fitted to runs less their time errors, the fit's misfit and the tips' scale.
+    """G, H fitted to runs less their time errors, the fit's misfit and the tips' scale.
 
     Parameters
     ----------
@@ -195,7 +146,7 @@ def fit_model(shapes: ErrorShapes, ns, tips, dt_p, k_time) -> tuple[np.ndarray, 
 
     Returns
     -------
-    GH : ndarray, shape (3, n_samples)
+    GH : ndarray, shape (2, n_samples)
     misfit : float
         How far the anchor's estimate moves, relatively, when any one run below it is left
         out of the fit (0 with fewer than three equations).
@@ -203,17 +154,16 @@ def fit_model(shapes: ErrorShapes, ns, tips, dt_p, k_time) -> tuple[np.ndarray, 
         max |tip| of the anchor run.
     """
     tips = np.array(tips, dtype=complex)
-    out = np.empty((tips.shape[0], 3, tips.shape[1]), dtype=complex)
+    out = np.empty((tips.shape[0], 2, tips.shape[1]), dtype=complex)
     misfit, scale = fit_with_misfit(
-        shapes.fitted, shapes.evaluated, np.asarray(ns, dtype=np.int64), tips,
+        shapes.w, shapes.s, shapes.s_env, np.asarray(ns, dtype=np.int64), tips,
         np.asarray(dt_p, dtype=float), np.ascontiguousarray(k_time), FIT_RCOND, out,
     )  # fmt: skip
     return out[0], float(misfit), float(scale)
 
 
 def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> np.ndarray:
-    """The model's error max_t |w(N) G + s(N) H + j(N) J| / scale of the N in ``ns``
-    (default all).
+    """The model's error max_t |w(N) G + s(N) H| / scale of the N in ``ns`` (default all).
 
     |s(N)| is replaced by its envelope s_env(N) (with the sign of s(N)), so that an N
     where the static tail happens to cross zero is not counted as lucky.
@@ -222,14 +172,13 @@ def space_errors(shapes: ErrorShapes, gh: np.ndarray, scale: float, ns=None) -> 
     if scale <= 0.0:
         return np.zeros(ns.size)
     out = np.empty(ns.size)
-    model_errors(shapes.evaluated, ns, np.ascontiguousarray(gh[None]), 0, out)
+    model_errors(shapes.w, shapes.s, shapes.s_env, ns, gh[None], 0, out)
     return out / scale
 
 
 def space_bounds(shapes: ErrorShapes, gh: np.ndarray, scale: float) -> np.ndarray:
-    """w(N) max|G| + s_env(N) max|H| + j(N) max|J|, over scale: a cheap non-increasing
-    bound of every N."""
+    """w(N) max|G| + s_env(N) max|H|, over scale: a cheap non-increasing bound of every N."""
     if scale <= 0.0:
         return np.zeros(shapes.w.size)
     top = np.abs(gh).max(axis=1)
-    return top @ shapes.envelopes / scale
+    return (shapes.w * top[0] + shapes.s_env * top[1]) / scale

@@ -1,7 +1,7 @@
-"""Tolerance mode's spatial-error model of one case: G, H, J fitted to its runs, and the guard.
+"""Tolerance mode's spatial-error model of one case: G, H fitted to its runs, and the guard.
 
-The error of the N-mode tip series is E_N(t) = w(N) G(t) + s(N) H(t) + j(N) J(t) (the
-closed-form shapes w, s, j and the least squares are ``error_model``'s). The fit takes one run per N
+The error of the N-mode tip series is E_N(t) = w(N) G(t) + s(N) H(t) (the closed-form
+shapes w, s and the least squares are ``error_model``'s). The fit takes one run per N
 (``RunCache.ladder``), each less its time error (``TimeModel``), and its estimates are
 widened by its misfit. The guard holds a run not far above a run below it to their
 difference too (``free_estimate``): at low N the few rungs below can mislead the fit.
@@ -50,7 +50,7 @@ GUARD_FROM = 5
 
 @dataclass(frozen=True)
 class Fit:
-    """G, H, J (``gh``) fitted to the runs, the anchor's max |tip| and the fit's misfit."""
+    """G, H (``gh``) fitted to the runs, the anchor's max |tip| and the fit's misfit."""
 
     shapes: ErrorShapes
     gh: np.ndarray
@@ -164,8 +164,8 @@ class SpaceModel:
         if guard is None or fit.scale <= 0.0:
             return 0.0
         b, divisor = guard[0].n, guard[1]
-        rows = self.shapes.fitted
-        diff = (rows[:, b] - rows[:, n]) @ fit.gh
+        w, s = self.shapes.w, self.shapes.s
+        diff = (w[b] - w[n]) * fit.gh[0] + (s[b] - s[n]) * fit.gh[1]
         return float(np.abs(diff).max()) / fit.scale / divisor
 
     def guard_shortfall(self, fit: Fit, guarded: list[tuple[Run, float]]) -> float:

@@ -3,8 +3,9 @@
 D comes from one step halving at a small N (the record's ``probing.n_time``): the time
 error is that of the low modes, which carry the response, so it barely depends on N. Where
 the record says ``measured_order`` and the hub-rod coupling is not weak, the order p is
-measured over three halved steps (the exponential method's falls from 4 towards 2.5 there),
-and the time error of an accepted run at a high N is measured once more on that run.
+measured over three halved steps (the exponential method's falls from 4 towards 2.5 there);
+where the record says ``measured_order`` at all, the time error of an accepted run at a
+high N is measured on that run (at a tight tolerance it is not the low modes' alone).
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ WEAK_COUPLING = 1e-2
 # Factor on the step-halving estimate (it extrapolates from a coarser step).
 TIME_SAFETY = 2.0
 # With a measured order, an accepted run at N >= RECHECK_FROM n_time has its time error
-# measured on it (once per case): it grows with N beyond the first rungs'.
+# measured on it: it grows with N beyond the first rungs', and the order there may be
+# below the one measured at n_time, so a step the model extrapolated to is measured too.
 RECHECK_FROM = 3
 # Time error allowed to a first rung, at least: its differences are far larger.
 RUNG_TIME_FLOOR = 1e-6
@@ -53,7 +55,7 @@ class TimeModel:
         self.measured = method.probing.measured_order and not (
             cache.coupling_bound() <= WEAK_COUPLING
         )
-        self._rechecked = False
+        self._rechecked: set[tuple[int, float]] = set()  # (N, dt) of the runs measured
 
     def error(self, dt: float) -> float:
         """Estimated relative time error of a run with step dt."""
@@ -110,19 +112,24 @@ class TimeModel:
     def recheck(self, run: Run) -> bool:
         """Measure the time error of an accepted run where it may exceed the model's.
 
-        With a measured order, once per case, a run at N >= RECHECK_FROM n_time is rerun
-        at half its step, or where the method's check refuses that step (a light hub's
-        coupling can refuse a finer step it lets a coarser one through) at twice it. If the
-        time error so seen is more than the model gave, the model is taken from this pair
-        and True returned: the run is to be judged again.
+        Where the record measures the order (even if the coupling is weak: at a high N and
+        a tight tolerance the time error is not the low modes' alone), a run at
+        N >= RECHECK_FROM n_time (each (N, dt) once) is
+        rerun at half its step, or where the method's check refuses that step (a light
+        hub's coupling can refuse a finer step it lets a coarser one through) at twice it.
+        If the time error so seen is more than the model gave, the model is taken from this
+        pair, and if the run's time error is then beyond the budget True is returned: the
+        run is to be judged again (and the run then accepted, at the step the new model
+        asks, is measured in turn).
         """
+        key = (run.n, run.dt)
         if (
-            not self.measured
-            or self._rechecked
+            not self.cache.method.probing.measured_order
+            or key in self._rechecked
             or run.n < RECHECK_FROM * self.cache.method.probing.n_time
         ):
             return False
-        self._rechecked = True
+        self._rechecked.add(key)
         if self.cache.allows(run.n, run.dt / 2, final=False):
             coarse, fine = run, self.cache.run(run.n, run.dt / 2, final=False)
         elif self.cache.allows(run.n, 2.0 * run.dt, final=False):
@@ -135,7 +142,7 @@ class TimeModel:
         if not err > self.d_time * coarse.dt**self.p:
             return False
         self._fit_pair(coarse, fine)
-        return True
+        return self.error(run.dt) > self.budget  # (below it, the run's step still does)
 
     def _fit_pair(self, coarse: Run, fine: Run) -> None:
         """D and K (time error dt^p K, which the spatial fit takes off every run's tip:
