@@ -104,7 +104,7 @@ def choices(out: Path) -> None:
             for i in range(CHOICE_COUNT):
                 inputs = draw(scene, rng)
                 for tol in CHOICE_TOLERANCES:
-                    r = simulate(scene, {**inputs, "tolerance": tol})
+                    r = simulate(scene, {**inputs, "target_error": tol})
                     rows.append({
                         "seed": seed, "scene": scene, "case": i, "tolerance": tol,
                         "N": int(r["N_chosen"]), "dt": float(r["dt_chosen"]),
@@ -134,7 +134,7 @@ def _rk4_m_min(simulate, scene: str, inputs: dict) -> int:
     m = 1
     while True:
         try:
-            simulate(scene, {**inputs, "method": "rk4", "dt": SAVE_DT / m, "t_end": 1.0})
+            simulate(scene, {**inputs, "integrator": "rk4", "dt": SAVE_DT / m, "t_end": 1.0})
             return m
         except ValueError:  # (the engine's StabilityError)
             m += 1
@@ -160,7 +160,7 @@ def times(out: Path, repeats: int = TIME_REPEATS) -> None:
         ladders[EXTRA[scene]] = LADDER_M[EXTRA[scene]]
         for method, ms in ladders.items():
             for m in ms:
-                case = {**inputs, "method": method, "dt": SAVE_DT / m}
+                case = {**inputs, "integrator": method, "dt": SAVE_DT / m}
                 seconds = _best_seconds(
                     lambda case=case, scene=scene: simulate(scene, case), repeats
                 )

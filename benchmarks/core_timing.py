@@ -58,8 +58,8 @@ from hubrod_sweep.execute.worker import simulate
 inp = dict(alpha=0.1, beta=1.0, delta=0.1, gamma0=0.2, T=15.0, t_end=1.0, save_dt=0.05,
            dt=0.01, N=4, model="galerkin")
 for m in ("rk4", "newmark"):
-    simulate("prescribed", dict(inp, method=m))
-    simulate("torque", dict(inp, method=m, E0=1.0, eta_h=1.0, eta_1=0.0))
+    simulate("prescribed", dict(inp, integrator=m))
+    simulate("torque", dict(inp, integrator=m, E0=1.0, eta_h=1.0, eta_1=0.0))
 print(time.perf_counter() - t0)
 """
 
@@ -75,8 +75,8 @@ def timed(fn) -> float:
 
 
 def step_figures(scene: str, base: dict, n: int, method: str, dt: float) -> dict:
-    inputs = {**base, "N": n, "method": method, "dt": dt}
-    ref = simulate(scene, {**inputs, "method": "rk4", "dt": dt / 8, "substep": True})
+    inputs = {**base, "N": n, "integrator": method, "dt": dt}
+    ref = simulate(scene, {**inputs, "integrator": "rk4", "dt": dt / 8, "substep": True})
     out = simulate(scene, inputs)
     err = max(np.abs(out[k] - ref[k]).max() / np.abs(ref[k]).max() for k in ("tip_v", "tip_w"))
     seconds = timed(lambda: simulate(scene, inputs))

@@ -39,7 +39,7 @@ DT = 0.05
 
 def measure(quick: bool) -> list[dict]:
     scene, inputs = tc.CASES["torque_mid_mass"]
-    inputs = {**inputs, **tc.COMMON, "method": "exponential", "dt": DT}
+    inputs = {**inputs, **tc.COMMON, "integrator": "exponential", "dt": DT}
     if quick:
         inputs["t_end"] = QUICK_T_END
     repeats = QUICK_REPEATS if quick else REPEATS

@@ -244,7 +244,7 @@ def wait_for_idle(max_wait: float) -> float:
 
 def engine_inputs(case: Case, method: str, dt: float) -> dict:
     """Inputs of one engine run of ``case``."""
-    return {**case.inputs, "method": method, "dt": float(dt)}
+    return {**case.inputs, "integrator": method, "dt": float(dt)}
 
 
 def rk4_stable(case: Case, dt: float) -> bool:

@@ -77,7 +77,7 @@ T = 15.0
 t_end = 60.0
 dt = {dt}
 save_dt = {save_dt}
-method = "{method}"
+integrator = "{method}"
 [sweep]
 alpha = {{ start = 0.0, stop = 1.0, num = {alphas} }}
 beta = {{ start = 0.0, stop = 1.0, num = {betas} }}
@@ -243,7 +243,7 @@ def check_accuracy(output: Path, count: int) -> dict:
     # the reference against an independent kernel (RK4 peaks are step maxima: O(dt^2))
     rk4_gap = 0.0
     for case in fine[:RK4_CHECKS]:
-        rk4 = simulate("prescribed", {**case, "method": "rk4", "dt": RK4_CHECK_DT})
+        rk4 = simulate("prescribed", {**case, "integrator": "rk4", "dt": RK4_CHECK_DT})
         j = fine.index(case)
         gap = max(abs(rk4[n] - ref[n][j]) / ref[n][j] for n in SUMMARIES)
         rk4_gap = max(rk4_gap, float(gap))

@@ -57,7 +57,7 @@ def benchmark_study(cases: int, store: str) -> dict:
         "study": {"name": f"bench_{cases}", "scene": "prescribed", "store": store},
         "system": {"delta": 0.1, "N": 4},
         "motion": {"gamma0": 0.2, "T": 15.0},
-        "time": {"t_end": 60.0, "dt": 0.01, "save_dt": 0.05, "method": "rk4"},
+        "time": {"t_end": 60.0, "dt": 0.01, "save_dt": 0.05, "integrator": "rk4"},
         "sweep": {
             "alpha": {"start": 0.0, "stop": 1.0, "num": cases // betas},
             "beta": {"start": 0.0, "stop": 1.0, "num": betas},

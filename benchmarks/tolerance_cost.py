@@ -164,7 +164,7 @@ def tip(out) -> np.ndarray:
 
 def stable_m(scene: str, inputs: dict, n: int) -> int:
     """Smallest m for which RK4 accepts dt = save_dt / m at N = n."""
-    case = {**inputs, "N": n, "method": "rk4", "substep": False}
+    case = {**inputs, "N": n, "integrator": "rk4", "substep": False}
     model = scenes.build_model(case)
     rate = step_limits.fastest_rate(scene, case, model)
     m = max(1, math.ceil(case["save_dt"] * rate / step_limits.RK4_STABILITY))
@@ -184,7 +184,7 @@ def first_m(scene: str, inputs: dict, n: int) -> int:
     if METHOD[scene] == "exponential":
         m = 1
         while True:
-            case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": "exponential"}
+            case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "integrator": "exponential"}
             try:
                 check_step(scene, case)
                 return m
@@ -196,7 +196,7 @@ def first_m(scene: str, inputs: dict, n: int) -> int:
 def run(scene: str, inputs: dict, n: int, m: int, method: str | None = None) -> dict:
     """One ordinary run at N = n, dt = save_dt / m, the scene's method (or ``method``)."""
     method = method or METHOD[scene]
-    case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "method": method}
+    case = {**inputs, "N": n, "dt": inputs["save_dt"] / m, "integrator": method}
     return simulate(scene, case)
 
 
@@ -302,12 +302,12 @@ def study(name, scene, inputs, tols, quick, wait) -> list[dict]:
     rows = []
     for tol in tols:
         pc.wait_for_idle(wait)
-        case = {**inputs, "tolerance": tol, "method": METHOD[scene]}
+        case = {**inputs, "target_error": tol, "integrator": METHOD[scene]}
         out = simulate(scene, case)
         achieved = error_model.relative_difference(tip(out), ref)
         t_tol, _, load_tol = timed(lambda case=case: simulate(scene, case))
         n, dt = out["N_chosen"], out["dt_chosen"]
-        chosen = {**inputs, "N": n, "dt": dt, "method": out["method_chosen"]}
+        chosen = {**inputs, "N": n, "dt": dt, "integrator": out["method_chosen"]}
         t_one, _, _ = timed(lambda chosen=chosen: simulate(scene, chosen))
         best = hand_picked(scene, inputs, ref, tol, timed, n_max)
         # the ratio's sides again, interleaved: tolerance mode, the chosen run, every

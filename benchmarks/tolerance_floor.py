@@ -75,7 +75,7 @@ def best_pairs(cost: pathlib.Path) -> dict[float, tuple[int, float]]:
 
 def kernel_call(inputs: dict, n: int, dt: float, spacing: float):
     """The exponential kernel's call of one run, its inputs prepared beforehand."""
-    case = {**inputs, "N": n, "dt": dt, "save_dt": spacing, "method": METHOD}
+    case = {**inputs, "N": n, "dt": dt, "save_dt": spacing, "integrator": METHOD}
     prep = te.prepare(case, scenes.build_model(case))
     grid = te.checked_grid(prep, float(case["t_end"]), spacing, dt)
     return lambda: te.solve(prep, grid, dt)
@@ -83,7 +83,7 @@ def kernel_call(inputs: dict, n: int, dt: float, spacing: float):
 
 def measure(inputs: dict, tol: float, best: tuple[int, float], rounds: int) -> dict:
     """The items of the module docstring for one tolerance, and the ratios."""
-    case = {**inputs, "tolerance": tol, "method": METHOD}
+    case = {**inputs, "target_error": tol, "integrator": METHOD}
     choice = tolerance.choose("torque", case)
     chosen = choice.run
     others = [kernel_call(inputs, r.n, r.dt, r.save_dt) for r in choice.runs if r is not chosen]
@@ -93,7 +93,7 @@ def measure(inputs: dict, tol: float, best: tuple[int, float], rounds: int) -> d
             call()
 
     def ordinary(n: int, dt: float):
-        one = {**inputs, "N": n, "dt": dt, "method": METHOD}
+        one = {**inputs, "N": n, "dt": dt, "integrator": METHOD}
         return lambda: simulate("torque", one)
 
     fns = {

@@ -74,7 +74,7 @@ def run(scene: str, cases: list[dict], fields=FIELDS, **fixed) -> tuple[dict, fl
 def references(scene: str, cases: list[dict], quick: bool) -> tuple[np.ndarray, np.ndarray]:
     """The converged tips and each reference's own error (against a run at fewer modes)."""
     n, m, n_check = (QUICK_REFERENCE if quick else REFERENCE)[scene]
-    fixed = {"method": METHOD[scene], "dt": SAVE_DT / m, "tolerance": None}
+    fixed = {"integrator": METHOD[scene], "dt": SAVE_DT / m, "target_error": None}
     ref, _ = run(scene, cases, N=n, **fixed)
     check, _ = run(scene, cases, N=n_check, **fixed)
     ref_tips = tips(ref)
@@ -86,7 +86,7 @@ def uniform_choice(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -
     best = None
     for m in CANDIDATE_M:
         for n in CANDIDATE_N:
-            out, seconds = run(scene, cases, N=n, dt=SAVE_DT / m, method=METHOD[scene])
+            out, seconds = run(scene, cases, N=n, dt=SAVE_DT / m, integrator=METHOD[scene])
             worst = float(np.max(errors(out, ref)))
             if worst <= tol:
                 if best is None or seconds < best["seconds"]:
@@ -96,7 +96,7 @@ def uniform_choice(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -
 
 
 def tolerance_run(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -> dict:
-    out, seconds = run(scene, cases, TOL_FIELDS, tolerance=tol, method=METHOD[scene])
+    out, seconds = run(scene, cases, TOL_FIELDS, target_error=tol, integrator=METHOD[scene])
     err = errors(out, ref)
     est = np.asarray(out["error_estimate"], dtype=float)
     met = est <= tol  # the case says its target is met
@@ -116,8 +116,8 @@ def timed_pair(scene, cases, tol, uniform, rounds) -> tuple[float, float]:
     """Median wall seconds of the tolerance-mode and the uniform sweep, alternated."""
     t_tol, t_uni = [], []
     for _ in range(rounds):
-        t_tol.append(run(scene, cases, TOL_FIELDS, tolerance=tol, method=METHOD[scene])[1])
-        fixed = {"N": uniform["N"], "dt": uniform["dt"], "method": METHOD[scene]}
+        t_tol.append(run(scene, cases, TOL_FIELDS, target_error=tol, integrator=METHOD[scene])[1])
+        fixed = {"N": uniform["N"], "dt": uniform["dt"], "integrator": METHOD[scene]}
         t_uni.append(run(scene, cases, **fixed)[1])
     return statistics.median(t_tol), statistics.median(t_uni)
 
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in cases:
             c.update(save_dt=SAVE_DT, substep=False, shortcuts=True, N=4, dt=SAVE_DT)
         ref, ref_err = references(scene, cases, args.quick)
-        run(scene, cases[:2], TOL_FIELDS, tolerance=tols[0], method=METHOD[scene])  # (warm)
+        run(scene, cases[:2], TOL_FIELDS, target_error=tols[0], integrator=METHOD[scene])  # (warm)
         for tol in tols:
             good = ref_err <= REFERENCE_SHARE * tol
             kept, kept_ref = [c for c, g in zip(cases, good, strict=True) if g], ref[good]

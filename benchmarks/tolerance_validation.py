@@ -86,9 +86,9 @@ def main(argv=None) -> int:
             t_ref = time.perf_counter() - t0
             tols = QUICK_TOLERANCES if args.quick else TOLERANCES[scene]
             for tol in tols:
-                case = {**inputs, "tolerance": tol}
+                case = {**inputs, "target_error": tol}
                 if scene in methods:
-                    case["method"] = methods[scene]
+                    case["integrator"] = methods[scene]
                 out = simulate(scene, case)
                 achieved = error_model.relative_difference(tc.tip(out), ref)
                 seconds = []  # (warm: the call above compiled or loaded what it needs)

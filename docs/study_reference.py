@@ -33,12 +33,12 @@ NOTES = {
     "T": "in [motion] for the prescribed scene, in [torque] for the torque scene",
     "d_over_l": "sets eta_1 = d_over_l^2 / 8 (give one of them)",
     "dt": "the largest step: steps land on every sample and breakpoint",
-    "method": "by scene: see below",
+    "integrator": "by scene: see below",
     "model": "by scene: see below",
     "count": "NaN beyond the frequencies the model has",
 }
 # A default of None, in words.
-NONE_DEFAULTS = {"output": "`results/<name>.nc`", "tolerance": "none (N and dt as given)"}
+NONE_DEFAULTS = {"output": "`results/<name>.nc`", "target_error": "none (N and dt as given)"}
 TEMPLATE = """\
 # The study file: every key
 
@@ -79,18 +79,20 @@ Sweepable, in the scenes that use them (tables above): {sweepable}.
 ## Rules
 
 - `[study] name` and `[study] scene` are required; every other key has a default.
-- Unknown sections and keys are errors, with the nearest valid name suggested. A key the
+- Unknown sections and keys are errors, with the nearest valid name suggested. `method` and
+  `tolerance` are not keys (as keywords of xarray's `sel` they could not name coordinates):
+  the error names `integrator` and `target_error`. A key the
   scene does not use may stand in its table and is ignored; sweeping or overriding it is
   an error.
 - Every number must be finite; an `int` key takes whole numbers only.
-- `[time] save_dt` is at most `t_end` and, unless `tolerance` is given, a whole multiple
-  of `dt`; `[time] method` and `[study] model` are among the scene's (table above).
+- `[time] save_dt` is at most `t_end` and, unless `target_error` is given, a whole multiple
+  of `dt`; `[time] integrator` and `[study] model` are among the scene's (table above).
 - A step beyond its method's limit is refused before anything runs, naming the largest
   step allowed ({limits}). With `[time] substep = true` RK4 takes shorter steps instead.
-- `[time] tolerance` (prescribed and torque scenes) chooses N and dt per case: `N` and
+- `[time] target_error` (prescribed and torque scenes) chooses N and dt per case: `N` and
   `dt` must not be given (file, sweep or override); the method is {defaults}
-  unless `[time] method` names one; `store = "full"` keeps all but `c` and `e`. A sweep of
-  the tolerance makes a work-precision study.
+  unless `[time] integrator` names one; `store = "full"` keeps all but `c` and `e`. A sweep of
+  the target error makes a work-precision study.
 - `[system.physical]` sets alpha, delta, eta_h and eta_1, which may then not be given (nor
   d_over_l), and beta if it gives `b` (then not `beta`).
 - `[motion.physical]` and `[time.physical]` need `[system.physical]`, whose time scale
@@ -162,8 +164,8 @@ def parts() -> dict[str, str]:
                ", ".join(f"`{m}`" for m in v.scene_methods(scene) if m in names)
                if scene in v.TIME_STEPPED else "none (no time stepping; `[time]` is not used)")
               for scene in v.SCENES]  # fmt: skip
-    head = ("method", "scenes", "order", "step limit", "largest N with tolerance",
-            "default with tolerance in", "what it is for")  # fmt: skip
+    head = ("integrator", "scenes", "order", "step limit", "largest N with target_error",
+            "default with target_error in", "what it is for")  # fmt: skip
     rows = [(f"`{m.name}`", ", ".join(m.scenes), f"{m.order:g}", m.step_limit or "none",
              str(m.n_cap), ", ".join(m.default_for) or "-", m.summary)
             for m in methods]  # fmt: skip
@@ -179,7 +181,9 @@ def parts() -> dict[str, str]:
              for key, (name, kind) in keys.items()]  # fmt: skip
     return {
         "tables": "".join(key_table(s) for s in v.SECTIONS if s != "sweep"),
-        "models": table(("scene", "models (`[study] model`)", "methods (`[time] method`)"), models),
+        "models": table(
+            ("scene", "models (`[study] model`)", "integrators (`[time] integrator`)"), models
+        ),
         "methods": table(head, rows),
         "si": si,
         "times": table(("key", "units", "sets", "valid"), times),

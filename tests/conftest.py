@@ -15,7 +15,7 @@ FIG05 = {
     "t_end": 60.0,
     "dt": 0.01,
     "save_dt": 0.05,
-    "method": "rk4",
+    "integrator": "rk4",
     "model": "galerkin",
 }
 
@@ -32,7 +32,7 @@ FIG08 = {
     "t_end": 50.0,
     "dt": 0.005,
     "save_dt": 0.05,
-    "method": "rk4",
+    "integrator": "rk4",
     "model": "galerkin",
 }
 

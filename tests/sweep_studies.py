@@ -14,7 +14,7 @@ PRESCRIBED = {
     "study": {"name": "small", "scene": "prescribed"},
     "system": {"alpha": 0.1, "beta": 1.0, "delta": 0.1, "N": 4},
     "motion": {"gamma0": 0.2, "T": 2.0},
-    "time": {"t_end": 3.0, "dt": 0.01, "save_dt": 0.05, "method": "rk4"},
+    "time": {"t_end": 3.0, "dt": 0.01, "save_dt": 0.05, "integrator": "rk4"},
 }
 
 # A short torque run.

@@ -27,7 +27,7 @@ count = 2
 t_end = 2.0
 dt = 0.01
 save_dt = 0.05
-method = "rk4"
+integrator = "rk4"
 """
 
 # (what, replacement of a line of GOOD or text to append, fragments the message must hold)
@@ -54,7 +54,11 @@ CASES = [
         ('scene = "prescribed"', 'scene = "spin"'),
         ["study.scene = 'spin'", "prescribed"],
     ),
-    ("unknown method", ('method = "rk4"', 'method = "euler"'), ["time.method = 'euler'", "rk4"]),
+    (
+        "unknown method",
+        ('integrator = "rk4"', 'integrator = "euler"'),
+        ["time.integrator = 'euler'", "rk4"],
+    ),
     ("empty sweep axis", None, ["sweep.alpha", "empty"], "[sweep]\nalpha = []\n"),
     ("non-numeric sweep axis", None, ["sweep.beta", "number"], '[sweep]\nbeta = ["a", "b"]\n'),
     (
@@ -64,6 +68,19 @@ CASES = [
         "[sweep]\nE0 = [1.0, 2.0]\n",
     ),
     ("RK4 beyond stability", ("N = 2", "N = 40"), ["time.dt = 0.01", "largest stable dt"]),
+    # keywords of xarray's sel are not keys: the message names the key to use
+    (
+        "old name method",
+        ('integrator = "rk4"', 'method = "rk4"'),
+        ["time.method", "time.integrator"],
+    ),
+    ("old name tolerance", None, ["time.tolerance", "time.target_error"], "tolerance = 1e-4\n"),
+    (
+        "old sweep name method",
+        None,
+        ["sweep.method", "use sweep.integrator"],
+        '[sweep]\nmethod = ["rk4", "newmark"]\n',
+    ),
 ]
 
 
@@ -108,3 +125,14 @@ def test_output_directory_that_cannot_be_created(tmp_path, capsys):
     assert code == 2, err
     assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
     assert str(blocker) in err
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "value"), [("method", "integrator", "rk4"), ("tolerance", "target_error", 1e-4)]
+)
+def test_old_input_names_are_refused_in_the_api(old, new, value):
+    import hubrod_sweep
+
+    with pytest.raises(hubrod_sweep.ConfigError, match=f"use {new} ") as err:
+        hubrod_sweep.run("studies/fig05_prescribed.toml", **{old: value})
+    assert err.value.key == f"overrides.{old}"

@@ -115,7 +115,7 @@ T = 10
 [time]
 t_end = 30
 dt = 0.005
-method = "newmark"
+integrator = "newmark"
 save_dt = 0.1
 """
     s = load_study(write(tmp_path, body))
@@ -244,8 +244,10 @@ def test_study_choices(tmp_path, key, value, valid):
 
 
 def test_unknown_method(tmp_path):
-    err = error(tmp_path, '[time]\nmethod = "euler"\n')
-    assert err.key == "time.method" and err.value == "euler" and "'rk4', 'newmark'" in err.problem
+    err = error(tmp_path, '[time]\nintegrator = "euler"\n')
+    assert (
+        err.key == "time.integrator" and err.value == "euler" and "'rk4', 'newmark'" in err.problem
+    )
 
 
 # --- types and ranges ------------------------------------------------------------------------
@@ -261,7 +263,7 @@ def test_unknown_method(tmp_path):
         ("modes", "count", "2.5"),
         ("modes", "count", "false"),
         ("motion", "T", "[1.0]"),
-        ("time", "method", "1"),
+        ("time", "integrator", "1"),
         ("study", "output", "3"),
     ],
 )
@@ -398,16 +400,16 @@ def test_physical_r0_zero_ok(tmp_path):
 
 def test_sweep_list_and_range_in_order(tmp_path):
     body = "[sweep]\nbeta = { start = 0.0, stop = 1.0, num = 11 }\nalpha = [0.0, 0.1, 0.5]\n"
-    body += "N = [4, 8]\nmethod = ['rk4', 'newmark']\n"
+    body += "N = [4, 8]\nintegrator = ['rk4', 'newmark']\n"
     s = load_study(write(tmp_path, body))
-    assert [n for n, _ in s.sweep] == ["beta", "alpha", "N", "method"]
+    assert [n for n, _ in s.sweep] == ["beta", "alpha", "N", "integrator"]
     sweep = dict(s.sweep)
     assert sweep["beta"] == tuple(float(x) for x in np.linspace(0, 1, 11))
     assert sweep["beta"][0] == 0.0 and sweep["beta"][-1] == 1.0
     assert all(type(x) is float for x in sweep["beta"])
     assert sweep["alpha"] == (0.0, 0.1, 0.5) and type(sweep["alpha"][0]) is float
     assert sweep["N"] == (4, 8) and all(type(x) is int for x in sweep["N"])
-    assert sweep["method"] == ("rk4", "newmark")
+    assert sweep["integrator"] == ("rk4", "newmark")
     assert s.n_cases == 11 * 3 * 2 * 2
 
 
@@ -481,8 +483,8 @@ def test_scene_inputs_cover_sweepable():
         ("alpha = [0.1, 'x']", "sweep.alpha", "number"),
         ("N = [4, 8.0]", "sweep.N", "integer"),
         ("N = [4, 300]", "sweep.N", "[1, 200]"),
-        ("method = ['rk4', 'euler']", "sweep.method", "valid"),
-        ("method = { start = 0, stop = 1, num = 2 }", "sweep.method", "list"),
+        ("integrator = ['rk4', 'euler']", "sweep.integrator", "valid"),
+        ("integrator = { start = 0, stop = 1, num = 2 }", "sweep.integrator", "list"),
         ("alpha = [0.1, 0.2, 0.1]", "sweep.alpha", "duplicate"),
         ("alpha = { start = 0.1, stop = 0.1, num = 3 }", "sweep.alpha", "duplicate"),
         ("alpha = { start = 0.0, stop = 1.0 }", "sweep.alpha.num", "required"),
@@ -560,8 +562,8 @@ def test_sweep_from_dict_numpy():
 
 def test_overrides(tmp_path):
     path = write(tmp_path, "[sweep]\nN = [2, 4]\nalpha = [0.1, 0.2]\n")
-    s = load_study(path, N=8, gamma0=0.3, name="other", output="x.nc", method="newmark")
-    assert s.system.N == 8 and s.motion.gamma0 == 0.3 and s.time.method == "newmark"
+    s = load_study(path, N=8, gamma0=0.3, name="other", output="x.nc", integrator="newmark")
+    assert s.system.N == 8 and s.motion.gamma0 == 0.3 and s.time.integrator == "newmark"
     assert s.info.name == "other" and s.info.output == "x.nc"
     assert s.sweep == (("alpha", (0.1, 0.2)),)
     assert load_study(path, T=3).motion.T == 3.0
@@ -612,9 +614,9 @@ def test_with_inputs(tmp_path):
 
 
 def test_input_value(tmp_path):
-    s = load_study(write(tmp_path, "[motion]\nT = 12.0\n[time]\nmethod = 'newmark'\n"))
+    s = load_study(write(tmp_path, "[motion]\nT = 12.0\n[time]\nintegrator = 'newmark'\n"))
     assert input_value(s, "T") == 12.0
-    assert input_value(s, "method") == "newmark"
+    assert input_value(s, "integrator") == "newmark"
     assert input_value(s, "N") == 4
     assert input_value(s, "model") == "galerkin"
     assert input_value(s, "name") == "s1"

@@ -64,7 +64,7 @@ def test_single_case_has_only_tail_dims_and_global_attributes():
     assert ds.tau.size == 61 and ds.tau.values[-1] == pytest.approx(3.0)
     attrs = ds.attrs
     assert attrs["hubrod_sweep_version"] == __version__
-    assert attrs["scene"] == "prescribed" and attrs["method"] == "rk4" and attrs["dt"] == 0.01
+    assert attrs["scene"] == "prescribed" and attrs["integrator"] == "rk4" and attrs["dt"] == 0.01
     assert attrs["model"] == "galerkin" and attrs["study_file"] == "<dict>"
     assert attrs["study_text"] and "swept_inputs" not in attrs
 
@@ -118,10 +118,10 @@ def test_modes_count_sweep_pads_frequencies():
 
 
 def test_string_axis_is_an_object_coordinate():
-    ds = api.run(study(PRESCRIBED, {"method": ["rk4", "newmark"]}), workers=1)
-    assert ds.method.dtype == object and list(ds.method.values) == ["rk4", "newmark"]
-    assert "units" not in ds.method.attrs
-    assert ds.attrs["method"].startswith("swept")
+    ds = api.run(study(PRESCRIBED, {"integrator": ["rk4", "newmark"]}), workers=1)
+    assert ds.integrator.dtype == object and list(ds.integrator.values) == ["rk4", "newmark"]
+    assert "units" not in ds.integrator.attrs
+    assert ds.attrs["integrator"].startswith("swept")
 
 
 def test_clean_attrs():

@@ -36,7 +36,7 @@ def test_no_sweep_is_one_case_of_the_base_inputs():
     g = make_grid(s)
     assert g.shape == () and g.n_cases == 1 and g.names == ()
     assert case_inputs(s, 0) == base_inputs(s)
-    assert base_inputs(s)["model"] == "galerkin" and base_inputs(s)["method"] == "rk4"
+    assert base_inputs(s)["model"] == "galerkin" and base_inputs(s)["integrator"] == "rk4"
 
 
 def test_d_over_l_sweep_sets_eta_1_and_T_follows_the_scene():
@@ -101,7 +101,7 @@ def test_unstable_step_is_an_input_error_naming_the_case():
         make_grid(load_study(s))
     assert err.value.key == "time.dt" and "N = 12" in str(err.value)
     # sub-stepping or Newmark make it valid
-    make_grid(load_study(study(s, time={"method": "newmark"})))
+    make_grid(load_study(study(s, time={"integrator": "newmark"})))
     make_grid(load_study(study(s, time={"substep": True})))
 
 
@@ -114,11 +114,11 @@ def test_stable_grid_passes_with_one_worst_case_check(monkeypatch):
 
 
 def test_describe_lists_count_and_axes():
-    g = make_grid(load_study(study(PRESCRIBED, {"alpha": [0.0, 0.5], "method": ["rk4"]})))
+    g = make_grid(load_study(study(PRESCRIBED, {"alpha": [0.0, 0.5], "integrator": ["rk4"]})))
     lines = describe(g)
     assert lines[0].startswith("2 cases")
     assert lines[1].strip() == "alpha (2): 0, 0.5"
-    assert lines[2].strip() == "method (1): 'rk4'"
+    assert lines[2].strip() == "integrator (1): 'rk4'"
     long = make_grid(load_study(study(PRESCRIBED, {"gamma0": list(np.arange(50.0) / 100)})))
     text = describe(long)[1]
     assert "..." in text and text.count(",") < 12 and "0.49" in text

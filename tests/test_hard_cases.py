@@ -47,8 +47,8 @@ def test_many_modes_newmark_runs_where_rk4_is_refused(fig05):
     fig05.update(N=40, dt=0.01)
     with pytest.raises(StabilityError):
         simulate("prescribed", fig05)
-    out40 = simulate("prescribed", {**fig05, "method": "newmark"})
-    out20 = simulate("prescribed", {**fig05, "N": 20, "method": "newmark"})
+    out40 = simulate("prescribed", {**fig05, "integrator": "newmark"})
+    out20 = simulate("prescribed", {**fig05, "N": 20, "integrator": "newmark"})
     assert out40["status"] == status.OK
     # spatial convergence: 20 more modes change the tip response very little
     assert rel_linf(out40["tip_v"], out20["tip_v"]) < 1e-4
@@ -86,7 +86,7 @@ def test_long_run_energy_drift(fig08):
     m = modal.galerkin(fig08["alpha"], fig08["beta"], fig08["N"])
     drift = {}
     for method, dt in (("rk4", 0.005), ("newmark", 0.05)):
-        run = {**fig08, "method": method, "dt": dt, "t_end": 1e4, "save_dt": 1.0}
+        run = {**fig08, "integrator": method, "dt": dt, "t_end": 1e4, "save_dt": 1.0}
         out = simulate("torque", run, full_state=True)
         assert out["status"] == status.OK
         _, energy = momentum_and_energy(out["state"], m, run)
@@ -112,6 +112,6 @@ def test_zero_mass_all_scenes(fig05, fig08):
 
 @pytest.mark.parametrize("method", ["rk4", "newmark"])
 def test_zero_eccentricity_torque_scene_leaves_the_rod_straight(fig08, method):
-    out = simulate("torque", {**fig08, "delta": 0.0, "method": method})
+    out = simulate("torque", {**fig08, "delta": 0.0, "integrator": method})
     assert np.all(out["tip_v"] == 0.0) and np.all(out["tip_w"] == 0.0)
     assert out["gamma"].max() > 0.5  # while the hub does spin

@@ -23,8 +23,7 @@ def run(name: str, **overrides):
 def test_many_modes_newmark_and_modal_agree():
     ds = run("many_modes")
     assert np.all(ds.status == status.OK)
-    # (sel takes the axis as a dict: "method" is also a keyword of sel itself)
-    nm, md = ds.tip_v_max.sel({"method": "newmark"}), ds.tip_v_max.sel({"method": "modal"})
+    nm, md = ds.tip_v_max.sel(integrator="newmark"), ds.tip_v_max.sel(integrator="modal")
     assert float(np.abs(nm / md - 1).max()) < 1e-3  # Newmark's O(dt^2) error at dt = 0.01
     # 40 -> 60 modes changes the tip peak by less than 1e-4 (spatial convergence)
     assert abs(float(md.sel(N=60) / md.sel(N=40)) - 1) < 1e-4
@@ -37,7 +36,7 @@ def test_rk4_beyond_stability_is_refused_before_running():
 
 def test_rk4_substep_runs_and_is_accurate():
     ds = run("rk4_substep")
-    ref = run("rk4_substep", method="modal", dt=0.05)
+    ref = run("rk4_substep", integrator="modal", dt=0.05)
     assert int(ds.status) == status.OK
     err = float(np.abs(ds.tip_v - ref.tip_v).max() / np.abs(ref.tip_v).max())
     assert err < 1e-6
@@ -72,7 +71,7 @@ def test_long_run_both_methods_finish():
     assert float(np.abs(late.gamma).max()) < 1e-5  # the hub stays nearly at rest
     # the two methods agree on where the hub ended up
     theta = ds.theta.isel(tau=-1)
-    assert float(abs(theta.sel({"method": "rk4"}) - theta.sel({"method": "newmark"}))) < 1e-4
+    assert float(abs(theta.sel(integrator="rk4") - theta.sel(integrator="newmark"))) < 1e-4
 
 
 def test_degenerate_limits():

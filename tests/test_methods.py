@@ -38,8 +38,8 @@ def euler():
 
 
 def tip_error(dt: float) -> float:
-    out = simulate("prescribed", {**CASE, "method": "euler", "dt": dt})
-    ref = simulate("prescribed", {**CASE, "method": "rk4", "dt": 1e-3})
+    out = simulate("prescribed", {**CASE, "integrator": "euler", "dt": dt})
+    ref = simulate("prescribed", {**CASE, "integrator": "rk4", "dt": 1e-3})
     return float(np.abs(out["tip_v"] - ref["tip_v"]).max() / np.abs(ref["tip_v"]).max())
 
 
@@ -55,21 +55,21 @@ def test_a_registered_method_runs_a_study_through_the_command_line(euler, tmp_pa
         '[study]\nname = "euler"\nscene = "prescribed"\n'
         "[system]\nalpha = 0.5\nbeta = 0.7\ndelta = 0.2\nN = 2\n"
         "[motion]\ngamma0 = 0.3\nT = 1.0\n"
-        '[time]\nt_end = 2.0\nsave_dt = 0.1\ndt = 1e-4\nmethod = "euler"\n'
+        '[time]\nt_end = 2.0\nsave_dt = 0.1\ndt = 1e-4\nintegrator = "euler"\n'
         "[sweep]\ndelta = [0.1, 0.2]\n"
     )
     out = tmp_path / "euler.nc"
     code = cli.main([str(study), "--output", str(out), "--workers", "1", "--quiet"])
     assert code == 0
     ds = xr.open_dataset(out)
-    direct = simulate("prescribed", {**CASE, "method": "euler", "dt": 1e-4})
+    direct = simulate("prescribed", {**CASE, "integrator": "euler", "dt": 1e-4})
     np.testing.assert_allclose(ds.tip_v.sel(delta=0.2).values, direct["tip_v"], rtol=1e-12)
-    assert ds.attrs["method"] == "euler" and (ds.status.values == 0).all()
+    assert ds.attrs["integrator"] == "euler" and (ds.status.values == 0).all()
 
 
 def test_an_unregistered_method_is_refused_with_the_valid_names(tmp_path, capsys):
     study = tmp_path / "bad.toml"
-    study.write_text('[study]\nname = "bad"\nscene = "prescribed"\n[time]\nmethod = "euler"\n')
+    study.write_text('[study]\nname = "bad"\nscene = "prescribed"\n[time]\nintegrator = "euler"\n')
     assert cli.main([str(study), "--dry-run"]) == 2
     err = capsys.readouterr().err
     assert "unknown method" in err and "'modal'" in err and "euler" in err

@@ -18,7 +18,7 @@ from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
 
 SUMMARY = {"store": "summary"}
 ROUND_TRIPS = {
-    "ragged_N_and_strings": study(PRESCRIBED, {"method": ["rk4", "newmark"], "N": [2, 3]}),
+    "ragged_N_and_strings": study(PRESCRIBED, {"integrator": ["rk4", "newmark"], "N": [2, 3]}),
     "single_case": PRESCRIBED,
     "summary": study(PRESCRIBED, {"alpha": [0.0, 0.1], "beta": [0.5, 1.0]}, study=SUMMARY),
     "torque_d_over_l": study(TORQUE, {"d_over_l": [0.01, 0.02]}),

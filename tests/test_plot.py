@@ -74,7 +74,7 @@ def test_plot_command_line(tmp_path, capsys):
 def test_a_summaries_only_file_is_refused_with_a_reason(tmp_path, capsys):
     study = {
         "study": {"name": "summ", "scene": "prescribed", "store": "summary"},
-        "time": {"t_end": 2.0, "method": "modal", "dt": 0.05},
+        "time": {"t_end": 2.0, "integrator": "modal", "dt": 0.05},
     }
     hubrod_sweep.run(study, output=tmp_path / "summ.nc", workers=1)
     code = plot.main([str(tmp_path / "summ.nc"), "--output-dir", str(tmp_path / "png")])

@@ -90,7 +90,7 @@ def test_rk4_matches_fixed_axes_solution(fig05, fig05_reference):
 
 
 def test_newmark_matches_fixed_axes_solution_at_second_order(fig05, fig05_reference):
-    fig05["method"], fig05["dt"] = "newmark", 0.0025
+    fig05["integrator"], fig05["dt"] = "newmark", 0.0025
     out = simulate("prescribed", fig05)
     ref_v, ref_w = fig05_reference
     # trapezoidal rule: phase error ~ (omega h)^2 / 12 of the fastest excited motion
@@ -136,7 +136,7 @@ def test_measured_order(fig05, fig05_reference, method, dts, order):
     ref_v, _ = fig05_reference
     errs = []
     for dt in dts:
-        out = simulate("prescribed", {**fig05, "method": method, "dt": dt})
+        out = simulate("prescribed", {**fig05, "integrator": method, "dt": dt})
         errs.append(rel_linf(out["tip_v"], ref_v))
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert slope == pytest.approx(order, abs=0.3 if order == 4.0 else 0.2), errs

@@ -187,7 +187,7 @@ def test_output_table_is_what_the_scenes_write():
         written[out.name] = (set(TIME_STEPPED), out.dims)
     listed = {}
     for cells in table_rows(section("Outputs")):
-        scenes = {"all": set(SCENE_NAMES), "with `tolerance`": set(TIME_STEPPED)}.get(
+        scenes = {"all": set(SCENE_NAMES), "with `target_error`": set(TIME_STEPPED)}.get(
             cells[2], set(cells[2].split(", "))
         )
         for name in names(cells[0]):

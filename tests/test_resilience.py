@@ -41,7 +41,7 @@ T = 15.0
 t_end = 60.0
 dt = 0.01
 save_dt = 0.05
-method = "rk4"
+integrator = "rk4"
 [sweep]
 alpha = {{ start = 0.0, stop = 1.0, num = {alphas} }}
 beta = {{ start = 0.2, stop = 1.0, num = 100 }}

@@ -75,7 +75,7 @@ def test_rk4_step_beyond_stability_is_refused_with_the_limit(fig05):
     # just inside the limit it runs and is stable; Newmark runs at any step
     out = simulate("prescribed", {**fig05, "dt": 0.99 * limit})
     assert out["status"] == status.OK
-    out = simulate("prescribed", {**fig05, "method": "newmark"})
+    out = simulate("prescribed", {**fig05, "integrator": "newmark"})
     assert out["status"] == status.OK
 
 
@@ -147,5 +147,5 @@ def test_divergence_is_a_status_not_an_exception(fig05):
         tip=model.tip,
         root_moment=model.root_moment,
     )
-    out = simulate("prescribed", {**fig05, "method": "newmark"}, model=bad)
+    out = simulate("prescribed", {**fig05, "integrator": "newmark"}, model=bad)
     assert out["status"] in (status.DIVERGED, status.NONFINITE)

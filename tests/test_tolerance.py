@@ -69,7 +69,7 @@ def tip(out: dict) -> np.ndarray:
 
 def rk4_at_limit(inputs: dict, n: int) -> dict:
     """The torque case at N = n by RK4 at its largest stable step."""
-    case = {**inputs, "N": n, "method": "rk4"}
+    case = {**inputs, "N": n, "integrator": "rk4"}
     rate = step_limits.fastest_rate("torque", case, scenes.build_model(case))
     m = int(np.ceil(case["save_dt"] * rate / step_limits.RK4_STABILITY)) + 1
     return simulate("torque", {**case, "dt": case["save_dt"] / m})
@@ -95,8 +95,8 @@ def meets(out: dict, ref: np.ndarray, tol: float, honest: tuple = HONEST) -> Non
 def reproducible(scene: str, inputs: dict, out: dict) -> None:
     """The recorded choice, rerun as an ordinary study, gives the same outputs bit for bit;
     its step is the sample spacing over a whole number (a valid ordinary study)."""
-    ordinary = {k: v for k, v in inputs.items() if k != "tolerance"}
-    chosen = {"N": out["N_chosen"], "dt": out["dt_chosen"], "method": out["method_chosen"]}
+    ordinary = {k: v for k, v in inputs.items() if k != "target_error"}
+    chosen = {"N": out["N_chosen"], "dt": out["dt_chosen"], "integrator": out["method_chosen"]}
     again = simulate(scene, {**ordinary, **chosen})
     for name in REPRODUCED:
         assert np.array_equal(out[name], again[name]), name
@@ -106,15 +106,17 @@ def reproducible(scene: str, inputs: dict, out: dict) -> None:
 
 @pytest.fixture(scope="module")
 def prescribed_reference() -> np.ndarray:
-    ref = tip(simulate("prescribed", {**PRESCRIBED, "N": 128, "dt": 0.0125, "method": "modal"}))
+    ref = tip(simulate("prescribed", {**PRESCRIBED, "N": 128, "dt": 0.0125, "integrator": "modal"}))
     # converged in N ...
-    coarser = tip(simulate("prescribed", {**PRESCRIBED, "N": 96, "dt": 0.025, "method": "modal"}))
+    coarser = tip(
+        simulate("prescribed", {**PRESCRIBED, "N": 96, "dt": 0.025, "integrator": "modal"})
+    )
     assert relative_difference(coarser, ref) < 0.02 * min(TOLERANCES)
     # ... and the modal method's steps against an independent integrator (DOP853), at N = 4
     short = {**PRESCRIBED, "N": 4, "t_end": 6.0}
     tau = np.arange(121) * 0.05
     dop_v, dop_w = fixed_axes_reference(short, tau)
-    modal4 = tip(simulate("prescribed", {**short, "dt": 0.0125, "method": "modal"}))
+    modal4 = tip(simulate("prescribed", {**short, "dt": 0.0125, "integrator": "modal"}))
     assert relative_difference(modal4, dop_v + 1j * dop_w) < 1e-8
     return ref
 
@@ -129,7 +131,7 @@ def torque_ref() -> np.ndarray:
 
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
-    out = simulate("prescribed", {**PRESCRIBED, "tolerance": tol})
+    out = simulate("prescribed", {**PRESCRIBED, "target_error": tol})
     assert out["method_chosen"] == registry.default_for("prescribed")
     meets(out, prescribed_reference, tol)
     assert out["dt_chosen"] <= PRESCRIBED["save_dt"]
@@ -138,7 +140,7 @@ def test_prescribed_case_meets_its_tolerance(tol, prescribed_reference):
 @pytest.mark.parametrize("method", [None, "rk4"], ids=["default method", "rk4"])
 @pytest.mark.parametrize("tol", TOLERANCES)
 def test_torque_case_meets_its_tolerance(tol, method, torque_ref):
-    case = {**TORQUE, "tolerance": tol, **({"method": method} if method else {})}
+    case = {**TORQUE, "target_error": tol, **({"integrator": method} if method else {})}
     out = simulate("torque", case)
     assert out["method_chosen"] == (method or registry.default_for("torque"))
     meets(out, torque_ref, tol)
@@ -178,9 +180,9 @@ SLOW = ("time error grows with N", "shared rungs")
 def test_hard_torque_case_meets_its_tolerance(name):
     inputs, tol, n_ref, n_check = HARD_TORQUE[name]
     case = {"eta_1": 1e-5, "save_dt": 0.05, "model": "galerkin", **inputs}
-    out = simulate("torque", {**case, "tolerance": tol})
+    out = simulate("torque", {**case, "target_error": tol})
     meets(out, torque_reference(case, n_ref, n_check, tol), tol)
-    reproducible("torque", {**case, "tolerance": tol}, out)
+    reproducible("torque", {**case, "target_error": tol}, out)
 
 
 # --------------------------------------------------------------------------- the choice
@@ -192,7 +194,7 @@ def test_hard_torque_case_meets_its_tolerance(name):
     ids=["prescribed", "torque"],
 )
 def test_recorded_choice_is_what_ran(scene, inputs):
-    case = {**inputs, "tolerance": 1e-4}
+    case = {**inputs, "target_error": 1e-4}
     reproducible(scene, case, simulate(scene, case))
 
 
@@ -202,8 +204,8 @@ def test_recorded_choice_is_what_ran(scene, inputs):
     ids=["prescribed", "torque"],
 )
 def test_tighter_tolerance_takes_more_modes(scene, inputs, loose, tight):
-    a = simulate(scene, {**inputs, "tolerance": loose})
-    b = simulate(scene, {**inputs, "tolerance": tight})
+    a = simulate(scene, {**inputs, "target_error": loose})
+    b = simulate(scene, {**inputs, "target_error": tight})
     assert a["N_chosen"] < b["N_chosen"] <= registry.get(b["method_chosen"]).n_cap
     assert b["error_estimate"] < a["error_estimate"]
 
@@ -211,14 +213,14 @@ def test_tighter_tolerance_takes_more_modes(scene, inputs, loose, tight):
 @pytest.mark.parametrize("method", ["rk4", "newmark"])
 def test_explicit_method_is_used(method):
     short = {**PRESCRIBED, "t_end": 4.0}
-    ref = tip(simulate("prescribed", {**short, "N": 128, "dt": 0.0125, "method": "modal"}))
-    case = {**short, "tolerance": 1e-4, "method": method}
+    ref = tip(simulate("prescribed", {**short, "N": 128, "dt": 0.0125, "integrator": "modal"}))
+    case = {**short, "target_error": 1e-4, "integrator": method}
     out = simulate("prescribed", case)
     assert out["method_chosen"] == method
     meets(out, ref, 1e-4, honest=EXTRAPOLATED)
     reproducible("prescribed", case, out)
     if registry.get(method).step_limit:  # within RK4's stability limit (Newmark has none)
-        chosen = {**short, "N": out["N_chosen"], "method": method}
+        chosen = {**short, "N": out["N_chosen"], "integrator": method}
         rate = step_limits.fastest_rate("prescribed", chosen, scenes.build_model(chosen))
         assert out["dt_chosen"] * rate <= step_limits.RK4_STABILITY
 
@@ -226,19 +228,22 @@ def test_explicit_method_is_used(method):
 def test_liu_model_only_chooses_dt():
     liu = {**PRESCRIBED, "model": "liu"}
     fine = {**liu, "N": 1, "dt": PRESCRIBED["save_dt"] / 64}
-    ref = tip(simulate("prescribed", {**fine, "method": "rk4"}))
-    assert relative_difference(tip(simulate("prescribed", {**fine, "method": "modal"})), ref) < 1e-9
+    ref = tip(simulate("prescribed", {**fine, "integrator": "rk4"}))
+    assert (
+        relative_difference(tip(simulate("prescribed", {**fine, "integrator": "modal"})), ref)
+        < 1e-9
+    )
     for tol in (1e-3, 1e-6):
-        out = simulate("prescribed", {**liu, "tolerance": tol})
+        out = simulate("prescribed", {**liu, "target_error": tol})
         assert out["N_chosen"] == 1
         meets(out, ref, tol)
-        reproducible("prescribed", {**liu, "tolerance": tol}, out)
+        reproducible("prescribed", {**liu, "target_error": tol}, out)
 
 
 def test_choice_records_its_runs():
     """``tolerance.choose``: the returned run is one of the runs it made, on the study's
     grid, and its estimate is the sum of the space and time parts."""
-    choice = tolerance.choose("torque", {**TORQUE, "tolerance": 1e-4})
+    choice = tolerance.choose("torque", {**TORQUE, "target_error": 1e-4})
     assert any(r is choice.run for r in choice.runs) and choice.run.final
     assert choice.run.save_dt == TORQUE["save_dt"]
     assert choice.error_estimate == choice.space_estimate + choice.time_estimate
@@ -247,7 +252,7 @@ def test_choice_records_its_runs():
 def test_modal_coordinates_are_refused():
     for option in ("with_modal", "full_state"):
         with pytest.raises(ValueError, match="modal coordinates"):
-            simulate("prescribed", {**PRESCRIBED, "tolerance": 1e-3}, **{option: True})
+            simulate("prescribed", {**PRESCRIBED, "target_error": 1e-3}, **{option: True})
 
 
 @pytest.mark.parametrize(
@@ -258,7 +263,7 @@ def test_modal_coordinates_are_refused():
 )  # fmt: skip
 def test_choose_refuses_what_it_cannot_choose_for(scene, tol, match):
     with pytest.raises(ValueError, match=match):
-        tolerance.choose(scene, {**PRESCRIBED, "tolerance": tol})
+        tolerance.choose(scene, {**PRESCRIBED, "target_error": tol})
 
 
 # --------------------------------------------------------------------------- error model
@@ -383,53 +388,54 @@ save_dt = 0.05
 """
 
 
-def write(tmp_path, scene="prescribed", system="", time="tolerance = 1e-4", sweep=""):
+def write(tmp_path, scene="prescribed", system="", time="target_error = 1e-4", sweep=""):
     path = tmp_path / "tol.toml"
     path.write_text(STUDY.format(scene=scene, system=system, time=time, sweep=sweep))
     return path
 
 
 def test_study_with_a_tolerance_sweep_records_the_choice(tmp_path, capsys):
-    study = write(tmp_path, time="", sweep="[sweep]\ntolerance = [1e-3, 1e-5]\nbeta = [1.0, 0.7]")
+    study = write(
+        tmp_path, time="", sweep="[sweep]\ntarget_error = [1e-3, 1e-5]\nbeta = [1.0, 0.7]"
+    )
     output = tmp_path / "tol.nc"
     code = cli.main([str(study), "--output", str(output), "--workers", "1", "--quiet"])
     _, err = capsys.readouterr()
     assert code == 0, err
     with xr.open_dataset(output) as ds:
-        assert ds.N_chosen.dims == ("tolerance", "beta") and ds.N_chosen.dtype.kind == "i"
-        assert ds.dt_chosen.dims == ds.error_estimate.dims == ("tolerance", "beta")
+        assert ds.N_chosen.dims == ("target_error", "beta") and ds.N_chosen.dtype.kind == "i"
+        assert ds.dt_chosen.dims == ds.error_estimate.dims == ("target_error", "beta")
         for name in ("N_chosen", "dt_chosen", "error_estimate"):
             assert ds[name].attrs["long_name"] and "units" in ds[name].attrs
         assert "c" not in ds and "e" not in ds and "mode_index" not in ds.dims
-        assert ds.tip_v.dims == ("tolerance", "beta", "tau")
-        assert (ds.error_estimate.values <= ds.tolerance.values[:, None]).all()
-        met = ds.error_estimate.values <= ds.tolerance.values[:, None]
+        assert ds.tip_v.dims == ("target_error", "beta", "tau")
+        assert (ds.error_estimate.values <= ds.target_error.values[:, None]).all()
+        met = ds.error_estimate.values <= ds.target_error.values[:, None]
         assert ds.target_met.dtype.kind == "i" and (ds.target_met.values == met).all()
         assert ds.where(ds.target_met == 1).tip_v_max.notnull().all()
-        chosen = ds.N_chosen.values  # (tolerance, beta)
+        chosen = ds.N_chosen.values  # (target_error, beta)
         assert (chosen[1] > chosen[0]).all() and (chosen >= 2).all()
-        assert ds.attrs["method"] == "modal" and "chosen per case" in ds.attrs["N"]
+        assert ds.attrs["integrator"] == "modal" and "chosen per case" in ds.attrs["N"]
         assert "chosen per case" in ds.attrs["dt"] and (ds.status == 0).all()
-        # each case is the run its recorded choice describes (a dict: sel's own keyword
-        # argument "tolerance" would shadow the dimension)
-        case = {"tolerance": 1e-5, "beta": 0.7}
+        # each case is the run its recorded choice describes
+        case = {"target_error": 1e-5, "beta": 0.7}
         one = simulate(
             "prescribed",
             {
                 "alpha": 0.3, "beta": 0.7, "delta": 0.1, "gamma0": 0.8, "T": 2.0,
-                "t_end": 4.0, "save_dt": 0.05, "method": "modal", "model": "galerkin",
-                "N": int(ds.N_chosen.sel(case)),
-                "dt": float(ds.dt_chosen.sel(case)),
+                "t_end": 4.0, "save_dt": 0.05, "integrator": "modal", "model": "galerkin",
+                "N": int(ds.N_chosen.sel(**case)),
+                "dt": float(ds.dt_chosen.sel(**case)),
             },
         )  # fmt: skip
-        assert np.array_equal(ds.tip_w.sel(case).values, one["tip_w"])
+        assert np.array_equal(ds.tip_w.sel(**case).values, one["tip_w"])
 
 
 def test_torque_study_with_a_tolerance(tmp_path, capsys):
     body = STUDY.replace("[motion]\ngamma0 = 0.8\nT = 2.0", "[torque]\nE0 = 1.0\nT = 2.0")
     path = tmp_path / "torque.toml"
     path.write_text(
-        body.format(scene="torque", system="eta_h = 5.0", time="tolerance = 1e-3", sweep="")
+        body.format(scene="torque", system="eta_h = 5.0", time="target_error = 1e-3", sweep="")
     )
     output = tmp_path / "torque.nc"
     code = cli.main([str(path), "--output", str(output), "--workers", "1", "--quiet"])
@@ -437,26 +443,26 @@ def test_torque_study_with_a_tolerance(tmp_path, capsys):
     assert code == 0, err
     with xr.open_dataset(output) as ds:
         assert ds.N_chosen.dims == () and int(ds.N_chosen) >= 2
-        assert float(ds.error_estimate) <= 1e-3 and ds.attrs["method"] == "exponential"
+        assert float(ds.error_estimate) <= 1e-3 and ds.attrs["integrator"] == "exponential"
 
 
 @pytest.mark.parametrize(
     ("body", "fragments"),
     [
-        ({"system": "N = 8"}, ["system.N = 8", "time.tolerance chooses N and dt", "remove"]),
-        ({"time": "tolerance = 1e-4\ndt = 0.01"}, ["time.dt = 0.01", "remove time.dt"]),
+        ({"system": "N = 8"}, ["system.N = 8", "time.target_error chooses N and dt", "remove"]),
+        ({"time": "target_error = 1e-4\ndt = 0.01"}, ["time.dt = 0.01", "remove time.dt"]),
         ({"sweep": "[sweep]\nN = [4, 8]"}, ["sweep.N", "remove sweep.N"]),
         ({"sweep": "[sweep]\ndt = [0.01, 0.005]"}, ["sweep.dt", "remove sweep.dt"]),
         (
-            {"time": "", "system": "N = 8", "sweep": "[sweep]\ntolerance = [1e-3, 1e-4]"},
-            ["system.N = 8", "sweep.tolerance chooses N and dt"],
+            {"time": "", "system": "N = 8", "sweep": "[sweep]\ntarget_error = [1e-3, 1e-4]"},
+            ["system.N = 8", "sweep.target_error chooses N and dt"],
         ),
-        ({"scene": "modes"}, ["time.tolerance = 0.0001", "not to scene 'modes'"]),
-        ({"time": "tolerance = 0.5"}, ["time.tolerance = 0.5", "(0, 0.1]"]),
-        ({"time": "tolerance = 0.0"}, ["time.tolerance = 0.0", "(0, 0.1]"]),
-        ({"time": "tolerance = -1e-3"}, ["time.tolerance = -0.001", "(0, 0.1]"]),
-        ({"time": "tolerance = 'tight'"}, ["time.tolerance = 'tight'", "number"]),
-        ({"time": "tolerence = 1e-4"}, ["time.tolerence", "did you mean 'tolerance'"]),
+        ({"scene": "modes"}, ["time.target_error = 0.0001", "not to scene 'modes'"]),
+        ({"time": "target_error = 0.5"}, ["time.target_error = 0.5", "(0, 0.1]"]),
+        ({"time": "target_error = 0.0"}, ["time.target_error = 0.0", "(0, 0.1]"]),
+        ({"time": "target_error = -1e-3"}, ["time.target_error = -0.001", "(0, 0.1]"]),
+        ({"time": "target_error = 'tight'"}, ["time.target_error = 'tight'", "number"]),
+        ({"time": "target_eror = 1e-4"}, ["time.target_eror", "did you mean 'target_error'"]),
     ],
     ids=[
         "N given", "dt given", "N swept", "dt swept", "N with a swept tolerance", "modes scene",
@@ -482,9 +488,9 @@ def test_overrides_follow_the_same_rules(tmp_path):
     with pytest.raises(ConfigError, match=r"overrides\.N"):
         api.prepare(write(tmp_path), N=8)
     with pytest.raises(ConfigError, match=r"system\.N"):
-        api.prepare(write(tmp_path, system="N = 8", time=""), tolerance=1e-4)
-    prepared = api.prepare(write(tmp_path, time=""), tolerance=1e-4)
-    assert prepared.study.time.tolerance == 1e-4 and prepared.study.time.method == "modal"
+        api.prepare(write(tmp_path, system="N = 8", time=""), target_error=1e-4)
+    prepared = api.prepare(write(tmp_path, time=""), target_error=1e-4)
+    assert prepared.study.time.target_error == 1e-4 and prepared.study.time.integrator == "modal"
     # a save_dt that is no multiple of the (unused) nominal dt is fine with a tolerance
     assert api.prepare(write(tmp_path), save_dt=0.035).study.time.save_dt == 0.035
     with pytest.raises(ConfigError, match="whole multiple"):
@@ -506,7 +512,7 @@ T = 22.197
 [time]
 t_end = 28.95
 save_dt = 0.05
-tolerance = 1e-5
+target_error = 1e-5
 """
 
 
@@ -529,7 +535,7 @@ def test_a_light_hub_whose_check_refuses_a_finer_step_meets_its_target(tmp_path,
     inputs = {
         "alpha": 9.3115, "beta": 0.7894, "delta": 0.4855, "eta_h": 0.2006, "eta_1": 0.0,
         "E0": 0.018044, "T": 22.197, "t_end": 28.95, "save_dt": 0.05, "model": "galerkin",
-        "substep": True, "method": "rk4", "dt": 0.05,
+        "substep": True, "integrator": "rk4", "dt": 0.05,
     }  # fmt: skip
     ref = simulate("torque", {**inputs, "N": 72})
     true = error_model.relative_difference(got, ref["tip_v"] + 1j * ref["tip_w"])

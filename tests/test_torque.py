@@ -98,7 +98,7 @@ def test_rk4_matches_independent_solver(fig08, reference):
 
 
 def test_newmark_matches_independent_solver(fig08, reference):
-    fig08["method"], fig08["dt"] = "newmark", 0.0025
+    fig08["integrator"], fig08["dt"] = "newmark", 0.0025
     out = simulate("torque", fig08)
     assert out["status"] == 0
     assert max(rel_errors(out, reference, fig08["N"])) < 1e-4
@@ -107,7 +107,7 @@ def test_newmark_matches_independent_solver(fig08, reference):
 def measured_order(inputs, method, dts, reference_tip):
     errs = []
     for dt in dts:
-        out = simulate("torque", {**inputs, "method": method, "dt": dt})
+        out = simulate("torque", {**inputs, "integrator": method, "dt": dt})
         assert out["status"] == 0
         errs.append(np.abs(out["tip_v"] - reference_tip).max() / np.abs(reference_tip).max())
     return np.polyfit(np.log(dts), np.log(errs), 1)[0], errs
@@ -132,7 +132,7 @@ RESIDUAL_DRIFT = {"rk4": 1e-7, "newmark": 1e-9}
 
 @pytest.mark.parametrize("method, dt, tol", [("rk4", 0.005, 1e-9), ("newmark", 0.005, 1e-9)])
 def test_momentum_balance_and_energy_conservation(fig08, method, dt, tol):
-    fig08.update(method=method, dt=dt, t_end=50.0)
+    fig08.update(integrator=method, dt=dt, t_end=50.0)
     out = simulate("torque", fig08, full_state=True)
     m = modal.galerkin(fig08["alpha"], fig08["beta"], fig08["N"])
     p, energy = momentum_and_energy(out["state"], m, fig08)

@@ -45,18 +45,18 @@ def tip(out):
 
 def rk4_reference(case):
     """RK4 at 0.9 of its stability limit (its error there is below 1e-9 for these cases)."""
-    return simulate("torque", {**case, "method": "rk4", "dt": 1.0, "substep": True})
+    return simulate("torque", {**case, "integrator": "rk4", "dt": 1.0, "substep": True})
 
 
 def test_matches_independent_solver(fig08, reference):  # noqa: F811
-    fig08.update(method="exponential", dt=0.05)  # RK4's limit at this N is 0.023
+    fig08.update(integrator="exponential", dt=0.05)  # RK4's limit at this N is 0.023
     out = simulate("torque", fig08)
     assert out["status"] == 0
     assert max(rel_errors(out, reference, fig08["N"])) < 1e-7
 
 
 def test_fourth_order(fig08):
-    fig08.update(method="exponential", t_end=30.0)
+    fig08.update(integrator="exponential", t_end=30.0)
     ref = tip(simulate("torque", {**fig08, "dt": 0.05 / 64}))
     errs = [
         np.abs(tip(simulate("torque", {**fig08, "dt": dt})) - ref).max()
@@ -72,8 +72,8 @@ def test_accurate_where_rk4_is_unstable():
     largest value on each output (the tip's and the hub's, the root moments)."""
     case = {**MID, "N": 24, "dt": 0.05}
     with pytest.raises(StabilityError):
-        simulate("torque", {**case, "method": "rk4"})
-    out = simulate("torque", {**case, "method": "exponential"})
+        simulate("torque", {**case, "integrator": "rk4"})
+    out = simulate("torque", {**case, "integrator": "exponential"})
     ref = rk4_reference(case)
     assert out["status"] == 0
     for name in ("tip_v", "tip_w", "root_mv", "root_mw", "theta", "gamma"):
@@ -88,7 +88,7 @@ def test_accurate_where_rk4_is_unstable():
 def test_invariants_from_the_full_state():
     """p = int E from the stored state (docs/model.md's rotating-frame formula, not the
     kernel's), T + U constant once the torque is off, and c, e consistent with the tip."""
-    case = {**MID, "N": 8, "dt": 0.05, "method": "exponential", "t_end": 60.0}
+    case = {**MID, "N": 8, "dt": 0.05, "integrator": "exponential", "t_end": 60.0}
     out = simulate("torque", case, with_modal=True, full_state=True)
     m = modal.galerkin(case["alpha"], case["beta"], case["N"])
     p, energy = momentum_and_energy(out["state"], m, case)
@@ -127,13 +127,13 @@ def test_step_check_refuses_exactly_the_growing_steps():
     5e-4), which falls at fourth order (1.3e-6 at 0.0125)."""
     case = {**LIGHT_HUB, "N": 4, "save_dt": 0.125, "t_end": 100.0}
     with pytest.raises(StabilityError, match="light hub"):
-        simulate("torque", {**case, "method": "exponential", "dt": 0.125})
+        simulate("torque", {**case, "integrator": "exponential", "dt": 0.125})
     status, _ = _bare_run(case, 0.125)
     assert status != 0
-    ref = tip(simulate("torque", {**case, "method": "rk4", "dt": 0.0005}))
+    ref = tip(simulate("torque", {**case, "integrator": "rk4", "dt": 0.0005}))
     errors = []
     for dt in (0.05, 0.0125):
-        ok = simulate("torque", {**case, "method": "exponential", "dt": dt})
+        ok = simulate("torque", {**case, "integrator": "exponential", "dt": dt})
         assert ok["status"] == 0
         errors.append(np.abs(tip(ok) - ref).max() / np.abs(ref).max())
     assert errors[0] < 5e-4
@@ -244,9 +244,9 @@ def test_light_hub_past_the_critical_speed():
         "E0": 0.05, "T": 40.0, "t_end": 60.0, "save_dt": 0.01, "N": 4, "model": "galerkin",
     }  # fmt: skip
     with pytest.raises(StabilityError, match="rad per step"):
-        simulate("torque", {**case, "method": "exponential", "dt": 0.01})
-    ref = tip(simulate("torque", {**case, "method": "rk4", "dt": 0.0005}))
-    out = simulate("torque", {**case, "method": "exponential", "dt": 0.001})
+        simulate("torque", {**case, "integrator": "exponential", "dt": 0.01})
+    ref = tip(simulate("torque", {**case, "integrator": "rk4", "dt": 0.0005}))
+    out = simulate("torque", {**case, "integrator": "exponential", "dt": 0.001})
     assert out["status"] in (0, 4)  # (the tip leaves the linear range near gamma = omega_1)
     assert np.abs(tip(out) - ref).max() / np.abs(ref).max() < 5e-4
 
@@ -270,7 +270,7 @@ T = 10.0
 [time]
 t_end = 12.0
 dt = 0.05
-method = "exponential"
+integrator = "exponential"
 save_dt = 0.05
 
 [sweep]
@@ -286,11 +286,11 @@ def test_study_by_the_exponential_method(tmp_path, capsys):
     code = cli.main([str(path), "--output", str(output), "--workers", "1", "--quiet"])
     assert code == 0, capsys.readouterr().err
     with xr.open_dataset(output) as ds:
-        assert ds.attrs["method"] == "exponential" and (ds.status == 0).all()
+        assert ds.attrs["integrator"] == "exponential" and (ds.status == 0).all()
         one = simulate(
             "torque",
             {**MID, "alpha": 0.5, "beta": 1.0, "delta": 0.05, "eta_h": 5.0, "N": 12, "E0": 1.0,
-             "T": 10.0, "t_end": 12.0, "eta_1": 0.0, "dt": 0.05, "method": "exponential"},
+             "T": 10.0, "t_end": 12.0, "eta_1": 0.0, "dt": 0.05, "integrator": "exponential"},
         )  # fmt: skip
         assert np.array_equal(ds.tip_w.sel(eta_h=5.0).values, one["tip_w"])
 

@@ -34,7 +34,9 @@ def _relative_gap(a, b) -> float:
 
 @pytest.mark.parametrize("method", ["rk4", "modal"])
 def test_delta_shortcut_equals_the_direct_computation(method):
-    base = study(PRESCRIBED, SWEEP, time={**LONG["time"], "method": method}, motion=LONG["motion"])
+    base = study(
+        PRESCRIBED, SWEEP, time={**LONG["time"], "integrator": method}, motion=LONG["motion"]
+    )
     shared = api.run(base, workers=1)
     direct = api.run(base, workers=1, shortcuts=False)
     # statuses identical (OK and LINEAR_LIMIT within one family), numbers to round-off
@@ -77,15 +79,15 @@ def test_failed_or_diverging_families_are_rerun_directly():
 
 
 def test_newmark_is_not_shared_its_newton_stop_is_absolute():
-    assert not shares_delta("prescribed", {"method": "newmark"})
-    base = study(PRESCRIBED, {"delta": [0.05, 0.2]}, time={"method": "newmark"})
+    assert not shares_delta("prescribed", {"integrator": "newmark"})
+    base = study(PRESCRIBED, {"delta": [0.05, 0.2]}, time={"integrator": "newmark"})
     assert_same_arrays(api.run(base, workers=1), api.run(base, workers=1, shortcuts=False))
 
 
 @pytest.mark.parametrize("method", ["rk4", "modal"])
 def test_shortcut_results_do_not_depend_on_the_chunking(method):
     base = study(PRESCRIBED, {"alpha": [0.1, 0.5], "delta": [0.05, 0.1, 0.2]})
-    base["time"]["method"] = method
+    base["time"]["integrator"] = method
     auto = api.run(base, workers=2)
     assert_same_arrays(auto, api.run(base, workers=2, chunk_size=1))
     assert_same_arrays(auto, api.run(base, workers=1, chunk_size=5))
@@ -94,7 +96,7 @@ def test_shortcut_results_do_not_depend_on_the_chunking(method):
 def test_batch_runner_matches_single_cases_through_a_chunk():
     prepared = api.prepare(study(PRESCRIBED, {"alpha": [0.0, 0.3], "gamma0": [0.2, 0.9]}))
     grid, fields = prepared.grid, prepared.layout.variables
-    cases = [{**grid.case_inputs(i), "method": "modal"} for i in range(grid.n_cases)]
+    cases = [{**grid.case_inputs(i), "integrator": "modal"} for i in range(grid.n_cases)]
     out = worker.run_chunk("prescribed", cases, fields)
     assert out["status"].dtype == STATUS_DTYPE
     for k, inputs in enumerate(cases):
@@ -115,8 +117,8 @@ def test_tolerance_mode_chooses_once_per_delta_family(monkeypatch):
 
     monkeypatch.setattr(tolerance, "choose", counting)
     base = study(PRESCRIBED, {"alpha": [0.1, 0.5], "delta": [0.05, 0.1, 0.2]})
-    del base["system"]["N"], base["time"]["dt"], base["time"]["method"]
-    base["time"]["tolerance"] = 1e-4
+    del base["system"]["N"], base["time"]["dt"], base["time"]["integrator"]
+    base["time"]["target_error"] = 1e-4
     shared = api.run(base, workers=1)
     assert len(chosen) == 2  # one choice per alpha, at the unit delta
     direct = api.run(base, workers=1, shortcuts=False)

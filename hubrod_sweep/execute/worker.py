@@ -43,7 +43,7 @@ def _model_key(inputs: Mapping[str, Any]) -> tuple:
 
 def simulate(scene: str, inputs: Mapping[str, Any], **options: Any) -> dict:
     """One case: in tolerance mode N and dt chosen for it (``tolerance``), else as given."""
-    if inputs.get("tolerance"):
+    if inputs.get("target_error"):
         return tolerance.simulate(scene, inputs, **options)
     return methods.simulate(scene, inputs, **options)
 
@@ -90,7 +90,7 @@ def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dic
     """Every case solved on its own: by the method's batch runner, or one by one."""
     first = columns.row(table, 0)
     method = methods.method_of(first)
-    if method.batch and first.get("shortcuts", True) and not first.get("tolerance"):
+    if method.batch and first.get("shortcuts", True) and not first.get("target_error"):
         try:
             out = method.code().run_batch(table, fields)
             out["status"] = out["status"].astype(STATUS_DTYPE)

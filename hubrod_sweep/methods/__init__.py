@@ -11,6 +11,6 @@ Each method is a module named by its record in ``registry`` and gives:
   (``tolerance/runs.py`` uses ``simulate`` without it).
 
 :func:`case.simulate` and :func:`case.check_step` pick the method from
-``inputs['method']``. This package's ``__init__`` imports nothing, so that the study
+``inputs['integrator']``. This package's ``__init__`` imports nothing, so that the study
 vocabulary can read the records of ``registry`` without loading any method.
 """

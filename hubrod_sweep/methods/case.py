@@ -11,7 +11,7 @@ from hubrod_sweep.scenes import SCENES, modes
 
 def method_of(inputs: Mapping) -> registry.Method:
     """The record of the case's method."""
-    return registry.get(str(inputs.get("method") or registry.DEFAULT))
+    return registry.get(str(inputs.get("integrator") or registry.DEFAULT))
 
 
 def simulate(
@@ -39,7 +39,7 @@ def check_step(scene: str, inputs: Mapping, model: rod.RodModel | None = None) -
 
     Not in tolerance mode, whose steps are chosen per case. Raises ``StabilityError``.
     """
-    if not SCENES[scene].time_stepped or inputs.get("tolerance") is not None:
+    if not SCENES[scene].time_stepped or inputs.get("target_error") is not None:
         return
     method = method_of(inputs)
     if method.step_limit:

@@ -239,7 +239,7 @@ def simulate(
 
     Same inputs and outputs as ``stepped.simulate_prescribed``; ``inputs['dt']`` is the largest
     step (any size is stable; steps also land on every sample time and on T, 2T, 3T);
-    ``inputs['method']`` is not read. The ``*_max`` peaks are those of the continuous solution
+    ``inputs['integrator']`` is not read. The ``*_max`` peaks are those of the continuous solution
     (cubic Hermite between steps, ``kernels.modal.batch``).
     """
     fields = (

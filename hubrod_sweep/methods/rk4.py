@@ -62,7 +62,7 @@ def stable_substeps(
     scene: str, inputs: Mapping, model: rod.RodModel, spacing: float, most: int
 ) -> int:
     """Smallest m (at most ``most``) for which dt = spacing / m is within the limit."""
-    case = {**inputs, "method": "rk4", "substep": False}
+    case = {**inputs, "integrator": "rk4", "substep": False}
     rate = fastest_rate(scene, case, model)
     m = max(1, math.ceil(spacing * rate / RK4_STABILITY))
     while m < most:

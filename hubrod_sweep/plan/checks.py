@@ -20,7 +20,7 @@ Grid = Any
 
 # Inputs a step check (``methods.check_step``) reads.
 STABILITY_KEYS = (
-    "model", "alpha", "beta", "N", "dt", "method", "substep",
+    "model", "alpha", "beta", "N", "dt", "integrator", "substep",
     "gamma0", "E0", "T", "eta_h", "eta_1", "delta",
 )  # fmt: skip
 
@@ -51,7 +51,7 @@ def _worst_case(grid: Grid, method: str) -> dict[str, Any] | None:
         return None
     worst = dict(grid.base)
     worst["alpha"] = 0.0 if models == {"galerkin"} else min(_values_of(grid, "alpha"))
-    worst["method"] = method
+    worst["integrator"] = method
     worst["substep"] = all(_values_of(grid, "substep"))
     for name, pick in (("N", max), ("dt", max), ("T", max), ("eta_h", min), ("eta_1", min)):
         if name in worst:
@@ -75,7 +75,7 @@ def preflight(study: Study, grid: Grid) -> None:
     """
     if not SCENES[grid.scene].time_stepped:
         return
-    limited = [registry.get(m) for m in set(_values_of(grid, "method"))]
+    limited = [registry.get(m) for m in set(_values_of(grid, "integrator"))]
     limited = [m for m in limited if m.step_limit]
     if not limited:
         return

@@ -3,7 +3,7 @@
 Cases are numbered in C order over the axes in the order the study lists them (the last
 axis varies fastest), so case ``i`` sits at ``numpy.unravel_index(i, grid.shape)`` of every
 output variable. Cases whose arrays have the same shapes and run the same kernel (same
-N, model, method, t_end, save_dt, count) form a group; chunks never mix groups, so a chunk's
+N, model, integrator, t_end, save_dt, count) form a group; chunks never mix groups, so a chunk's
 results stack into plain arrays and its cases share compiled kernels and rod matrices.
 """
 
@@ -22,7 +22,7 @@ from hubrod_sweep.plan.checks import check_grid
 from hubrod_sweep.study.load import SCENE_INPUTS, Study, input_value, with_inputs
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
-GROUP_KEYS = ("N", "model", "method", "t_end", "save_dt", "count")
+GROUP_KEYS = ("N", "model", "integrator", "t_end", "save_dt", "count")
 # Values printed per axis by describe() before eliding the middle.
 DESCRIBE_VALUES = 10
 

@@ -25,15 +25,15 @@ STATUS_DTYPE = outputs.STATUS_DTYPE
 WHIRLS = modes.WHIRLS  # values of the whirl coordinate: forward (with the hub), backward
 # Value of a global input attribute whose input is a sweep axis.
 SWEPT_ATTR = "swept (see the coordinate of that name)"
-# Not stored with time.tolerance: the modal coordinates' shape depends on the N chosen.
+# Not stored with time.target_error: the modal coordinates' shape depends on the N chosen.
 NOT_WITH_TOLERANCE = ("c", "e")
-# Value of the global attributes N and dt with time.tolerance.
+# Value of the global attributes N and dt with time.target_error.
 CHOSEN_ATTR = "chosen per case (see the variable {name}_chosen)"
 
 
 def tolerance_mode(grid: Grid) -> bool:
-    """Whether the grid's cases choose N and dt themselves (time.tolerance set or swept)."""
-    return grid.base.get("tolerance") is not None or "tolerance" in grid.names
+    """Whether the grid's cases choose N and dt themselves (time.target_error set or swept)."""
+    return grid.base.get("target_error") is not None or "target_error" in grid.names
 
 
 def clean_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:

@@ -148,12 +148,12 @@ STATUS = Output(
 #: Outputs tolerance mode adds to a case (its choice and its error estimate).
 TOLERANCE_OUTPUTS = (
     Output(
-        "N_chosen", (), "1", "number of modes per direction chosen by time.tolerance",
-        "the N this case ran with, chosen to meet the study's tolerance at least cost",
+        "N_chosen", (), "1", "number of modes per direction chosen by time.target_error",
+        "the N this case ran with, chosen to meet the study's target_error at least cost",
         integer=True,
     ),
     Output(
-        "dt_chosen", (), "1", "time step chosen by time.tolerance (dimensionless time)",
+        "dt_chosen", (), "1", "time step chosen by time.target_error (dimensionless time)",
         "the largest step this case ran with (save_dt over a whole number)",
     ),
     Output(
@@ -163,8 +163,8 @@ TOLERANCE_OUTPUTS = (
         "failed",
     ),
     Output(
-        "target_met", (), "1", "whether the case's estimated error meets time.tolerance",
-        "1: error_estimate <= tolerance; 0: not (a case at its method's N cap, or one that "
+        "target_met", (), "1", "whether the case's estimated error meets time.target_error",
+        "1: error_estimate <= target_error; 0: not (a case at its method's N cap, or one that "
         "failed); ds.where(ds.target_met == 1) keeps the cases whose estimate meets the "
         "target", integer=True,
     ),

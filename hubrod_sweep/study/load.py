@@ -41,6 +41,7 @@ from hubrod_sweep.study.vocabulary import (
     scene_methods,
     sub_table,
     suggest,
+    unknown,
 )
 
 # The vocabulary's public names are part of this module's interface (imported from here).
@@ -75,7 +76,7 @@ def _check_model(model: str, scene: str, source: str, key: str) -> None:
 
 def _time_problem(t_end: float, dt: float, save_dt: float, chosen_dt: bool = False) -> str | None:
     ratio = save_dt / dt
-    # with time.tolerance the step is chosen per case (a whole fraction of save_dt)
+    # with time.target_error the step is chosen per case (a whole fraction of save_dt)
     if not chosen_dt and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio):
         return f"save_dt = {save_dt!r} is not a whole multiple of dt = {dt!r}"
     if save_dt > t_end:
@@ -136,19 +137,19 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
     motion_kw.update(times_from_si(tables["motion"], "motion", system.time_scale, source))
     time = Time(**time_kw)
     given = _given(tables)
-    problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="tolerance" in given)
+    problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="target_error" in given)
     if problem:
         key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
     info = StudyInfo(**coerced("study"))
     _check_model(info.model, info.scene, source, "study.model")
-    if time.method not in scene_methods(info.scene):
+    if time.integrator not in scene_methods(info.scene):
         valid = ", ".join(map(repr, scene_methods(info.scene)))
         problem = f"not a method of scene {info.scene!r} (valid: {valid})"
-        raise ConfigError(source, "time.method", time.method, problem)
+        raise ConfigError(source, "time.integrator", time.integrator, problem)
     parts = (Motion(**motion_kw), Torque(**coerced("torque")), Modes(**coerced("modes")))
     study = Study(info, system, *parts, time, (), text, source, tuple(given.items()))
-    if "tolerance" in given:
+    if "target_error" in given:
         study = _tolerance_mode(study, given)
     return study, tables["sweep"]
 
@@ -169,24 +170,24 @@ def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
     return given
 
 
-# Inputs that time.tolerance chooses per case: giving one explicitly is an error.
+# Inputs that time.target_error chooses per case: giving one explicitly is an error.
 CHOSEN_BY_TOLERANCE = ("N", "dt")
 
 
 def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
-    """Check and apply what time.tolerance implies (``given``: as :func:`_given`).
+    """Check and apply what time.target_error implies (``given``: as :func:`_given`).
 
     N and dt must not be given (they are chosen per case); the modes scene has no time steps;
     the method defaults by scene (``registry.default_for``); substep is set, so that the nominal
     dt the grid carries never meets RK4's stability check (the chosen steps respect it).
     """
-    src, scene, key = study.source, study.info.scene, given["tolerance"]
+    src, scene, key = study.source, study.info.scene, given["target_error"]
     if scene not in TIME_STEPPED:
         problem = (
-            f"tolerance applies to the time-stepped scenes ({', '.join(TIME_STEPPED)}),"
+            f"target_error applies to the time-stepped scenes ({', '.join(TIME_STEPPED)}),"
             f" not to scene {scene!r}"
         )
-        raise ConfigError(src, key, study.time.tolerance, problem)
+        raise ConfigError(src, key, study.time.target_error, problem)
     for name in CHOSEN_BY_TOLERANCE:
         if name in given:
             where = given[name]
@@ -194,8 +195,8 @@ def _tolerance_mode(study: Study, given: Mapping[str, str]) -> Study:
             problem = f"{key} chooses N and dt itself; remove {where}"
             raise ConfigError(src, where, value, problem)
     changes: dict[str, Any] = {"substep": True}
-    if "method" not in given:
-        changes["method"] = registry.default_for(scene)
+    if "integrator" not in given:
+        changes["integrator"] = registry.default_for(scene)
     return dataclasses.replace(study, time=dataclasses.replace(study.time, **changes))
 
 
@@ -213,7 +214,7 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
     for name, raw in values.items():
         key = key_of(name)
         if name not in OVERRIDABLE:
-            raise ConfigError(src, key, raw, "unknown input" + suggest(name, OVERRIDABLE))
+            raise ConfigError(src, key, raw, unknown(name, OVERRIDABLE, "input"))
         if name in SWEEPABLE:
             _check_used(name, scene, src, key, raw)
         if (name in SET_BY_PHYSICAL and physical) or (name == "beta" and "b" in physical):
@@ -225,7 +226,7 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
             value = coerce(name, raw, src, key)
         if name == "model":
             _check_model(value, scene, src, key)
-        if name == "method" and value not in scene_methods(scene):
+        if name == "integrator" and value not in scene_methods(scene):
             valid = ", ".join(map(repr, scene_methods(scene)))
             raise ConfigError(src, key, value, f"not a method of scene {scene!r} (valid: {valid})")
         attr, field = _field(name, scene, src)
@@ -235,14 +236,14 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
     given.update({name: key_of(name) for name in values})
     if "time" in new:
         t = new["time"]
-        problem = _time_problem(t.t_end, t.dt, t.save_dt, chosen_dt="tolerance" in given)
+        problem = _time_problem(t.t_end, t.dt, t.save_dt, chosen_dt="target_error" in given)
         if problem:
             name = [n for n in values if n in TIME_KEYS][-1]
             raise ConfigError(src, key_of(name), values[name], problem)
     gone = _aliases(values)
     sweep = tuple(axis for axis in study.sweep if axis[0] not in gone)
     out = dataclasses.replace(study, **new, sweep=sweep, given=tuple(given.items()))
-    return _tolerance_mode(out, given) if "tolerance" in given else out
+    return _tolerance_mode(out, given) if "target_error" in given else out
 
 
 def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
@@ -251,7 +252,7 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     for name, raw in table.items():
         key = f"sweep.{name}"
         if name not in SWEEPABLE:
-            raise ConfigError(src, key, None, "unknown sweep key" + suggest(name, SWEEPABLE))
+            raise ConfigError(src, key, None, unknown(name, SWEEPABLE, "sweep key", "sweep."))
         _check_used(name, scene, src, key, None)
         if name in skip:
             continue
@@ -267,7 +268,7 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
         for combo in itertools.product(*(v for _, v in timed)):
             t = {k: getattr(base.time, k) for k in TIME_KEYS}
             t.update(zip((n for n, _ in timed), combo, strict=True))
-            chosen = "tolerance" in dict(base.given)
+            chosen = "target_error" in dict(base.given)
             problem = _time_problem(t["t_end"], t["dt"], t["save_dt"], chosen_dt=chosen)
             if problem:
                 raise ConfigError(src, f"sweep.{timed[-1][0]}", combo[-1], problem)
@@ -318,7 +319,7 @@ def with_inputs(study: Study, **values: Any) -> Study:
 
 
 def input_value(study: Study, name: str) -> Any:
-    """An input by its bare name (``"alpha"``, ``"T"``, ``"method"``, ...).
+    """An input by its bare name (``"alpha"``, ``"T"``, ``"integrator"``, ...).
 
     ``T`` is the motion or torque phase duration by scene; ``d_over_l`` is computed from
     ``eta_1``.

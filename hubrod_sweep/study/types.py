@@ -70,11 +70,11 @@ class Time:
 
     t_end: float = 60.0
     dt: float = 0.01
-    method: str = registry.DEFAULT
+    integrator: str = registry.DEFAULT
     save_dt: float = 0.05
     substep: bool = False  # take smaller steps when dt is beyond RK4's stability limit
     # target relative tip error: N and dt are then chosen per case (hubrod_sweep/tolerance)
-    tolerance: float | None = None
+    target_error: float | None = None
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ class Study:
     text: str
     source: str
     # (bare name, dotted key) of every input given explicitly: in the file, swept or
-    # overridden (time.tolerance refuses an explicit N or dt)
+    # overridden (time.target_error refuses an explicit N or dt)
     given: tuple[tuple[str, str], ...] = ()
 
     @property

@@ -45,7 +45,7 @@ def _methods_problem() -> str:
     return f"unknown method; valid: {', '.join(map(repr, registry.names()))}"
 
 
-_TIME_INPUTS = ("t_end", "dt", "save_dt", "method", "tolerance")
+_TIME_INPUTS = ("t_end", "dt", "save_dt", "integrator", "target_error")
 _TORQUE_REST = ("N", "E0", "T", *_TIME_INPUTS)
 #: Inputs each scene uses, by bare name; only these may be swept or overridden.
 SCENE_INPUTS: dict[str, tuple[str, ...]] = {
@@ -71,9 +71,9 @@ INPUT_UNITS_AND_NAMES: dict[str, tuple[str, str]] = {
     "t_end": ("1", "end of the run (dimensionless time)"),
     "dt": ("1", "time step (dimensionless time)"),
     "save_dt": ("1", "spacing of stored samples (dimensionless time)"),
-    "method": ("", "time integration method"),
+    "integrator": ("", "time integration method"),
     "model": ("", "structural model"),
-    "tolerance": ("1", "target relative tip error (N and dt chosen per case)"),
+    "target_error": ("1", "target relative tip error (N and dt chosen per case)"),
 }
 
 SWEEPABLE: tuple[str, ...] = tuple(INPUT_UNITS_AND_NAMES)
@@ -114,9 +114,9 @@ SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str | Callable[[], str
     "t_end": ("float", *greater_than(0)),
     "dt": ("float", *greater_than(0)),
     "save_dt": ("float", *greater_than(0)),
-    "method": ("str", lambda s: s in registry.names(), _methods_problem),
+    "integrator": ("str", lambda s: s in registry.names(), _methods_problem),
     "model": ("str", *_one_of(MODELS, "model")),
-    "tolerance": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
+    "target_error": ("float", lambda x: 0 < x <= 0.1, "must be in (0, 0.1]"),
     "store": ("str", *_one_of(STORES, "store")),
     "substep": ("bool", *_ANY),
     "shortcuts": ("bool", *_ANY),
@@ -130,7 +130,7 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "motion": ("gamma0", "T", "physical"),
     "torque": ("E0", "T"),
     "modes": ("gamma", "count"),
-    "time": ("t_end", "dt", "method", "save_dt", "substep", "tolerance", "physical"),
+    "time": ("t_end", "dt", "integrator", "save_dt", "substep", "target_error", "physical"),
     "sweep": (),
 }
 # bare name -> (Study attribute, field); "T" depends on the scene
@@ -156,6 +156,21 @@ class ConfigError(ValueError):
 
     def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
         return type(self), (self.source, self.key, self.value, self.problem)
+
+
+#: Names that are not keys -> the key to use: ``method`` and ``tolerance`` are keywords of
+#: xarray's ``sel``, so that ``ds.sel(method="rk4")`` could not select a coordinate.
+RENAMED = {"method": "integrator", "tolerance": "target_error"}
+
+
+def unknown(name: str, valid: Iterable[str], what: str, prefix: str = "") -> str:
+    """The problem of an unknown key ``prefix + name``: the key to use for a name of
+    ``RENAMED``, else the closest valid one."""
+    valid = list(valid)
+    if RENAMED.get(name) in valid:
+        new = RENAMED[name]
+        return f"use {prefix}{new} ({name!r} is a keyword of xarray's sel)"
+    return f"unknown {what}" + suggest(name, valid)
 
 
 def suggest(name: str, valid: Iterable[str]) -> str:
@@ -203,4 +218,4 @@ def check_keys(table: Mapping, valid: Iterable[str], prefix: str, source: str) -
     for k in table:
         if k not in valid:
             what = "section" if not prefix else "key"
-            raise ConfigError(source, prefix + str(k), None, f"unknown {what}" + suggest(k, valid))
+            raise ConfigError(source, prefix + str(k), None, unknown(str(k), valid, what, prefix))

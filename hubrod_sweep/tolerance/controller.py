@@ -85,7 +85,7 @@ class _Controller:
 
     def __init__(self, scene: str, inputs: Mapping) -> None:
         method = registry.get(method_of(scene, inputs))
-        tol = float(inputs["tolerance"])
+        tol = float(inputs["target_error"])
         self.accept = ACCEPT * tol
         self.aim = AIM * tol
         self.n_max = method.n_cap
@@ -186,11 +186,11 @@ class _Controller:
 
 def method_of(scene: str, inputs: Mapping) -> str:
     """The method tolerance mode runs ``inputs`` with (the scene's default if not named)."""
-    return str(inputs.get("method") or registry.default_for(scene))
+    return str(inputs.get("integrator") or registry.default_for(scene))
 
 
 def choose(scene: str, inputs: Mapping) -> Choice:
-    """Choose N and dt for one case with ``inputs['tolerance']`` and run it.
+    """Choose N and dt for one case with ``inputs['target_error']`` and run it.
 
     Parameters
     ----------
@@ -206,7 +206,7 @@ def choose(scene: str, inputs: Mapping) -> Choice:
     """
     if registry.default_for(scene) is None:
         raise ValueError(f"tolerance mode applies to the time-stepped scenes, not {scene!r}")
-    tol = inputs.get("tolerance")
+    tol = inputs.get("target_error")
     if tol is None or not 0.0 < float(tol) <= MAX_TOLERANCE:
         raise ValueError(f"tolerance must be in (0, {MAX_TOLERANCE}], got {tol!r}")
     return _Controller(scene, inputs).choose()
@@ -233,14 +233,14 @@ def simulate(
     if with_modal or full_state:
         raise ValueError(
             "tolerance mode chooses N per case, so the modal coordinates c, e (and the "
-            "state) have no common shape; they are not available with time.tolerance"
+            "state) have no common shape; they are not available with time.target_error"
         )
     choice = choose(scene, inputs)
     out = dict(choice.run.out)
     out["N_chosen"] = int(choice.run.n)
     out["dt_chosen"] = float(choice.run.dt)
     out["error_estimate"] = float(choice.error_estimate)
-    estimate, tol = choice.error_estimate, float(inputs["tolerance"])
+    estimate, tol = choice.error_estimate, float(inputs["target_error"])
     out["target_met"] = int(math.isfinite(estimate) and estimate <= tol)
     out["space_estimate"] = float(choice.space_estimate)
     out["time_estimate"] = float(choice.time_estimate)

@@ -115,9 +115,9 @@ class RunCache:
             "N": n,
             "dt": dt,
             "save_dt": spacing,
-            "method": self.method.name,
+            "integrator": self.method.name,
             "substep": False,
-            "tolerance": None,
+            "target_error": None,
         }
 
     def run(self, n: int, dt: float, final: bool) -> Run:
@@ -181,7 +181,7 @@ class RunCache:
         spacing = self.save_dt if final or self.stride == 1 else self.stride * self.save_dt
         if self._fast is not None and hasattr(self._fast, "allows"):
             return self._fast.allows(n, spacing, dt)
-        case = {**self.case(n, dt, spacing), "method": self.method.name}
+        case = {**self.case(n, dt, spacing), "integrator": self.method.name}
         try:
             self.method.code().check_step(self.scene, case, self.models.get(n))
         except StabilityError:

@@ -178,7 +178,9 @@ def test_matches_dop853_at_the_sample_step(references, n):
 def test_output_keys_and_shapes_match_the_rk4_path():
     inputs = {**FIG05, "dt": 0.01}
     rk4 = simulate("prescribed", inputs, with_modal=True, full_state=True)
-    out = simulate("prescribed", {**inputs, "method": "modal"}, with_modal=True, full_state=True)
+    out = simulate(
+        "prescribed", {**inputs, "integrator": "modal"}, with_modal=True, full_state=True
+    )
     assert set(out) == set(rk4)
     assert set(simulate_modal("prescribed", inputs)) == set(rk4) - {"c", "e", "state"}
     for key, value in rk4.items():

@@ -28,7 +28,7 @@ from hubrod_sweep.scenes import common as scenes
 from tests.conftest import FIG05
 
 SUMMARIES = [f"{name}_max" for name in scenes.MONITORED]
-MODAL = {**FIG05, "method": "modal", "dt": 0.05}
+MODAL = {**FIG05, "integrator": "modal", "dt": 0.05}
 
 
 @pytest.mark.parametrize(

@@ -157,7 +157,7 @@ def test_newmark_stays_on_the_coupled_kernel(fig08, monkeypatch):
 
     monkeypatch.setattr(rk4_method, "rk4_modal_solve", spy)
     fig08["t_end"] = 5.0
-    simulate("torque", {**fig08, "method": "newmark"})
+    simulate("torque", {**fig08, "integrator": "newmark"})
     assert not calls
     simulate("torque", fig08)
     assert len(calls) == 1
