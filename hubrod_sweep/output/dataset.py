@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from hubrod_sweep.kernels import status as status_codes
+from hubrod_sweep.output.si import time_coordinate
 from hubrod_sweep.plan.layout import STATUS_DTYPE, Layout, clean_attrs, declaration
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES
 
@@ -65,13 +66,17 @@ def coordinate_attrs(name: str) -> dict[str, Any]:
 
 def build_dataset(layout: Layout, arrays: Mapping[str, np.ndarray]) -> xr.Dataset:
     """The labelled Dataset of a finished run: variables with dims ``layout.dims(name)``,
-    coordinates and attributes as declared. ``arrays``: each stored variable, shape
-    (n_cases, *layout.tail_shape(name)), cases in flat C order.
+    coordinates and attributes as declared, and ``t`` in seconds for a study given in SI.
+    ``arrays``: each stored variable, shape (n_cases, *layout.tail_shape(name)), cases in
+    flat C order.
     """
     coords = {
         name: xr.Variable((name,), values, attrs=coordinate_attrs(name))
         for name, values in layout.coords.items()
     }
+    t = time_coordinate(layout.coords, layout.attrs)  # seconds, for a study given in SI
+    if t is not None:
+        coords["t"] = t
     data_vars = {
         name: xr.Variable(
             layout.dims(name),

@@ -19,6 +19,7 @@ import netCDF4
 import numpy as np
 
 from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
+from hubrod_sweep.output.si import time_coordinate
 from hubrod_sweep.plan.layout import Layout
 
 ZLIB_LEVEL = 4  # zlib compression level of every variable (1 fastest .. 9 smallest)
@@ -95,6 +96,8 @@ def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
     fill = np.nan if dtype.kind == "f" else False
     var = nc.createVariable(name, dtype, layout.dims(name), fill_value=fill, **options)
     var.setncatts(variable_attrs(name))
+    if "tau" in layout.dims(name) and "t" in nc.variables:
+        var.setncattr("coordinates", "t")  # (CF: the auxiliary coordinate t [s])
     tail = layout.tail_shape(name)
     case_bytes = math.prod(tail) * dtype.itemsize
     grid_shape = layout.grid.shape
@@ -126,6 +129,10 @@ def write_netcdf(
                 nc.createDimension(name, values.size)
             for name, values in layout.coords.items():
                 _coordinate(nc, name, values)
+            t = time_coordinate(layout.coords, layout.attrs)
+            if t is not None:
+                nc.createVariable("t", t.dtype, t.dims, fill_value=False).setncatts(t.attrs)
+                nc.variables["t"][:] = t.values
             for name in layout.variables:
                 _variable(nc, layout, store, name)
         os.replace(tmp, path)

@@ -1,0 +1,89 @@
+"""SI units for a study given in SI (``[system.physical]``): time in seconds, outputs in SI.
+
+The engine solves the dimensionless model of docs/model.md; a study given in SI carries its
+rod's data and time scale ``omega_0 = sqrt(E I / (rho A L^4))`` as global attributes
+(``physical_*``, ``time_scale``). From them :func:`time_coordinate` gives the coordinate ``t``
+[s] stored beside ``tau`` (``t = tau / omega_0``), and :func:`to_si` converts the outputs of
+a Dataset, in memory or read from its file: deflections and modal coordinates in m (times
+L), moments in N m (times E I / L), the hub's speed and frequencies in rad/s (times
+omega_0), the hub's acceleration in rad/s^2, a chosen step in s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+# SI quantity of each dimensionless output: (the scale's name in :func:`scales`, SI units).
+SI_QUANTITIES: dict[str, tuple[str, str]] = {
+    **{n: ("length", "m") for n in ("tip_v", "tip_w", "tip_v_max", "tip_w_max", "c", "e")},
+    **{n: ("moment", "N m") for n in ("root_mv", "root_mw", "root_mv_max", "root_mw_max")},
+    **{n: ("rate", "rad/s") for n in ("gamma", "frequency", "omega", "branch_frequency")},
+    "gamma_dot": ("rate2", "rad/s^2"),
+    "dt_chosen": ("time", "s"),
+}
+# Long names of the outputs whose dimensionless long name names its units.
+SI_LONG_NAMES = {
+    "tip_v": "radial tip deflection",
+    "tip_w": "tangential tip deflection",
+    "root_mv": "bending moment at the clamp, radial direction",
+    "root_mw": "bending moment at the clamp, tangential direction",
+    "gamma": "hub angular speed",
+    "gamma_dot": "hub angular acceleration",
+    "dt_chosen": "time step chosen by time.target_error",
+}
+T_ATTRS = {
+    "long_name": "time",
+    "standard_name": "time",
+    "units": "s",
+    "comment": "tau / omega_0, omega_0 = sqrt(E I / (rho A L^4)) the global time_scale",
+}
+
+
+def time_coordinate(coords: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> Any:
+    """The coordinate ``t`` [s] on dimension ``tau`` as an ``xarray.Variable``, or None when
+    there is no ``tau`` or no time scale (a study not given in SI)."""
+    scale = attrs.get("time_scale")
+    if "tau" not in coords or scale is None:
+        return None
+    return xr.Variable(("tau",), np.asarray(coords["tau"]) / float(scale), attrs=T_ATTRS)
+
+
+def scales(attrs: Mapping[str, Any]) -> dict[str, float]:
+    """The factors from the dimensionless outputs to SI, by quantity, from the global
+    attributes of a study given in SI. Raises ValueError for any other study."""
+    try:
+        omega0 = float(attrs["time_scale"])
+        length, modulus, d = (float(attrs[f"physical_{k}"]) for k in ("L", "E", "d"))
+    except KeyError:
+        raise ValueError("not a study given in SI units (no [system.physical])") from None
+    stiffness = modulus * math.pi * d**4 / 64  # E I of the circular rod [N m^2]
+    return {
+        "length": length,
+        "moment": stiffness / length,
+        "rate": omega0,
+        "rate2": omega0**2,
+        "time": 1 / omega0,
+    }
+
+
+def to_si(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with its outputs in SI units and the coordinate ``t`` [s] (``SI_QUANTITIES``:
+    which, and in what units); every ``units`` attribute says which. The swept inputs and
+    ``tau`` stay dimensionless. Raises ValueError if ``ds`` is not from a study given in SI.
+    """
+    factor = scales(ds.attrs)
+    out = ds.copy()
+    for name, (quantity, units) in SI_QUANTITIES.items():
+        if name in out.data_vars:
+            attrs = {**out[name].attrs, "units": units}
+            attrs["long_name"] = SI_LONG_NAMES.get(name, attrs.get("long_name"))
+            out[name] = (out[name] * factor[quantity]).assign_attrs(attrs)
+    t = time_coordinate(out.coords, out.attrs)
+    if t is not None and "t" not in out.coords:
+        out = out.assign_coords(t=t)
+    return out
