@@ -47,7 +47,7 @@ def test_variables_carry_units_long_name_and_status_flags():
         out = SCENES["prescribed"].output(name)
         assert ds[name].attrs["units"] == out.units
         assert ds[name].attrs["long_name"] == out.long_name
-        assert ds[name].attrs["description"] == out.description
+        assert ds[name].attrs["comment"] == out.description
     for name in ("tau", "mode_index"):
         assert ds[name].attrs["long_name"] == COORDINATES[name][1]
     flags = ds.status.attrs
@@ -73,7 +73,7 @@ def test_summary_store_keeps_only_summaries():
     ds = api.run(study(PRESCRIBED, {"alpha": [0.0, 0.1]}, study={"store": "summary"}), workers=1)
     assert set(ds.data_vars) == {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "status"}
     assert "tau" not in ds.dims and ds.attrs["store"] == "summary"
-    assert ds.attrs["alpha"] == "swept (see the coordinate of that name)"
+    assert "alpha" not in ds.attrs  # its values are the coordinate
     assert ds.attrs["swept_inputs"] == "alpha"
 
 
@@ -121,7 +121,7 @@ def test_string_axis_is_an_object_coordinate():
     ds = api.run(study(PRESCRIBED, {"integrator": ["rk4", "newmark"]}), workers=1)
     assert ds.integrator.dtype == object and list(ds.integrator.values) == ["rk4", "newmark"]
     assert "units" not in ds.integrator.attrs
-    assert ds.attrs["integrator"].startswith("swept")
+    assert "integrator" not in ds.attrs
 
 
 def test_clean_attrs():

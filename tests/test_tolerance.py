@@ -415,8 +415,8 @@ def test_study_with_a_tolerance_sweep_records_the_choice(tmp_path, capsys):
         assert ds.where(ds.target_met == 1).tip_v_max.notnull().all()
         chosen = ds.N_chosen.values  # (target_error, beta)
         assert (chosen[1] > chosen[0]).all() and (chosen >= 2).all()
-        assert ds.attrs["integrator"] == "modal" and "chosen per case" in ds.attrs["N"]
-        assert "chosen per case" in ds.attrs["dt"] and (ds.status == 0).all()
+        assert ds.attrs["integrator"] == "modal" and "N" not in ds.attrs  # (N_chosen)
+        assert "dt" not in ds.attrs and (ds.status == 0).all()
         # each case is the run its recorded choice describes
         case = {"target_error": 1e-5, "beta": 0.7}
         one = simulate(

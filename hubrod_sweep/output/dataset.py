@@ -20,7 +20,7 @@ from hubrod_sweep.output.si import time_coordinate
 from hubrod_sweep.plan.layout import STATUS_DTYPE, Layout, clean_attrs, declaration
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES
 
-# name -> (units, long_name, description) of every coordinate that is not a swept input.
+# name -> (units, long_name, comment) of every coordinate that is not a swept input.
 COORDINATES: dict[str, tuple[str, str, str]] = {
     "tau": ("1", "dimensionless time", "t sqrt(EI / (rho A L^4)), the stored samples"),
     "mode": ("1", "frequency number", "1 = lowest frequency"),
@@ -48,7 +48,7 @@ def status_attrs() -> dict[str, Any]:
 def variable_attrs(name: str) -> dict[str, Any]:
     """Attributes of output variable ``name`` from its declaration (plus flags for status)."""
     out = declaration(name)
-    attrs = {"long_name": out.long_name, "units": out.units, "description": out.description}
+    attrs = {"long_name": out.long_name, "units": out.units, "comment": out.description}
     if name == "status":
         attrs.update(status_attrs())
     return clean_attrs(attrs)
@@ -61,7 +61,7 @@ def coordinate_attrs(name: str) -> dict[str, Any]:
     else:
         units, long_name = INPUT_UNITS_AND_NAMES[name]
         description = f"swept input {name}"
-    return clean_attrs({"long_name": long_name, "units": units or None, "description": description})
+    return clean_attrs({"long_name": long_name, "units": units or None, "comment": description})
 
 
 def build_dataset(layout: Layout, arrays: Mapping[str, np.ndarray]) -> xr.Dataset:

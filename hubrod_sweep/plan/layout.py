@@ -19,16 +19,19 @@ from hubrod_sweep.scenes import SCENES, common, modes, outputs
 from hubrod_sweep.study.load import ConfigError, Study
 from hubrod_sweep.version import __version__
 
-CONVENTIONS = "CF-1.10"  # the CF conventions the attributes follow
+CONVENTIONS = "CF-1.8"  # the CF conventions the attributes follow (checked by cfchecks)
+# The paper whose model the engine solves (docs/model.md): the files' ``references``.
+REFERENCES = (
+    'Fang, Xiao, Li & Zhang, "On dynamics of a rotating hub-flexible rod-concentrated mass '
+    'system considering rigid-flexible coupling effect", J. Vibroengineering 22(5), 2020'
+)
 FLOAT_DTYPE = outputs.FLOAT_DTYPE
 STATUS_DTYPE = outputs.STATUS_DTYPE
 WHIRLS = modes.WHIRLS  # values of the whirl coordinate: forward (with the hub), backward
-# Value of a global input attribute whose input is a sweep axis.
-SWEPT_ATTR = "swept (see the coordinate of that name)"
 # Not stored with time.target_error: the modal coordinates' shape depends on the N chosen.
 NOT_WITH_TOLERANCE = ("c", "e")
-# Value of the global attributes N and dt with time.target_error.
-CHOSEN_ATTR = "chosen per case (see the variable {name}_chosen)"
+# Inputs that time.target_error chooses per case (the variables N_chosen and dt_chosen).
+CHOSEN_PER_CASE = ("N", "dt")
 
 
 def tolerance_mode(grid: Grid) -> bool:
@@ -133,14 +136,19 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
         "scene": info.scene,
         "store": info.store,
         "hubrod_sweep_version": __version__,
+        "source": f"hubrod_sweep {__version__} (model: docs/model.md, methods: docs/methods.md)",
+        "history": f"hubrod_sweep {__version__}: study {info.name} from {study.source}",
+        "references": REFERENCES,
         "study_file": study.source,
         "study_text": study.text,
         "swept_inputs": " ".join(grid.names) or None,
     }
+    # an input's attribute has one type whatever the study: a swept input's values are its
+    # coordinate, an input chosen per case its *_chosen variable, so they have none
+    chosen = CHOSEN_PER_CASE if tolerance_mode(grid) else ()
     for name, value in grid.base.items():
-        attrs[name] = SWEPT_ATTR if name in grid.names else value
-    if tolerance_mode(grid):
-        attrs.update({name: CHOSEN_ATTR.format(name=name) for name in ("N", "dt")})
+        if name not in grid.names and name not in chosen:
+            attrs[name] = value
     for name, value in study.system.physical or ():
         attrs[f"physical_{name}"] = value
     if study.system.time_scale is not None:
