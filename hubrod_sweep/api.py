@@ -50,6 +50,8 @@ class RunSummary:
     status_counts: dict[int, int] = field(default_factory=dict)
     output: Path | None = None
     errors: dict[int, str] = field(default_factory=dict)  # case -> message (CASE_ERROR)
+    # of ``seconds``, spent by numba compiling kernels (their first use on a machine)
+    compile_seconds: float = 0.0
 
     def by_outcome(self) -> dict[str, dict[int, int]]:
         """The non-zero statuses and their case counts, as ``failed`` (the numbers are not
@@ -71,12 +73,16 @@ class RunSummary:
         return sum(self.by_outcome()["flagged"].values())
 
     def line(self) -> str:
-        """One line for the terminal: cases, wall time, rate, outcomes by status, output."""
+        """One line for the terminal: cases, wall time (and the compile time in it), rate
+        (without the compile time), outcomes by status, output."""
         run = self.n_cases - self.reused
-        rate = f", {run / self.seconds:.1f} cases/s" if self.seconds > 0 and run else ""
+        working = self.seconds - min(self.compile_seconds, self.seconds)
+        rate = f", {run / working:.1f} cases/s" if working > 0 and run else ""
         reused = f" ({self.reused} reused from an interrupted run)" if self.reused else ""
         noun = "case" if self.n_cases == 1 else "cases"
         text = f"{self.name}: {self.n_cases} {noun}{reused} in {format_seconds(self.seconds)}"
+        if self.compile_seconds > 0:
+            text += f" ({format_seconds(self.compile_seconds)} of it compiling kernels)"
         outcomes = [
             f"{sum(group.values())} {label}: "
             + "; ".join(f"{k} {describe(code)} (status {code})" for code, k in group.items())

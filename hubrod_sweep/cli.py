@@ -7,7 +7,6 @@ goes to that handler; anything else is a study file run by :func:`run_study`.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -190,7 +189,7 @@ def run_study(argv: Sequence[str]) -> int:
 
     try:
         study = load_study(args.study)
-        if not args.quiet and not args.dry_run and sys.stderr.isatty():  # (as the progress bar)
+        if not args.quiet and not args.dry_run:  # (a terminal or not: never a silent start)
             noun = "case" if study.n_cases == 1 else "cases"
             print(f"{study.info.name}: {study.n_cases} {noun} ({study.info.scene} scene); "
                   "starting the engine ...", file=sys.stderr, flush=True)  # fmt: skip
@@ -201,8 +200,7 @@ def run_study(argv: Sequence[str]) -> int:
         if args.dry_run:
             _dry_run(prepared, str(path))
             return EXIT_OK
-        notice = numba_cache.compile_notice() if not args.quiet else contextlib.nullcontext()
-        with notice:
+        with numba_cache.compile_notice(quiet=args.quiet) as compiled:
             ds, summary = api.execute(
                 prepared,
                 output=path,
@@ -214,6 +212,7 @@ def run_study(argv: Sequence[str]) -> int:
                 processes=args.processes,
             )
         ds.close()
+        summary.compile_seconds = compiled.seconds
     except ConfigError as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INVALID

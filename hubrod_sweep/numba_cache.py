@@ -17,8 +17,10 @@ import contextlib
 import pathlib
 import sys
 import threading
+import time
 import zlib
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import TextIO
 
 # The kernels' folder, whose ``__pycache__`` holds numba's cache files.
@@ -66,34 +68,52 @@ COMPILE_NOTICE = (
 )
 
 
-@contextlib.contextmanager
-def compile_notice(stream: TextIO | None = None) -> Iterator[list[int]]:
-    """Within the block, say COMPILE_NOTICE once on ``stream`` (stderr by default) when
-    numba starts to compile a kernel in this process (a kernel loaded from the cache is
-    not compiled and says nothing). Kernels compiled in worker processes are not seen.
+@dataclass
+class Compilations:
+    """The numba compilations seen in this process: how many started, and the wall seconds
+    spent in them (outermost compilations only: a kernel compiles its callees inside its
+    own)."""
 
-    Yields a one-element list, the number of compilations started so far.
+    started: int = 0
+    seconds: float = 0.0
+
+
+@contextlib.contextmanager
+def compile_notice(stream: TextIO | None = None, quiet: bool = False) -> Iterator[Compilations]:
+    """Within the block, say COMPILE_NOTICE once on ``stream`` (stderr by default; nothing
+    if ``quiet``) when numba starts to compile a kernel in this process (a kernel loaded
+    from the cache is not compiled and says nothing), and count the compilations and their
+    time, so that a run's rate can leave it out. Kernels compiled in worker processes are
+    not seen.
     """
     from numba.core import event  # (here: the package's import does not load numba)
 
     out = stream if stream is not None else sys.stderr
-    started = [0]
+    seen = Compilations()
     lock = threading.Lock()  # (thread workers may start compiling side by side)
+    depth = threading.local()  # this thread's open compilations, and when the first began
 
     class _Notice(event.Listener):
         def on_start(self, _event) -> None:
+            level = getattr(depth, "level", 0)
+            depth.level = level + 1
+            if level == 0:
+                depth.since = time.perf_counter()
             with lock:
-                started[0] += 1
-                if started[0] == 1:
+                seen.started += 1
+                if seen.started == 1 and not quiet:
                     out.write(COMPILE_NOTICE + "\n")
                     out.flush()
 
         def on_end(self, _event) -> None:
-            pass
+            depth.level = getattr(depth, "level", 1) - 1
+            if depth.level == 0:
+                with lock:
+                    seen.seconds += time.perf_counter() - depth.since
 
     listener = _Notice()
     event.register("numba:compile", listener)
     try:
-        yield started
+        yield seen
     finally:
         event.unregister("numba:compile", listener)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -83,7 +84,10 @@ def test_invalid_input_exits_2_with_one_line(tmp_path, monkeypatch, capsys, body
     study = write_study(tmp_path, body=body)
     code, out, err = run_cli(study, "--output", "res/out.nc", capsys=capsys)
     assert code == cli.EXIT_INVALID
-    assert err.startswith("error: ") and err.count("\n") == 1 and fragment in err
+    # one line, after at most the start line (a study that loads, refused by the grid's checks)
+    started, _, err = err.rpartition("error: ")
+    assert started in ("", "clitest: 6 cases (prescribed scene); starting the engine ...\n")
+    assert err.count("\n") == 1 and fragment in err
     assert str(study) in err and "Traceback" not in err and out == ""
     assert not (tmp_path / "res").exists()
 
@@ -129,7 +133,8 @@ def test_run_failure_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(api, "execute", broken)
     code, _, err = run_cli(study, "--output", tmp_path / "o.nc", capsys=capsys)
     assert code == cli.EXIT_FAILED
-    assert err == "error: run failed: RuntimeError: worker lost badly\n"
+    assert err.endswith("...\nerror: run failed: RuntimeError: worker lost badly\n")
+    assert err.count("\n") == 2  # (the start line, the error)
     assert not (tmp_path / "o.nc").exists()
 
 
@@ -178,11 +183,51 @@ def test_python_m_end_to_end(tmp_path):
     ok = _module(study, "--workers", "2", cwd=tmp_path)
     assert ok.returncode == 0, ok.stderr
     assert (tmp_path / "results" / "clitest.nc").is_file()
-    assert "6 cases" in ok.stdout and ok.stderr == ""  # stderr is not a terminal: no bar
+    assert "6 cases" in ok.stdout  # stderr is not a terminal: no bar, only the start line
+    assert ok.stderr == "clitest: 6 cases (prescribed scene); starting the engine ...\n"
     study.write_text(STUDY.format(output="").replace("N = 2", "N = -3"))
     bad = _module(study, "--output", "x.nc", cwd=tmp_path)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_a_run_says_so_on_stderr_at_once_even_to_a_pipe(tmp_path):
+    """The first line comes before the engine (numba, dask, xarray) is even imported, and
+    within a second of the start, with stderr a pipe (not a terminal)."""
+    study = write_study(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, "-X", "importtime", "-m", "hubrod_sweep", str(study)]
+    for importtime in (True, False):
+        args = command if importtime else [c for c in command if c not in ("-X", "importtime")]
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            [*args, "--output", "x.nc", "--workers", "1"], cwd=tmp_path, env=env,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        imported = []
+        line = proc.stderr.readline()
+        while line.startswith("import time:"):
+            imported.append(line.split("|")[-1].strip())
+            line = proc.stderr.readline()
+        seconds = time.perf_counter() - start
+        proc.communicate(timeout=300)
+        assert proc.returncode == 0
+        assert line == "clitest: 6 cases (prescribed scene); starting the engine ...\n"
+        if importtime:
+            assert "numpy" in imported
+            assert not {"numba", "dask", "distributed", "xarray"} & set(imported), imported
+        else:
+            assert seconds < 1.0
+
+
+def test_the_summary_rate_leaves_out_the_compile_time():
+    summary = api.RunSummary("s", n_cases=12, reused=0, seconds=10.0, compile_seconds=8.0)
+    assert (
+        summary.line()
+        == "s: 12 cases in 10.0 s (8.0 s of it compiling kernels), 6.0 cases/s; all ok"
+    )
+    assert "compiling" not in api.RunSummary("s", 12, 0, 10.0).line()
+    assert "1.2 cases/s" in api.RunSummary("s", 12, 0, 10.0).line()
 
 
 @pytest.mark.parametrize("quiet", [False, True])
@@ -206,7 +251,7 @@ def test_a_run_that_compiles_kernels_says_so_unless_quiet(tmp_path, monkeypatch,
     code, out, err = run_cli(study, "--workers", 1, *flags, capsys=capsys)
     assert code == cli.EXIT_OK, err
     assert err.count(numba_cache.COMPILE_NOTICE) == (0 if quiet else 1)
-    assert "all ok" in out
+    assert "all ok" in out and "of it compiling kernels)" in out  # (quiet or not)
 
 
 def test_dry_run_shows_what_an_si_study_converts_to(capsys):

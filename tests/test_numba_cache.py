@@ -87,10 +87,10 @@ def test_compile_notice_says_once_that_kernels_compile():
     stream = io.StringIO()
     with compile_notice(stream) as started:
         warm(2)  # (compiled before the block)
-        assert stream.getvalue() == "" and started[0] == 0
+        assert stream.getvalue() == "" and started.started == 0 and started.seconds == 0
         fresh()(1)
         fresh()(1.5)
-        assert started[0] == 2
+        assert started.started == 2 and started.seconds > 0
     assert stream.getvalue() == COMPILE_NOTICE + "\n"
     fresh()(3)
     assert stream.getvalue() == COMPILE_NOTICE + "\n"  # (the listener is gone)
