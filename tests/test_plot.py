@@ -81,3 +81,67 @@ def test_a_summaries_only_file_is_refused_with_a_reason(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "nothing to plot" in err and "store = 'full'" in err
     assert not list((tmp_path / "png").glob("*.png"))
+
+
+def inside_the_figure(fig) -> bool:
+    """Everything each axes draws (labels, titles, tick labels, legend, colour bar) lies
+    within the figure: nothing is clipped at its edges."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    box = fig.bbox
+    for ax in fig.axes:
+        ext = ax.get_tightbbox(renderer)
+        if ext.x0 < box.x0 - 1 or ext.y0 < box.y0 - 1 or ext.x1 > box.x1 + 1 or ext.y1 > box.y1 + 1:
+            return False
+    return True
+
+
+def test_twelve_cases_flagged_and_failed_apart_legend_outside(tmp_path):
+    ds = hubrod_sweep.run("studies/plots/torque_12.toml", workers=1)
+    codes = ds.status.values
+    assert (codes == 0).sum() == 9 and (codes == 4).sum() == 2 and (codes == 3).sum() == 1
+    for kind, fig in plot.draw(ds).items():
+        ax = fig.axes[0]
+        lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("$\\bar E_0$")]
+        assert len(lines) == 12
+        assert (
+            len({tuple(np.round(ln.get_color(), 6)) for ln in lines if "(" not in ln.get_label()})
+            == 9
+        )
+        styles = {ln.get_label(): ln.get_linestyle() for ln in lines}
+        assert [s for k, s in styles.items() if "flagged: status 4" in k] == ["--", "--"]
+        assert [s for k, s in styles.items() if "failed: status 3" in k] == [":"]
+        # the axes hold the clean cases, not the flagged ones 10 times larger
+        clean = (
+            ds.tip_v.isel(E0=slice(0, 9)) if kind == "history" else ds.tip_w.isel(E0=slice(0, 9))
+        )
+        assert ax.get_ylim()[1] < 1.2 * float(abs(clean).max())
+        legend = ax.get_legend()
+        fig.canvas.draw()
+        assert legend.get_window_extent().x0 >= ax.get_window_extent().x1  # beside, not over
+        assert inside_the_figure(fig), kind
+
+
+def test_a_hundred_cases_have_a_colour_bar_and_all_curves(tmp_path):
+    study = {**SMALL, "time": {**SMALL["time"], "t_end": 6.0}}
+    study["sweep"] = {
+        "alpha": {"start": 0.0, "stop": 1.0, "num": 10},
+        "beta": [0.1 * k for k in range(1, 11)],
+    }
+    ds = hubrod_sweep.run(study, workers=1)
+    figures = plot.draw(ds)
+    fig = figures["trajectory"]
+    assert len(fig.axes) == 2 and "alpha" in fig.axes[1].get_ylabel()  # the colour bar
+    assert len(fig.axes[0].get_lines()) == 1 + 100  # the v axis line and every case
+    assert fig.axes[0].get_legend() is None
+    assert all(inside_the_figure(f) for f in figures.values())
+
+
+def test_one_si_case_keeps_its_labels_inside_the_figure(tmp_path):
+    from tests.test_si_output import SI_STUDY
+
+    path = tmp_path / "si.toml"
+    path.write_text(SI_STUDY.replace('[sweep]\nmodel = ["galerkin", "liu"]\n', ""))
+    figures = plot.draw(hubrod_sweep.run(path, workers=1))
+    assert {"trajectory", "history"} <= set(figures)
+    assert all(inside_the_figure(f) for f in figures.values())
