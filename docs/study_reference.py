@@ -101,7 +101,8 @@ Sweepable, in the scenes that use them (tables above): {sweepable}.
 ## Overrides
 
 `hubrod_sweep.run(study, **overrides)` replaces inputs by bare name, checked as in the
-file; overriding a swept input drops its axis. Names: {overrides}.
+file; overriding a swept input drops its axis, with a warning (`SweptInputOverridden`).
+Names: {overrides}.
 """
 
 

@@ -15,7 +15,7 @@ from hubrod_sweep.execute import casestore, worker
 from hubrod_sweep.kernels import status
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.plan.chunks import plan_chunks
-from hubrod_sweep.study.load import ConfigError, load_study
+from hubrod_sweep.study.load import ConfigError, SweptInputOverridden, load_study
 from tests.sweep_studies import PRESCRIBED, assert_same_arrays, study
 
 SWEEP = study(PRESCRIBED, {"alpha": [0.0, 0.1, 0.2, 0.3], "beta": [0.5, 1.0]})
@@ -34,7 +34,9 @@ def test_overrides_replace_inputs_and_drop_their_axis(tmp_path):
         '[study]\nname = "s"\nscene = "prescribed"\n[time]\nt_end = 2.0\n'
         "[sweep]\nalpha = [0.0, 0.1]\nN = [2, 3]\n"
     )
-    ds = hubrod_sweep.run(path, workers=1, N=2, gamma0=0.3)
+    with pytest.warns(SweptInputOverridden, match="N = 2 replaces the axis sweep.N") as said:
+        ds = hubrod_sweep.run(path, workers=1, N=2, gamma0=0.3)
+    assert len(said) == 1 and said[0].filename == __file__  # (the user's line, one warning)
     assert ds.tip_v.dims == ("alpha", "tau") and ds.attrs["N"] == 2
     assert ds.attrs["gamma0"] == 0.3 and ds.attrs["study_file"] == str(path)
     with pytest.raises(ConfigError, match=r"overrides\.beta"):

@@ -19,6 +19,7 @@ from hubrod_sweep.study.load import (
     Modes,
     Motion,
     Study,
+    SweptInputOverridden,
     System,
     Time,
     Torque,
@@ -562,7 +563,8 @@ def test_sweep_from_dict_numpy():
 
 def test_overrides(tmp_path):
     path = write(tmp_path, "[sweep]\nN = [2, 4]\nalpha = [0.1, 0.2]\n")
-    s = load_study(path, N=8, gamma0=0.3, name="other", output="x.nc", integrator="newmark")
+    with pytest.warns(SweptInputOverridden, match="N = 8 replaces the axis sweep.N"):
+        s = load_study(path, N=8, gamma0=0.3, name="other", output="x.nc", integrator="newmark")
     assert s.system.N == 8 and s.motion.gamma0 == 0.3 and s.time.integrator == "newmark"
     assert s.info.name == "other" and s.info.output == "x.nc"
     assert s.sweep == (("alpha", (0.1, 0.2)),)
@@ -590,11 +592,14 @@ def test_override_validates_sweep_against_new_base(tmp_path):
     assert dict(load_study(path).sweep)["dt"] == (0.01, 0.025)
     with pytest.raises(ConfigError, match=r"sweep\.dt = 0\.025"):
         load_study(path, save_dt=0.04)
-    assert load_study(path, dt=0.01, save_dt=0.04).sweep == ()
+    with pytest.warns(SweptInputOverridden, match="sweep.dt"):
+        assert load_study(path, dt=0.01, save_dt=0.04).sweep == ()
 
 
 def test_override_d_over_l_drops_eta_1_axis(tmp_path):
-    s = load_study(write(tmp_path, "[sweep]\neta_1 = [0.0, 0.1]\n", scene="torque"), d_over_l=0.1)
+    path = write(tmp_path, "[sweep]\neta_1 = [0.0, 0.1]\n", scene="torque")
+    with pytest.warns(SweptInputOverridden, match="d_over_l = 0.1 replaces the axis sweep.eta_1"):
+        s = load_study(path, d_over_l=0.1)
     assert s.sweep == () and s.system.eta_1 == pytest.approx(0.1**2 / 8)
 
 

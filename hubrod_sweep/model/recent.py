@@ -2,6 +2,11 @@
 
 Values keyed by a model's ``id`` should hold the model, so that the id is not reused while
 the entry lives (``modes.RestFrequencyCache``, ``torque_exponential``'s modal bases).
+
+The key is given apart from the computation: a digest of arrays, a model's identity, or the
+inputs that would build it. ``functools.lru_cache`` keys a value by its function's own
+arguments, which here are numpy arrays and models holding them (not hashable), so it does
+not fit these call sites.
 """
 
 from __future__ import annotations

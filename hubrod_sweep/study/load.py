@@ -12,7 +12,9 @@ import dataclasses
 import itertools
 import math
 import os
+import sys
 import tomllib
+import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -301,14 +303,36 @@ def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:
     """Read and validate a study: a TOML file's path, or a dict of the same structure.
 
     ``overrides`` replace inputs by bare name (any sweepable input, ``output``, ``name``,
-    ``store``), validated like the file's own values; overriding a swept input drops that axis.
+    ``store``), validated like the file's own values; overriding a swept input drops that axis
+    and says so (a ``SweptInputOverridden`` warning: the result has one dimension fewer).
     Raises ConfigError if the file cannot be read, is not TOML, or any key or value is invalid.
     """
     source, text, data = _read(study)
     base, sweep_table = _build(data, source, text)
     if overrides:
         base = _replace(base, overrides, lambda n: f"overrides.{n}")
+    for name in _aliases(overrides) & {str(k) for k in sweep_table}:
+        given = ", ".join(f"{k} = {v!r}" for k, v in overrides.items() if k in _aliases({name}))
+        message = (
+            f"{source}: {given} replaces the axis sweep.{name}: the result has no {name} "
+            "dimension (leave it out to keep the sweep)"
+        )
+        warnings.warn(message, SweptInputOverridden, stacklevel=_first_caller_outside())
     return _with_sweep(base, sweep_table, _aliases(overrides))
+
+
+def _first_caller_outside() -> int:
+    """The ``stacklevel`` (seen from the caller of this function) of the first frame outside
+    this package: a warning then names the user's line, whether through ``run`` or not."""
+    package = str(Path(__file__).resolve().parents[1])
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+class SweptInputOverridden(UserWarning):
+    """An override replaced a swept input: its axis is gone from the study."""
 
 
 def with_inputs(study: Study, **values: Any) -> Study:
