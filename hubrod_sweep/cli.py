@@ -146,9 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--quiet",
         action="store_true",
-        help="no progress bar (it shows only on a terminal, for runs longer than a couple of "
-        "seconds) and no note when numba compiles kernels (their first use on a machine); "
-        "the one-line summary is still printed",
+        help="no start line, no progress bar (it shows only on a terminal, for runs longer "
+        "than a couple of seconds) and no note when numba compiles kernels (their first use "
+        "on a machine); the one-line summary is still printed",
     )
     parser.add_argument("--version", action="version", version=f"hubrod_sweep {__version__}")
     return parser

@@ -210,8 +210,8 @@ def test_a_run_says_so_on_stderr_at_once_even_to_a_pipe(tmp_path):
             imported.append(line.split("|")[-1].strip())
             line = proc.stderr.readline()
         seconds = time.perf_counter() - start
-        proc.communicate(timeout=300)
-        assert proc.returncode == 0
+        proc.kill()  # (the run itself is tested elsewhere)
+        proc.communicate(timeout=60)
         assert line == "clitest: 6 cases (prescribed scene); starting the engine ...\n"
         if importtime:
             assert "numpy" in imported

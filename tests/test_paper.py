@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 
 import numpy as np
 import pytest
@@ -10,12 +11,16 @@ from scipy.optimize import brentq
 
 import hubrod_sweep
 from hubrod_sweep.model import rod as modal
+from hubrod_sweep.study.load import SweptInputOverridden
 
 STUDIES = pathlib.Path(__file__).resolve().parents[1] / "studies"
 
 
 def run(name: str, **overrides):
-    return hubrod_sweep.run(STUDIES / f"{name}.toml", workers=1, **overrides)
+    """A bundled study; an override of a swept input picks one case (so it says nothing)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SweptInputOverridden)
+        return hubrod_sweep.run(STUDIES / f"{name}.toml", workers=1, **overrides)
 
 
 @pytest.fixture(scope="module")
