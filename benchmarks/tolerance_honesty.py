@@ -89,7 +89,7 @@ def reference(inputs: dict, n_ref: int, n_check: int) -> tuple[np.ndarray, dict]
 def row(i: int, inputs: dict, tol: float, ref: np.ndarray, ref_error: dict) -> dict:
     """One tolerance-mode run of a case and what it reached."""
     t0 = time.perf_counter()
-    out = simulate("torque", {**inputs, "tolerance": tol})
+    out = simulate("torque", {**inputs, "target_error": tol})
     seconds = time.perf_counter() - t0
     achieved = error_model.relative_difference(tc.tip(out), ref)
     met = bool(out["target_met"])

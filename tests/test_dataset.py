@@ -47,7 +47,7 @@ def test_variables_carry_units_long_name_and_status_flags():
         out = SCENES["prescribed"].output(name)
         assert ds[name].attrs["units"] == out.units
         assert ds[name].attrs["long_name"] == out.long_name
-        assert ds[name].attrs["description"] == out.description
+        assert ds[name].attrs["comment"] == out.description
     for name in ("tau", "mode_index"):
         assert ds[name].attrs["long_name"] == COORDINATES[name][1]
     flags = ds.status.attrs
@@ -64,7 +64,7 @@ def test_single_case_has_only_tail_dims_and_global_attributes():
     assert ds.tau.size == 61 and ds.tau.values[-1] == pytest.approx(3.0)
     attrs = ds.attrs
     assert attrs["hubrod_sweep_version"] == __version__
-    assert attrs["scene"] == "prescribed" and attrs["method"] == "rk4" and attrs["dt"] == 0.01
+    assert attrs["scene"] == "prescribed" and attrs["integrator"] == "rk4" and attrs["dt"] == 0.01
     assert attrs["model"] == "galerkin" and attrs["study_file"] == "<dict>"
     assert attrs["study_text"] and "swept_inputs" not in attrs
 
@@ -73,7 +73,7 @@ def test_summary_store_keeps_only_summaries():
     ds = api.run(study(PRESCRIBED, {"alpha": [0.0, 0.1]}, study={"store": "summary"}), workers=1)
     assert set(ds.data_vars) == {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "status"}
     assert "tau" not in ds.dims and ds.attrs["store"] == "summary"
-    assert ds.attrs["alpha"] == "swept (see the coordinate of that name)"
+    assert "alpha" not in ds.attrs  # its values are the coordinate
     assert ds.attrs["swept_inputs"] == "alpha"
 
 
@@ -118,10 +118,10 @@ def test_modes_count_sweep_pads_frequencies():
 
 
 def test_string_axis_is_an_object_coordinate():
-    ds = api.run(study(PRESCRIBED, {"method": ["rk4", "newmark"]}), workers=1)
-    assert ds.method.dtype == object and list(ds.method.values) == ["rk4", "newmark"]
-    assert "units" not in ds.method.attrs
-    assert ds.attrs["method"].startswith("swept")
+    ds = api.run(study(PRESCRIBED, {"integrator": ["rk4", "newmark"]}), workers=1)
+    assert ds.integrator.dtype == object and list(ds.integrator.values) == ["rk4", "newmark"]
+    assert "units" not in ds.integrator.attrs
+    assert "integrator" not in ds.attrs
 
 
 def test_clean_attrs():
