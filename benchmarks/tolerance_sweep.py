@@ -9,7 +9,8 @@ sweep: the cheapest that meets the tolerance on every case. For ``--cases`` rand
 (``random_cases.draw_wide``: the mass anywhere on the rod, beta from 0.01, light and heavy hubs),
 this finds that uniform choice by a search over N and dt = save_dt / m against converged references
 (the modal method at N 192 and save_dt / 4 for the prescribed scene; the exponential method at N 192
-and save_dt / 8 for the torque scene, above every candidate N, each checked against a run at N 144;
+and save_dt / 16 for the torque scene, above every candidate N, each checked against a run at N 144
+and against one at twice its step;
 a case whose reference is not converged to a tenth of the tolerance is left out of that tolerance's
 comparison, and counted), then times the tolerance-mode sweep and the uniform sweep side by side
 (alternately, ``--rounds`` times; medians), each as one chunk through the worker
@@ -43,7 +44,7 @@ SAVE_DT = 0.05
 # Method of each scene (tolerance mode's default there; the uniform choice uses the same).
 METHOD = {"prescribed": "modal", "torque": "exponential"}
 # References: (N, steps per sample) and the N of their check run.
-REFERENCE = {"prescribed": (192, 4, 144), "torque": (192, 8, 144)}
+REFERENCE = {"prescribed": (192, 4, 144), "torque": (192, 16, 144)}
 QUICK_REFERENCE = {"prescribed": (32, 2, 24), "torque": (24, 2, 18)}
 # The uniform choice's candidates: N and steps per sample.
 CANDIDATE_N = (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128)
@@ -72,13 +73,17 @@ def run(scene: str, cases: list[dict], fields=FIELDS, **fixed) -> tuple[dict, fl
 
 
 def references(scene: str, cases: list[dict], quick: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The converged tips and each reference's own error (against a run at fewer modes)."""
+    """The converged tips and each reference's own error: the larger of its error in N
+    (against a run at fewer modes) and in dt (its difference to a run at twice the step,
+    over 2^2 - 1: the lowest order the methods fall to)."""
     n, m, n_check = (QUICK_REFERENCE if quick else REFERENCE)[scene]
-    fixed = {"integrator": METHOD[scene], "dt": SAVE_DT / m, "target_error": None}
-    ref, _ = run(scene, cases, N=n, **fixed)
-    check, _ = run(scene, cases, N=n_check, **fixed)
+    fixed = {"integrator": METHOD[scene], "target_error": None}
+    ref, _ = run(scene, cases, N=n, dt=SAVE_DT / m, **fixed)
+    check, _ = run(scene, cases, N=n_check, dt=SAVE_DT / m, **fixed)
+    coarse, _ = run(scene, cases, N=n, dt=2.0 * SAVE_DT / m, **fixed)
     ref_tips = tips(ref)
-    return ref_tips, errors(check, ref_tips)
+    in_dt = errors(coarse, ref_tips) / 3.0
+    return ref_tips, np.maximum(errors(check, ref_tips), in_dt)  # (NaN: step refused, left out)
 
 
 def uniform_choice(scene: str, cases: list[dict], ref: np.ndarray, tol: float) -> dict:
