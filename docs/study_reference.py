@@ -12,7 +12,7 @@ import re
 import typing
 
 from hubrod_sweep.methods import registry
-from hubrod_sweep.study import si_units, types
+from hubrod_sweep.study import limits, si_units, types
 from hubrod_sweep.study import vocabulary as v
 
 # The scenes a section's inputs serve (T sits in [motion] and in [torque]).
@@ -83,6 +83,8 @@ Sweepable, in the scenes that use them (tables above): {sweepable}.
   scene does not use may stand in its table and is ignored; sweeping or overriding it is
   an error.
 - Every number must be finite; an `int` key takes whole numbers only.
+- Sizes are bounded, so that a study too large to run is refused before anything is
+  allocated: {sizes}.
 - `[time] save_dt` is at most `t_end` and, unless `tolerance` is given, a whole multiple
   of `dt`; `[time] method` and `[study] model` are among the scene's (table above).
 - A step beyond its method's limit is refused before anything runs, naming the largest
@@ -155,6 +157,20 @@ def package_methods() -> list[registry.Method]:
     return [registry.get(n) for n in registry.names() if "." not in registry.get(n).module]
 
 
+def sizes() -> str:
+    """The bounds of ``study.limits`` in words."""
+    b = limits.format_bytes
+    return (
+        f"a study file of at most {b(limits.MAX_STUDY_BYTES)}; at most "
+        f"{limits.MAX_AXIS_VALUES} values per sweep axis and {limits.MAX_CASES:.0e} cases; "
+        f"at most {limits.MAX_STEPS_PER_CASE:.0e} steps (`t_end / dt`) and "
+        f"{limits.MAX_SAMPLES_PER_CASE:.0e} samples (`t_end / save_dt`) per case; an output "
+        f"of at most {b(limits.MAX_CASE_BYTES)} per case and {b(limits.MAX_OUTPUT_BYTES)} in "
+        "all, uncompressed (`--dry-run` prints it); free space on the output's file system "
+        "for the case store and the file"
+    )
+
+
 def parts() -> dict[str, str]:
     methods, steps = package_methods(), v.TIME_STEPPED
     names = {m.name for m in methods}
@@ -184,6 +200,7 @@ def parts() -> dict[str, str]:
         "si": si,
         "times": table(("key", "units", "sets", "valid"), times),
         "sweepable": ", ".join(f"`{k}`" for k in v.SWEEPABLE),
+        "sizes": sizes(),
         "limits": "; ".join(f"`{m.name}`: {m.step_limit}" for m in methods if m.step_limit),
         "defaults": " and ".join(f"`{registry.default_for(s)}` in the {s} scene" for s in steps),
         "overrides": ", ".join(f"`{k}`" for k in v.OVERRIDABLE),

@@ -48,7 +48,7 @@ CASES = [
         ("save_dt = 0.05", "save_dt = 0.055"),
         ["time.save_dt = 0.055", "whole multiple"],
     ),
-    ("count below 1", ("count = 2", "count = 0"), ["modes.count = 0", ">= 1"]),
+    ("count below 1", ("count = 2", "count = 0"), ["modes.count = 0", "[1, 1000]"]),
     (
         "unknown scene",
         ('scene = "prescribed"', 'scene = "spin"'),

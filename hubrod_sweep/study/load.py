@@ -12,12 +12,13 @@ import dataclasses
 import itertools
 import math
 import os
+import stat
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 from hubrod_sweep.methods import registry
+from hubrod_sweep.study import limits
 from hubrod_sweep.study.axes import axis_values
 from hubrod_sweep.study.si_units import SI_TIMES, system_from_si, times_from_si
 from hubrod_sweep.study.types import Modes, Motion, Study, StudyInfo, System, Time, Torque
@@ -74,6 +75,19 @@ def _check_model(model: str, scene: str, source: str, key: str) -> None:
 
 
 def _time_problem(t_end: float, dt: float, save_dt: float, chosen_dt: bool = False) -> str | None:
+    """What is wrong with these times together, or None: save_dt a whole multiple of dt
+    (unless the step is chosen), save_dt <= t_end, and the steps and samples of a case
+    within their bounds (``limits``)."""
+    if not chosen_dt and t_end / dt > limits.MAX_STEPS_PER_CASE:
+        return (
+            f"t_end / dt = {t_end / dt:.3g} time steps per case, over the limit of "
+            f"{limits.MAX_STEPS_PER_CASE:.0e}; use a larger dt or a shorter t_end"
+        )
+    if t_end / save_dt + 1 > limits.MAX_SAMPLES_PER_CASE:
+        return (
+            f"t_end / save_dt = {t_end / save_dt:.3g} stored samples per case, over the limit "
+            f"of {limits.MAX_SAMPLES_PER_CASE:.0e}; use a larger save_dt or a shorter t_end"
+        )
     ratio = save_dt / dt
     # with time.tolerance the step is chosen per case (a whole fraction of save_dt)
     if not chosen_dt and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio):
@@ -138,7 +152,8 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
     given = _given(tables)
     problem = _time_problem(time.t_end, time.dt, time.save_dt, chosen_dt="tolerance" in given)
     if problem:
-        key = next((k for k in ("save_dt", "dt", "t_end") if k in tables["time"]), "save_dt")
+        order = ("dt", "t_end") if "time steps" in problem else ("save_dt", "dt", "t_end")
+        key = next((k for k in order if k in tables["time"]), order[0])
         raise ConfigError(source, f"time.{key}", getattr(time, key), problem)
     info = StudyInfo(**coerced("study"))
     _check_model(info.model, info.scene, source, "study.model")
@@ -247,6 +262,7 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
 
 def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     src, scene = base.source, base.info.scene
+    _check_grid_size(table, src, skip)
     axes: list[tuple[str, tuple]] = []
     for name, raw in table.items():
         key = f"sweep.{name}"
@@ -274,6 +290,48 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
     return dataclasses.replace(base, sweep=tuple(axes))
 
 
+def _axis_length(raw: Any) -> int:
+    """Values a raw ``[sweep]`` entry gives (0 if it is not a list or a {num} table)."""
+    if isinstance(raw, Mapping):
+        num = raw.get("num")
+        return num if isinstance(num, int) and not isinstance(num, bool) else 0
+    return len(raw) if isinstance(raw, list | tuple) else 0
+
+
+def _check_grid_size(table: Mapping, source: str, skip: set[str]) -> None:
+    """Refuse an axis or a grid beyond ``limits`` before any value is made."""
+    lengths = {}
+    for name, raw in table.items():
+        if name not in skip:
+            lengths[name] = max(1, _axis_length(raw))
+    for name, n in lengths.items():
+        if n > limits.MAX_AXIS_VALUES:
+            problem = f"{n} values, over the limit of {limits.MAX_AXIS_VALUES} per axis"
+            raise ConfigError(source, f"sweep.{name}", None, problem)
+    n_cases = math.prod(lengths.values())
+    if n_cases > limits.MAX_CASES:
+        sizes = " x ".join(f"{n} {name}" for name, n in lengths.items())
+        problem = (
+            f"{sizes} = {n_cases:.3g} cases, over the limit of {limits.MAX_CASES:.0e}; "
+            "sweep fewer values, or split the study"
+        )
+        raise ConfigError(source, "sweep", None, problem)
+
+
+def _read_text(source: str) -> str:
+    """The text of a study file: a regular file of at most ``MAX_STUDY_BYTES``, UTF-8."""
+    with open(source, "rb") as f:  # (not a directory: EISDIR)
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(source, "", None, "not a regular file (a device, pipe or socket)")
+        data = f.read(limits.MAX_STUDY_BYTES + 1)
+    if len(data) > limits.MAX_STUDY_BYTES:
+        size = limits.format_bytes(max(info.st_size, len(data)))
+        limit = limits.format_bytes(limits.MAX_STUDY_BYTES)
+        raise ConfigError(source, "", None, f"study file of {size}, over the limit of {limit}")
+    return data.decode("utf-8")
+
+
 def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
     if isinstance(study, Mapping):
         return "<dict>", repr(dict(study)), study
@@ -281,7 +339,7 @@ def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
         raise TypeError(f"study must be a path or a dict, not {type(study).__name__}")
     source = str(os.fspath(study))
     try:
-        text = Path(source).read_bytes().decode("utf-8")
+        text = _read_text(source)
     except FileNotFoundError:
         raise ConfigError(source, "", None, "study file does not exist") from None
     except UnicodeDecodeError as exc:
@@ -294,6 +352,8 @@ def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
         return source, text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, "", None, f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(source, "", None, "malformed TOML: nested too deeply") from None
 
 
 def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:

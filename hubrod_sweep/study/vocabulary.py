@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hubrod_sweep.methods import registry
+from hubrod_sweep.study.limits import MAX_MODE_COUNT, MAX_NAME_LENGTH
 
 SCENES = ("prescribed", "torque", "modes")
 MODELS = ("galerkin", "liu", "exact")
@@ -110,7 +111,7 @@ SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str | Callable[[], str
     "T": ("float", *greater_than(0)),
     "E0": ("float", *_ANY),
     "gamma": ("float", *at_least(0)),
-    "count": ("int", *at_least(1)),
+    "count": ("int", lambda x: 1 <= x <= MAX_MODE_COUNT, f"must be in [1, {MAX_MODE_COUNT}]"),
     "t_end": ("float", *greater_than(0)),
     "dt": ("float", *greater_than(0)),
     "save_dt": ("float", *greater_than(0)),
@@ -121,7 +122,11 @@ SPECS: dict[str, tuple[str, Callable[[Any], bool] | None, str | Callable[[], str
     "substep": ("bool", *_ANY),
     "shortcuts": ("bool", *_ANY),
     "scene": ("str", *_one_of(SCENES, "scene")),
-    "name": ("str", _NAME_RE.fullmatch, "must be non-empty and use only A-Z a-z 0-9 _ . -"),
+    "name": (
+        "str",
+        lambda s: len(s) <= MAX_NAME_LENGTH and _NAME_RE.fullmatch(s) and s not in (".", ".."),
+        f"must be 1 to {MAX_NAME_LENGTH} characters of A-Z a-z 0-9 _ . - (not . or ..)",
+    ),
     "output": ("str", bool, "must not be empty"),
 }
 SECTIONS: dict[str, tuple[str, ...]] = {
@@ -148,14 +153,27 @@ class ConfigError(ValueError):
 
     def __init__(self, source: str, key: str, value: Any, problem: str) -> None:
         self.source, self.key, self.value, self.problem = str(source), key, value, problem
-        head = key
+        head = key if len(key) <= VALUE_SHOWN else key[: VALUE_SHOWN - 3] + "..."
         if value is not None:
-            head = f"{key} = {value!r}" if key else repr(value)
+            shown = _short_repr(value)
+            head = f"{key} = {shown}" if key else shown
         text = f"{self.source}: {head}: {problem}" if head else f"{self.source}: {problem}"
         super().__init__(text.replace("\r", " ").replace("\n", " "))
 
     def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
         return type(self), (self.source, self.key, self.value, self.problem)
+
+
+# Characters of a value's repr shown in a ConfigError before it is cut short.
+VALUE_SHOWN = 80
+
+
+def _short_repr(value: Any) -> str:
+    try:
+        text = repr(value)
+    except RecursionError:  # a value nested too deeply to print
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= VALUE_SHOWN else text[: VALUE_SHOWN - 3] + "..."
 
 
 def suggest(name: str, valid: Iterable[str]) -> str:
