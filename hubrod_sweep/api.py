@@ -7,6 +7,8 @@ The command line (``hubrod_sweep.cli``) is a thin layer over :func:`prepare` and
 from __future__ import annotations
 
 import os
+import shutil
+import stat
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,8 +25,11 @@ from hubrod_sweep.output.dataset import build_dataset
 from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.plan.grid import Grid, make_grid
 from hubrod_sweep.plan.layout import Layout, error_attrs, make_layout
+from hubrod_sweep.study.limits import format_bytes
 from hubrod_sweep.study.load import ConfigError, Study, load_study, with_inputs
 
+# Longest file name of a file system [bytes] (the output's hidden temporary name adds to its).
+NAME_MAX = 255
 RESULTS_DIR = "results"  # of the default output results/<name>.nc (in the working directory)
 # Suffix of the sidecar directory of an unfinished run's chunks: results/x.nc -> results/x.ckpt/
 SIDECAR_SUFFIX = ".ckpt"
@@ -50,6 +55,7 @@ class RunSummary:
     status_counts: dict[int, int] = field(default_factory=dict)
     output: Path | None = None
     errors: dict[int, str] = field(default_factory=dict)  # case -> message (CASE_ERROR)
+    damaged: int = 0  # chunks of the resumed case store that failed their checksums, rerun
 
     def by_outcome(self) -> dict[str, dict[int, int]]:
         """The non-zero statuses and their case counts, as ``failed`` (the numbers are not
@@ -74,7 +80,10 @@ class RunSummary:
         """One line for the terminal: cases, wall time, rate, outcomes by status, output."""
         run = self.n_cases - self.reused
         rate = f", {run / self.seconds:.1f} cases/s" if self.seconds > 0 and run else ""
-        reused = f" ({self.reused} reused from an interrupted run)" if self.reused else ""
+        notes = [f"{self.reused} reused from an interrupted run"] if self.reused else []
+        if self.damaged:
+            notes.append(f"{self.damaged} damaged chunks of its case store recomputed")
+        reused = f" ({', '.join(notes)})" if notes else ""
         noun = "case" if self.n_cases == 1 else "cases"
         text = f"{self.name}: {self.n_cases} {noun}{reused} in {format_seconds(self.seconds)}"
         outcomes = [
@@ -118,8 +127,32 @@ def sidecar(path: Path) -> Path:
 
 
 def _check_output(study: Study, path: Path) -> None:
-    if path.is_dir():
-        raise ConfigError(study.source, "output", str(path), "is a directory, not a file")
+    """Refuse an output path that cannot be written or holds what is not ours: too long a
+    name, an existing non-regular file (a directory, device or link), a sidecar directory
+    this engine did not make."""
+    source, shown = study.source, str(path)
+    longest = max((len(os.fsencode(p)) for p in path.parts), default=0)
+    if longest > NAME_MAX or len(os.fsencode(netcdf.temporary_prefix(path))) + 20 > NAME_MAX:
+        problem = f"a file name is too long (at most {NAME_MAX - 30} bytes for the output's)"
+        raise ConfigError(source, "output", shown[:80], problem)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise ConfigError(source, "output", shown, f"cannot use: {exc.strerror or exc}") from None
+    if mode is not None and stat.S_ISDIR(mode):
+        raise ConfigError(source, "output", shown, "is a directory, not a file")
+    if mode is not None and not stat.S_ISREG(mode):
+        problem = "exists and is not a regular file (a device, pipe or link); choose another path"
+        raise ConfigError(source, "output", shown, problem)
+    try:
+        casestore.check_ours(sidecar(path))
+    except casestore.NotOurs as exc:
+        raise _not_ours(study, path, exc) from None
+
+
+def _make_parent(study: Study, path: Path) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -127,6 +160,44 @@ def _check_output(study: Study, path: Path) -> None:
         raise ConfigError(study.source, "output", str(path), problem) from None
     if not os.access(path.parent, os.W_OK):
         raise ConfigError(study.source, "output", str(path), "output directory is not writable")
+
+
+def _not_ours(study: Study, path: Path, exc: casestore.NotOurs) -> ConfigError:
+    problem = (
+        f"{exc.directory}/ exists and was not made by hubrod_sweep (no {casestore.MARKER} "
+        f"in it), so it is neither reused nor removed; move it away or choose another output"
+    )
+    return ConfigError(study.source, "output", str(path), problem)
+
+
+def _allocated(directory: Path) -> int:
+    """Bytes the files of ``directory`` occupy on disk (0 if there is none)."""
+    total = 0
+    if casestore.is_ours(directory):
+        for entry in os.scandir(directory):
+            if entry.is_file(follow_symlinks=False):
+                total += entry.stat(follow_symlinks=False).st_blocks * 512
+    return total
+
+
+def _check_space(study: Study, layout: Layout, path: Path) -> None:
+    """Refuse a run whose case store and file would not fit in the free space beside
+    ``path``: the store takes ``layout.nbytes()`` (less what a resumed one holds), the
+    file at most as much (compression only shrinks it)."""
+    store = max(0, layout.nbytes() - _allocated(sidecar(path)))
+    need = store + layout.nbytes()
+    existing = next((p for p in path.absolute().parents if p.is_dir()), None)
+    try:
+        free = shutil.disk_usage(existing or path.parent).free
+    except OSError:
+        return
+    if need > free:
+        problem = (
+            f"needs up to {format_bytes(need)} of disk (case store {format_bytes(store)} + "
+            f"file {format_bytes(layout.nbytes())} uncompressed), but only {format_bytes(free)}"
+            f" is free on the output's file system; free space, or choose another output"
+        )
+        raise ConfigError(study.source, "output", str(path), problem)
 
 
 def _refusal(study: Study, path: Path, exc: casestore.ResumeRefused) -> ConfigError:
@@ -154,6 +225,8 @@ def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume:
         return casestore.DiskStore(layout, sidecar(path), chunks, resume)
     except casestore.ResumeRefused as exc:
         raise _refusal(study, path, exc) from None
+    except casestore.NotOurs as exc:
+        raise _not_ours(study, path, exc) from None
 
 
 def _run_chunks(client: Any, layout: Layout, store: Any, bar: Progress) -> None:
@@ -199,6 +272,9 @@ def execute(
         _check_output(study, path)
         if resume:  # refuse a changed study before starting any worker
             _check_resume(study, layout, path)
+        _check_space(study, layout, path)
+        _make_parent(study, path)
+        netcdf.remove_stale_temporaries(path)
     if processes is None:
         processes = cluster.choose_processes(grid, workers)
     with cluster.connect(workers, scheduler, processes) as client:
@@ -215,6 +291,7 @@ def execute(
         status_counts=casestore.status_counts(store, grid.n_cases),
         output=path,
         errors=dict(store.errors),
+        damaged=getattr(store, "damaged", 0),
     )
     attrs = error_attrs(grid, summary.errors)
     if path is None:

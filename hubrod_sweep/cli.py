@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -163,6 +164,7 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
     from hubrod_sweep.execute.progress import format_seconds
     from hubrod_sweep.plan.chunks import estimate_seconds
     from hubrod_sweep.plan.grid import describe
+    from hubrod_sweep.study.limits import format_bytes
 
     study, layout = prepared.study, prepared.layout
     print(f"study {study.info.name} from {study.source}: store = {study.info.store!r}")
@@ -175,6 +177,8 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
         print(line)
     print(f"variables: {', '.join(layout.variables)}")
     print(f"estimated work: {format_seconds(estimate_seconds(prepared.grid))} on one core")
+    size = format_bytes(layout.nbytes())
+    print(f"output size: {size} uncompressed ({format_bytes(layout.case_bytes())} a case)")
     print(f"output: {output}")
 
 
@@ -220,6 +224,14 @@ def run_study(argv: Sequence[str]) -> int:
     except KeyboardInterrupt:
         print("error: interrupted; rerun with --resume to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:
+        if exc.errno != errno.ENOSPC:
+            print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_FAILED
+        where = f" writing {exc.filename}" if exc.filename else ""
+        print(f"error: run failed: no space left on device{where}; free space and rerun "
+              "with --resume (finished chunks are kept)", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
     except Exception as exc:
         print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED

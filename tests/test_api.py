@@ -129,17 +129,28 @@ def test_resume_without_a_sidecar_runs_everything(tmp_path):
     ds.close()
 
 
+def _rows(layout, chunk, value: float = 1.0) -> dict:
+    return {
+        name: np.full((len(chunk), *layout.tail_shape(name)), value, layout.dtype(name))
+        for name in layout.variables
+    }
+
+
 def test_a_partial_last_log_line_is_not_a_finished_chunk(tmp_path):
     prepared = api.prepare(SWEEP)
     chunks = plan_chunks(prepared.grid, chunk_size=1)
     directory = tmp_path / "x.ckpt"
     store = casestore.DiskStore(prepared.layout, directory, chunks)
+    for c in (0, 3, 1):
+        store.write(c, _rows(prepared.layout, chunks[c]))
     store.close()
-    (directory / casestore.DONE_LOG).write_text("0\n3\n1")  # killed while writing "1x"
+    log = directory / casestore.DONE_LOG
+    lines = log.read_text().split("\n")
+    log.write_text("\n".join(lines[:2]) + "\n" + lines[2][:5])  # killed writing chunk 1's
     store = casestore.DiskStore(prepared.layout, directory, chunks, resume=True)
-    assert store.done == {0, 3}
+    assert store.done == {0, 3} and store.damaged == 0
     store.close()
-    assert (directory / casestore.DONE_LOG).read_text() == "0\n3\n"
+    assert log.read_text() == "\n".join(lines[:2]) + "\n"
 
 
 def test_summary_line_counts_failures_by_status():

@@ -2,15 +2,23 @@
 
 The file is written under a temporary name in the target directory and renamed over the
 target with ``os.replace`` only once it is complete, so a reader never sees half a file and
-a failed write leaves nothing behind. Data is copied from the case store in slabs of at
-most ``SLAB_BYTES``, so writing needs little memory however large the grid.
+a failed write leaves nothing behind. The temporary file is created exclusively
+(``tempfile.mkstemp``: a link planted at its name is never followed) and checked to be
+the same file before the rename; those a killed run left are removed by the next run
+writing the same output (:func:`remove_stale_temporaries`). Data is copied from the case
+store in slabs of at most ``SLAB_BYTES``, so writing needs little memory however large the
+grid.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
+import shutil
+import stat
+import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -72,9 +80,59 @@ def slabs(
             yield (*lead, slice(j, stop)), base + j * inner, base + stop * inner
 
 
-def temporary_path(path: Path) -> Path:
-    """A hidden name next to ``path`` for writing before the rename."""
-    return path.with_name(f".{path.stem}.{os.getpid()}.tmp.nc")
+TEMP_SUFFIX = ".tmp.nc"
+# Free bytes below which a failed write is reported as a full disk.
+FULL_DISK_BYTES = 1 << 20
+
+
+def temporary_prefix(path: Path, pid: int | None = None) -> str:
+    """Start of the hidden names next to ``path`` that process ``pid`` writes before the
+    rename: ``.<stem>.<pid>.`` (then a random part and ``TEMP_SUFFIX``)."""
+    return f".{path.stem}.{os.getpid() if pid is None else pid}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files of ``path`` that killed runs left (their process is gone);
+    return them. Only regular files of this engine's naming are touched."""
+    path = Path(path)
+    head = f".{path.stem}."
+    removed = []
+    with contextlib.suppress(FileNotFoundError):
+        for entry in os.scandir(path.parent):
+            name = entry.name
+            if not (name.startswith(head) and name.endswith(TEMP_SUFFIX)):
+                continue
+            pid = name[len(head) :].split(".")[0]
+            if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+                continue
+            if entry.is_file(follow_symlinks=False):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+    return removed
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _full_disk(directory: Path) -> bool:
+    try:
+        return shutil.disk_usage(directory).free < FULL_DISK_BYTES
+    except OSError:
+        return False
 
 
 def _coordinate(nc: Any, name: str, values: np.ndarray) -> None:
@@ -118,8 +176,11 @@ def write_netcdf(
     attributes known only after the run (``layout.error_attrs``).
     """
     path = Path(path)
-    tmp = temporary_path(path)
+    fd, name = tempfile.mkstemp(TEMP_SUFFIX, temporary_prefix(path), path.parent)
+    tmp = Path(name)
     try:
+        created = os.fstat(fd)
+        os.fchmod(fd, 0o666 & ~_umask())  # as a file the library created itself
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
             nc.setncatts({**layout.attrs, **(attrs or {})})
             for name, values in layout.coords.items():
@@ -128,9 +189,20 @@ def write_netcdf(
                 _coordinate(nc, name, values)
             for name in layout.variables:
                 _variable(nc, layout, store, name)
+        now = os.lstat(tmp)
+        if not stat.S_ISREG(now.st_mode) or (now.st_dev, now.st_ino) != (
+            created.st_dev,
+            created.st_ino,
+        ):
+            raise OSError(f"the temporary file {tmp} was replaced while being written")
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+            if stat.S_ISREG(os.lstat(tmp).st_mode):
+                tmp.unlink()
+        if isinstance(exc, Exception) and not isinstance(exc, OSError) and _full_disk(path.parent):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from exc
         raise
+    finally:
+        os.close(fd)
     return path

@@ -16,6 +16,7 @@ import numpy as np
 
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES, common, modes, outputs
+from hubrod_sweep.study import limits
 from hubrod_sweep.study.load import ConfigError, Study
 from hubrod_sweep.version import __version__
 
@@ -119,6 +120,14 @@ class Layout:
         """Data type of variable ``name``."""
         return declaration(name).dtype
 
+    def case_bytes(self) -> int:
+        """Bytes of one case's part of all the variables (uncompressed)."""
+        return _case_bytes(self.variables, self.tails)
+
+    def nbytes(self) -> int:
+        """Bytes of all the variables, uncompressed: the case store's size on disk."""
+        return self.grid.n_cases * self.case_bytes()
+
     def fill(self, name: str) -> Any:
         """Value of unfilled (padding) entries of ``name``: NaN, or -1 for integers."""
         return declaration(name).fill
@@ -167,12 +176,42 @@ def error_attrs(grid: Grid, errors: Mapping[int, str]) -> dict[str, Any]:
     return {"case_errors": "; ".join(lines)}
 
 
+def _case_bytes(variables: tuple[str, ...], tails: Mapping[str, int]) -> int:
+    total = 0
+    for name in variables:
+        decl = declaration(name)
+        total += int(np.prod([tails[d] for d in decl.dims], dtype=np.int64)) * decl.dtype.itemsize
+    return total
+
+
+def _check_size(study: Study, grid: Grid, variables: tuple[str, ...], tails: Mapping) -> None:
+    """Refuse an output beyond ``limits.MAX_CASE_BYTES`` a case or ``MAX_OUTPUT_BYTES``."""
+    per_case = _case_bytes(variables, tails)
+    total = grid.n_cases * per_case
+    b = limits.format_bytes
+    hint = "sweep fewer cases, shorten t_end, raise save_dt or use store = 'summary'"
+    if per_case > limits.MAX_CASE_BYTES:
+        problem = (
+            f"one case's output would take {b(per_case)}, over the limit of "
+            f"{b(limits.MAX_CASE_BYTES)}; shorten t_end, raise save_dt, lower N or use "
+            "store = 'summary'"
+        )
+        raise ConfigError(study.source, "", None, problem)
+    if total > limits.MAX_OUTPUT_BYTES:
+        problem = (
+            f"the output would take {b(total)} ({grid.n_cases} cases x {b(per_case)}), over "
+            f"the limit of {b(limits.MAX_OUTPUT_BYTES)}; {hint}"
+        )
+        raise ConfigError(study.source, "", None, problem)
+
+
 def make_layout(study: Study, grid: Grid) -> Layout:
     """Decide the variables, dimensions and coordinates of ``study``'s output (``grid``:
     ``grid.make_grid(study)``).
 
     Raises ConfigError if ``save_dt`` is swept while full time histories are stored (their
-    ``tau`` would differ from case to case).
+    ``tau`` would differ from case to case), or if the output would exceed its size limits
+    (``study.limits``), before any of it is allocated.
     """
     scene, store = study.info.scene, study.info.store
     variables = SCENES[scene].stored(store)
@@ -193,6 +232,7 @@ def make_layout(study: Study, grid: Grid) -> Layout:
         for dim, size in case_tails(scene, inputs).items():
             if dim in tail_dims and size > tails.get(dim, 0):
                 tails[dim], longest[dim] = size, inputs
+    _check_size(study, grid, variables, tails)
     coords = {name: axis_array(values) for name, values in grid.axes}
     if "tau" in tails:
         t = longest["tau"]
