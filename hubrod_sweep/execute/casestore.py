@@ -390,7 +390,10 @@ def _write_all(fd: int, data: bytes, offset: int, path: Path) -> None:
     """``os.pwrite`` all of ``data`` at ``offset``; a full disk raises ENOSPC."""
     view = memoryview(data)
     while view:
-        written = os.pwrite(fd, view, offset)
+        try:
+            written = os.pwrite(fd, view, offset)
+        except OSError as exc:  # (named, for the one-line error)
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         if written == 0:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         view, offset = view[written:], offset + written
