@@ -229,10 +229,13 @@ def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume:
         raise _not_ours(study, path, exc) from None
 
 
-def _run_chunks(client: Any, layout: Layout, store: Any, bar: Progress) -> None:
+def _run_chunks(
+    client: Any, layout: Layout, store: Any, bar: Progress, worker_timeout: float | None
+) -> None:
     """Run the chunks not yet done (a case's own failure is its status, not the run's)."""
+    timeout = cluster.WORKER_TIMEOUT if worker_timeout is None else worker_timeout
     try:
-        cluster.execute(client, layout, store, bar.advance)
+        cluster.execute(client, layout, store, bar.advance, worker_timeout=timeout)
     except BaseException:
         store.close(remove=False)  # a DiskStore stays for --resume
         raise
@@ -249,6 +252,7 @@ def execute(
     resume: bool = False,
     chunk_size: int | None = None,
     processes: bool | None = None,
+    worker_timeout: float | None = None,
 ) -> tuple[xr.Dataset | None, RunSummary]:
     """Run a prepared study; write it to ``output`` if given; return (Dataset, RunSummary).
 
@@ -259,7 +263,9 @@ def execute(
     couple of seconds. ``resume`` reuses the chunks an interrupted run writing the same
     ``output`` finished (without its sidecar the whole grid runs). ``chunk_size`` is cases
     per chunk (default: chosen per group from the estimated case cost). ``processes``: local
-    workers are processes or threads; by default ``sweep.choose_processes``. Raises
+    workers are processes or threads; by default ``sweep.choose_processes``.
+    ``worker_timeout``: seconds without any worker before the run gives up
+    (``cluster.NoWorkers``; default ``cluster.WORKER_TIMEOUT``). Raises
     ConfigError for an unusable ``output``, or with ``resume`` when the sidecar was left by
     a run of another study (changed text, inputs, grid or engine version).
     """
@@ -282,7 +288,7 @@ def execute(
         store = _open_store(study, layout, path, chunks, resume)
         reused = sum(store.chunks[c].size for c in store.done)
         bar = Progress(grid.n_cases, enabled=progress, done=reused)
-        _run_chunks(client, layout, store, bar)
+        _run_chunks(client, layout, store, bar, worker_timeout)
     summary = RunSummary(
         name=study.info.name,
         n_cases=grid.n_cases,

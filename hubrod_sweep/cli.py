@@ -85,6 +85,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, not {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the study runner."""
     parser = _Parser(
@@ -110,6 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on an existing dask.distributed scheduler, e.g. tcp://host:8786 (its "
         "workers need hubrod_sweep installed)",
+    )
+    parser.add_argument(
+        "--worker-timeout",
+        metavar="S",
+        type=_positive_float,
+        help="give up (exit 1, finished chunks kept for --resume) when no dask worker has been "
+        "connected for S seconds (default: 60)",
     )
     kind = parser.add_mutually_exclusive_group()
     kind.add_argument(
@@ -216,6 +233,7 @@ def run_study(argv: Sequence[str]) -> int:
                 resume=args.resume,
                 chunk_size=args.chunk_size,
                 processes=args.processes,
+                worker_timeout=args.worker_timeout,
             )
         ds.close()
     except ConfigError as exc:
@@ -233,7 +251,8 @@ def run_study(argv: Sequence[str]) -> int:
               "with --resume (finished chunks are kept)", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     except Exception as exc:
-        print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        kind = "" if getattr(exc, "one_line", False) else f"{type(exc).__name__}: "
+        print(f"error: run failed: {kind}{_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     print(summary.line())
     for case, message in sorted(summary.errors.items())[:ERRORS_SHOWN]:

@@ -4,6 +4,11 @@ Workers run ``worker.run_chunk``, which returns plain numpy arrays; the one plac
 assembles is :func:`execute`, which writes each finished chunk into the store as it arrives
 and keeps only a bounded number of chunks in flight. Every case is computed on its own by
 the same code, so results are bit-identical whatever the worker count or chunking.
+
+Faults end a run with one line and the case store intact for ``--resume``: Ctrl-C is
+taken between waits (workers ignore it, so none prints a traceback); a lost scheduler
+raises :class:`SchedulerLost`; no worker for ``worker_timeout`` seconds raises
+:class:`NoWorkers`.
 """
 
 from __future__ import annotations
@@ -11,13 +16,19 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
+import time
 import uuid
 from collections.abc import Callable, Iterator
+from concurrent.futures import CancelledError
 from typing import Any
 
 import dask
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client, LocalCluster, wait
+from distributed.client import FIRST_COMPLETED
+from distributed.comm.core import CommClosedError
 
 from hubrod_sweep.execute.worker import CASE_ERRORS, run_chunk
 from hubrod_sweep.plan.chunks import delta_family_size, estimate_seconds
@@ -38,6 +49,26 @@ AUTO_PROCESSES_SECONDS = 20.0
 # the package again (dask's default is spawn); safe, as the workers use none of this
 # process's other threads' state. Spawn where there is no fork.
 WORKER_START = "fork" if sys.platform.startswith("linux") else "spawn"
+# Seconds without any worker after which a run gives up (its finished chunks are kept).
+WORKER_TIMEOUT = 60.0
+# Longest wait for a chunk before checking for Ctrl-C, the scheduler and the workers [s].
+POLL_SECONDS = 0.5
+# Loggers of dask's own messages while the run's faults are reported as one line.
+DASK_LOGGERS = ("distributed", "tornado")
+
+
+class RunFailed(RuntimeError):
+    """A fault of the cluster that ends the run; its message is the one line to print."""
+
+    one_line = True  # (the command line prints the message without the class name)
+
+
+class SchedulerLost(RunFailed):
+    """The connection to the dask scheduler was lost."""
+
+
+class NoWorkers(RunFailed):
+    """No worker was connected for ``worker_timeout`` seconds."""
 
 
 def choose_processes(grid: Grid, workers: int | None = None) -> bool:
@@ -57,11 +88,12 @@ def connect(
     with ``processes`` processes of one thread each.
     """
     if scheduler:
-        with Client(scheduler, timeout=CONNECT_TIMEOUT) as client:
+        with _quiet_dask(), Client(scheduler, timeout=CONNECT_TIMEOUT) as client:
             yield client
         return
     k = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.worker.multiprocessing-method": WORKER_START}):
+    config = {"distributed.worker.multiprocessing-method": WORKER_START}
+    with dask.config.set(config), _children_ignore_sigint():
         cluster = LocalCluster(
             n_workers=k if processes else 1,
             threads_per_worker=1 if processes else k,
@@ -74,23 +106,112 @@ def connect(
         yield client
 
 
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Processes started inside ignore SIGINT (inherited): Ctrl-C reaches the whole
+    process group, and only this process should act on it (by closing the cluster)."""
+    if not _in_main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """dask's own log messages off (a lost scheduler logs tracebacks); faults that end
+    the run are raised as RunFailed instead."""
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in DASK_LOGGERS]
+    loggers = [logging.getLogger(name) for name in {*DASK_LOGGERS, *names}]
+    levels = [log.level for log in loggers]
+    for log in loggers:
+        log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for log, level in zip(loggers, levels, strict=True):
+            log.setLevel(level)
+
+
+@contextlib.contextmanager
+def _deferred_interrupt() -> Iterator[Callable[[], bool]]:
+    """Ctrl-C recorded instead of raised inside dask's calls (where it leaves tracebacks);
+    yields a function telling whether it came. A second Ctrl-C interrupts at once."""
+    if not _in_main_thread():
+        yield lambda: False
+        return
+    seen: list[bool] = []
+
+    def record(signum: int, frame: Any) -> None:
+        if seen:
+            raise KeyboardInterrupt
+        seen.append(True)
+
+    previous = signal.signal(signal.SIGINT, record)
+    try:
+        yield lambda: bool(seen)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+class _Watch:
+    """Faults of the cluster seen between waits: the scheduler gone, no worker too long."""
+
+    def __init__(self, client: Client, worker_timeout: float) -> None:
+        self.client, self.timeout = client, worker_timeout
+        self.since: float | None = None  # when the last worker left
+
+    def check(self) -> None:
+        if self.client.status not in ("running", "connecting"):
+            raise SchedulerLost(self.lost())
+        try:
+            workers = len(self.client.nthreads())
+        except Exception:  # (the scheduler is gone, or going)
+            raise SchedulerLost(self.lost()) from None
+        if workers:
+            self.since = None
+            return
+        now = time.monotonic()
+        self.since = now if self.since is None else self.since
+        if now - self.since > self.timeout:
+            raise NoWorkers(
+                f"no dask worker connected for {self.timeout:g} s; start workers and rerun "
+                "with --resume (finished chunks are kept)"
+            )
+
+    def lost(self) -> str:
+        address = getattr(self.client.scheduler, "address", None) or "its address"
+        return (
+            f"lost the connection to the dask scheduler at {address}; restart it (or run "
+            "locally) and rerun with --resume (finished chunks are kept)"
+        )
+
+
 def execute(
     client: Client,
     layout: Layout,
     store: Any,
     on_chunk: Callable[[int], None] | None = None,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> None:
     """Run every chunk of ``store.chunks`` not yet in ``store.done`` and store the results.
 
     ``store.write`` receives each chunk as it finishes; ``on_chunk`` (progress) is called with
-    its number of cases.
+    its number of cases. Raises KeyboardInterrupt on Ctrl-C, SchedulerLost, or NoWorkers
+    after ``worker_timeout`` seconds without a worker; the chunks stored stay stored.
     """
     grid = layout.grid
     todo = iter([c for c in range(len(store.chunks)) if c not in store.done])
     token = uuid.uuid4().hex[:12]
     threads = max(1, sum(client.nthreads().values()))
-    running = as_completed()
-    pending: dict[str, tuple[int, Any]] = {}  # future key -> (chunk number, future)
+    pending: dict[Any, int] = {}  # future -> chunk number
 
     def submit(chunk_id: int) -> None:
         chunk = store.chunks[chunk_id]
@@ -103,28 +224,57 @@ def execute(
             share_delta,
             key=f"hubrod-{token}-{chunk_id}",
         )
-        pending[future.key] = (chunk_id, future)
-        running.add(future)
+        pending[future] = chunk_id
 
     for _ in range(IN_FLIGHT_PER_THREAD * threads):
         chunk_id = next(todo, None)
         if chunk_id is None:
             break
         submit(chunk_id)
+    watch = _Watch(client, worker_timeout)
     try:
-        for future in running:
-            chunk_id, _ = pending.pop(future.key)
-            result = future.result()
-            cases = store.chunks[chunk_id]
-            errors = [(int(cases[i]), msg) for i, msg in result.pop(CASE_ERRORS, ())]
-            store.write(chunk_id, result, errors)
-            future.release()
-            if on_chunk is not None:
-                on_chunk(len(store.chunks[chunk_id]))
-            chunk_id = next(todo, None)
-            if chunk_id is not None:
-                submit(chunk_id)
+        with _deferred_interrupt() as interrupted:
+            while pending:
+                if interrupted():
+                    raise KeyboardInterrupt
+                finished = _wait_some(list(pending), watch)
+                if not finished:
+                    watch.check()
+                    continue
+                for future in finished:
+                    done_id = pending.pop(future)
+                    _store_result(store, done_id, future, watch)
+                    if on_chunk is not None:
+                        on_chunk(len(store.chunks[done_id]))
+                    chunk_id = next(todo, None)
+                    if chunk_id is not None:
+                        submit(chunk_id)
     finally:
-        running.clear()
-        if pending:
-            client.cancel([f for _, f in pending.values()])
+        if pending and client.status == "running":
+            with contextlib.suppress(Exception):
+                client.cancel(list(pending))
+
+
+def _wait_some(futures: list, watch: _Watch) -> list:
+    """The futures finished within POLL_SECONDS (none if none), in submission order."""
+    try:
+        done, _ = wait(futures, timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+    except TimeoutError:
+        return []
+    except CancelledError:  # (only the client cancels them when the scheduler is lost)
+        raise SchedulerLost(watch.lost()) from None
+    return [f for f in futures if f in done]
+
+
+def _store_result(store: Any, chunk_id: int, future: Any, watch: _Watch) -> None:
+    """Write a finished chunk to the store (a cancelled one means the scheduler is gone)."""
+    if future.status == "cancelled":
+        raise SchedulerLost(watch.lost())
+    try:
+        result = future.result()
+    except (CommClosedError, OSError):  # (fetching the result from a lost scheduler)
+        raise SchedulerLost(watch.lost()) from None
+    cases = store.chunks[chunk_id]
+    errors = [(int(cases[i]), msg) for i, msg in result.pop(CASE_ERRORS, ())]
+    store.write(chunk_id, result, errors)
+    future.release()
