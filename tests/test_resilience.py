@@ -181,7 +181,8 @@ def _worker_compile_stats() -> dict:
 
 @pytest.fixture
 def cluster(tmp_path):
-    """A dask scheduler and two one-thread workers on loopback: (address, [worker procs])."""
+    """A dask scheduler and two one-thread workers on loopback: (address, [worker procs],
+    scheduler proc)."""
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     scheduler = [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1"]
@@ -193,14 +194,14 @@ def cluster(tmp_path):
             procs.append(_start([*worker, *options], cwd=tmp_path))
         with Client(address, timeout=WAIT_TIMEOUT) as client:
             client.wait_for_workers(2, timeout=WAIT_TIMEOUT)
-        yield address, procs[1:]
+        yield address, procs[1:], procs[0]
     finally:
         for proc in reversed(procs):
             _kill(proc)
 
 
 def test_cluster_survives_a_killed_worker_with_identical_results(workdir, cluster):
-    address, workers = cluster
+    address, workers, _ = cluster
     out = workdir / "cluster"
     out.mkdir()
     target, sidecar = out / "x.nc", out / "x.ckpt"
@@ -244,3 +245,76 @@ def test_resume_of_a_changed_study_exits_2(tmp_path):
     assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
     assert "study changed" in err and "x.nc" in err and "x.ckpt" in err and str(study) in err
     assert (tmp_path / "x.ckpt").is_dir() and not target.exists()
+
+
+def _one_line_failure(proc: subprocess.Popen, code: int, *fragments: str) -> str:
+    out, err = proc.communicate(timeout=RUN_TIMEOUT)
+    assert proc.returncode == code, err
+    assert out == "" and err.startswith("error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+    return err
+
+
+def _resume_gives_the_reference(workdir: Path, target: Path) -> None:
+    argv = ["study.toml", "--output", str(target), "--workers", "2", "--quiet", "--resume"]
+    resumed = _sweep(*argv, cwd=workdir)
+    assert resumed.returncode == 0, resumed.stderr
+    assert SUMMARY.search(resumed.stdout), resumed.stdout  # some chunks were reused
+    _identical(workdir / "reference.nc", target)
+
+
+def test_ctrl_c_to_the_process_group_exits_130_in_one_line(workdir):
+    """SIGINT reaches the run and its worker processes (as Ctrl-C in a terminal): only the
+    one line, no worker's traceback; --resume then finishes the same file."""
+    out = workdir / "interrupted"
+    out.mkdir()
+    target = out / "x.nc"
+    argv = [sys.executable, "-m", "hubrod_sweep", "study.toml", "--output", str(target)]
+    options = ["--workers", "2", "--processes", "--quiet", "--chunk-size", CHUNK]
+    proc = _start([*argv, *options], cwd=workdir)
+    try:
+        _wait_for(lambda: _finished_chunks(out / "x.ckpt") >= 5, "5 finished chunks", [proc])
+        os.killpg(proc.pid, signal.SIGINT)
+        _one_line_failure(proc, 130, "interrupted", "--resume")
+    finally:
+        _kill(proc)
+    _resume_gives_the_reference(workdir, target)
+
+
+def test_a_lost_scheduler_ends_the_run_in_one_line_and_resume_finishes(workdir, cluster):
+    address, _, scheduler = cluster
+    out = workdir / "no_scheduler"
+    out.mkdir()
+    target = out / "x.nc"
+    argv = [sys.executable, "-m", "hubrod_sweep", "study.toml", "--output", str(target)]
+    proc = _start([*argv, "--scheduler", address, "--quiet", "--chunk-size", CHUNK], cwd=workdir)
+    try:
+        _wait_for(lambda: _finished_chunks(out / "x.ckpt") >= 5, "5 finished chunks", [proc])
+        _kill(scheduler)
+        _one_line_failure(proc, 1, "lost the connection to the dask scheduler", "--resume")
+    finally:
+        _kill(proc)
+    _resume_gives_the_reference(workdir, target)
+
+
+@pytest.mark.slow
+def test_all_workers_lost_times_out_in_one_line_and_resume_finishes(workdir, cluster):
+    address, workers, _ = cluster
+    out = workdir / "no_workers"
+    out.mkdir()
+    target = out / "x.nc"
+    argv = [sys.executable, "-m", "hubrod_sweep", "study.toml", "--output", str(target)]
+    options = ["--scheduler", address, "--quiet", "--chunk-size", CHUNK, "--worker-timeout", "3"]
+    proc = _start([*argv, *options], cwd=workdir)
+    try:
+        _wait_for(lambda: _finished_chunks(out / "x.ckpt") >= 5, "5 finished chunks", [proc])
+        for worker in workers:
+            _kill(worker)
+        lost = time.monotonic()
+        _one_line_failure(proc, 1, "no dask worker connected for 3 s", "--resume")
+        assert time.monotonic() - lost < 3 + 20  # (the scheduler notices a lost worker at once)
+    finally:
+        _kill(proc)
+    _resume_gives_the_reference(workdir, target)
