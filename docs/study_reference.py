@@ -161,7 +161,8 @@ def sizes() -> str:
     """The bounds of ``study.limits`` in words."""
     b = limits.format_bytes
     return (
-        f"a study file of at most {b(limits.MAX_STUDY_BYTES)}; at most "
+        f"a study file of at most {b(limits.MAX_STUDY_BYTES)}, keys and tables nested at most "
+        f"{limits.MAX_KEY_DEPTH} deep; at most "
         f"{limits.MAX_AXIS_VALUES} values per sweep axis and {limits.MAX_CASES:.0e} cases; "
         f"at most {limits.MAX_STEPS_PER_CASE:.0e} steps (`t_end / dt`) and "
         f"{limits.MAX_SAMPLES_PER_CASE:.0e} samples (`t_end / save_dt`) per case; an output "

@@ -9,6 +9,7 @@ ConfigError (exit 2) saying the size it would take and how to reduce it.
 from __future__ import annotations
 
 MAX_STUDY_BYTES = 1 << 20  # size of a study file [bytes]
+MAX_KEY_DEPTH = 100  # parts of a dotted key or table header (a TOML parser's cost grows fast)
 MAX_NAME_LENGTH = 200  # characters of a study name (it names the output file)
 MAX_AXIS_VALUES = 100_000  # values of one sweep axis
 MAX_CASES = 10_000_000  # cases of a grid (the product of the axis lengths)

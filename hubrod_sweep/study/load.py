@@ -332,6 +332,22 @@ def _read_text(source: str) -> str:
     return data.decode("utf-8")
 
 
+def _key_depth(text: str) -> int:
+    """The most parts of a dotted key or a table header in TOML ``text`` (roughly: dots
+    before a line's ``=``, or inside its header's brackets)."""
+    deepest = 0
+    for line in text.splitlines():
+        line = line.lstrip()
+        if line.startswith("["):
+            head = line.split("]", 1)[0]
+        elif "=" in line and not line.startswith("#"):
+            head = line.split("=", 1)[0]
+        else:
+            continue
+        deepest = max(deepest, head.count(".") + 1)
+    return deepest
+
+
 def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
     if isinstance(study, Mapping):
         return "<dict>", repr(dict(study)), study
@@ -348,6 +364,8 @@ def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
         raise ConfigError(
             source, "", None, f"cannot read study file: {exc.strerror or exc}"
         ) from None
+    if _key_depth(text) > limits.MAX_KEY_DEPTH:
+        raise ConfigError(source, "", None, "malformed TOML: nested too deeply")
     try:
         return source, text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
