@@ -50,7 +50,8 @@ output file:
   results/<study name>.nc (relative to the working directory). The parent directory is
   created. The file is written under a temporary name next to it and renamed when
   complete, so it never exists half-written. While a run is going, finished chunks are
-  kept in <output stem>.ckpt/ (removed once the file is written).
+  kept in <output stem>.ckpt/ (removed once the file is written; a directory of that
+  name this engine did not make is refused, never reused or removed).
 
 exit status:
   {EXIT_OK}    the run finished; cases that diverged are not failures of the run, they get a

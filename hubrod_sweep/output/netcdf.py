@@ -200,7 +200,9 @@ def write_netcdf(
         with contextlib.suppress(FileNotFoundError):
             if stat.S_ISREG(os.lstat(tmp).st_mode):
                 tmp.unlink()
-        if isinstance(exc, Exception) and not isinstance(exc, OSError) and _full_disk(path.parent):
+        # the library reports a full disk as an HDF error or even EACCES: name it
+        full = isinstance(exc, Exception) and getattr(exc, "errno", None) != errno.ENOSPC
+        if full and _full_disk(path.parent):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from exc
         raise
     finally:
