@@ -88,9 +88,9 @@ REFUSED = [
     (
         "output over 1 TiB",
         BASE.format(store="full", t_end=1e4, dt=0.05).replace('"rk4"', '"newmark"')
-        + "[sweep]\nalpha = { start = 0.0, stop = 1.0, num = 3000 }\n"
-        + "beta = { start = 0.2, stop = 1.0, num = 1000 }\n",
-        ["the output would take", "TiB", "3000000 cases", "limit of 1.0 TiB"],
+        + "[sweep]\nalpha = { start = 0.0, stop = 1.0, num = 1000 }\n"
+        + "beta = { start = 0.2, stop = 1.0, num = 100 }\n",
+        ["the output would take", "TiB", "100000 cases", "limit of 1.0 TiB"],
     ),
     ("nested 100000 deep", "a = " + "[" * 100_000 + "]" * 100_000 + "\n", ["nested too deeply"]),
     (
@@ -134,12 +134,15 @@ def run_limited(argvs: list[list[str]], cwd: Path) -> list[tuple[int, str, str]]
     return [tuple(r) for r in json.loads(done.stdout)]
 
 
-# Full histories of a 1000 x 1000 grid, N = 4: 1e6 cases of 1201 samples x (4 probes, the
-# speed and its rate, c and e of 4 modes each) and 4 peaks: 131 KiB a case, 125 GiB in all.
-ALLOWED_BIG = BASE.format(store="full", t_end=60.0, dt=0.05).replace('"rk4"', '"newmark"') + (
-    "[sweep]\nalpha = { start = 0.0, stop = 1.0, num = 1000 }\n"
-    "beta = { start = 0.2, stop = 1.0, num = 1000 }\n"
+# Full histories of a 100 x 100 grid, N = 4, t_end = 6000: 1e4 cases of 120001 samples x
+# (4 probes, the speed and its rate, c and e of 4 modes each) and 4 peaks: 12.8 MiB a case,
+# 128 GiB in all (and as much again for the file).
+BIG_CASES, BIG_SAMPLES = 10_000, 120_001
+ALLOWED_BIG = BASE.format(store="full", t_end=6000.0, dt=0.05).replace('"rk4"', '"newmark"') + (
+    "[sweep]\nalpha = { start = 0.0, stop = 1.0, num = 100 }\n"
+    "beta = { start = 0.2, stop = 1.0, num = 100 }\n"
 )
+BIG_CASE_BYTES = (6 + 4 + 4) * BIG_SAMPLES * 8 + 4 * 8 + 4
 
 
 @pytest.fixture(scope="module")
@@ -189,22 +192,20 @@ def test_dry_run_prints_the_output_size_without_allocating_it(outcomes):
     _, results = outcomes
     code, out, err = results[2 * len(REFUSED) + 1]
     assert code == 0, err
-    # per case: 4 probes, gamma, gamma_dot, c and e (4 modes each) x 1201 samples, 4 peaks, status
-    case = (6 + 4 + 4) * 1201 * 8 + 4 * 8 + 4
-    size = limits.format_bytes(1_000_000 * case)
+    size, case = limits.format_bytes(BIG_CASES * BIG_CASE_BYTES), BIG_CASE_BYTES
     assert f"output size: {size} uncompressed ({limits.format_bytes(case)} a case)" in out
 
 
 def test_a_run_larger_than_the_free_space_is_refused_with_both_figures(outcomes):
     directory, results = outcomes
     free = shutil.disk_usage(directory).free
-    case = (6 + 4 + 4) * 1201 * 8 + 4 * 8 + 4
-    if free > 2 * 1_000_000 * case:
+    total = BIG_CASES * BIG_CASE_BYTES
+    if free > 2 * total:
         pytest.skip(f"{limits.format_bytes(free)} free: the study fits")
     code, out, err = results[2 * len(REFUSED) + 2]
     _refused_in_one_line(code, out, err)
-    total = limits.format_bytes(1_000_000 * case)
-    assert f"needs up to {limits.format_bytes(2 * 1_000_000 * case)}" in err
+    assert f"needs up to {limits.format_bytes(2 * total)}" in err
+    total = limits.format_bytes(total)
     assert f"case store {total} + file {total}" in err and "is free" in err
     assert not (directory / "bigout").exists()
 
