@@ -7,6 +7,7 @@ goes to that handler; anything else is a study file run by :func:`run_study`.
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -48,7 +49,8 @@ output file:
   results/<study name>.nc (relative to the working directory). The parent directory is
   created. The file is written under a temporary name next to it and renamed when
   complete, so it never exists half-written. While a run is going, finished chunks are
-  kept in <output stem>.ckpt/ (removed once the file is written).
+  kept in <output stem>.ckpt/ (removed once the file is written; a directory of that
+  name this engine did not make is refused, never reused or removed).
 
 exit status:
   {EXIT_OK}    the run finished; cases that diverged are not failures of the run, they get a
@@ -83,6 +85,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, not {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the study runner."""
     parser = _Parser(
@@ -108,6 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on an existing dask.distributed scheduler, e.g. tcp://host:8786 (its "
         "workers need hubrod_sweep installed)",
+    )
+    parser.add_argument(
+        "--worker-timeout",
+        metavar="S",
+        type=_positive_float,
+        help="give up (exit 1, finished chunks kept for --resume) when no dask worker has been "
+        "connected for S seconds (default: 60)",
     )
     kind = parser.add_mutually_exclusive_group()
     kind.add_argument(
@@ -162,6 +181,7 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
     from hubrod_sweep.execute.progress import format_seconds
     from hubrod_sweep.plan.chunks import estimate_seconds
     from hubrod_sweep.plan.grid import describe
+    from hubrod_sweep.study.limits import format_bytes
 
     study, layout = prepared.study, prepared.layout
     print(f"study {study.info.name} from {study.source}: store = {study.info.store!r}")
@@ -174,6 +194,8 @@ def _dry_run(prepared: api.Prepared, output: str) -> None:
         print(line)
     print(f"variables: {', '.join(layout.variables)}")
     print(f"estimated work: {format_seconds(estimate_seconds(prepared.grid))} on one core")
+    size = format_bytes(layout.nbytes())
+    print(f"output size: {size} uncompressed ({format_bytes(layout.case_bytes())} a case)")
     print(f"output: {output}")
 
 
@@ -210,6 +232,7 @@ def run_study(argv: Sequence[str]) -> int:
                 resume=args.resume,
                 chunk_size=args.chunk_size,
                 processes=args.processes,
+                worker_timeout=args.worker_timeout,
             )
         ds.close()
         summary.compile_seconds = compiled.seconds
@@ -219,8 +242,17 @@ def run_study(argv: Sequence[str]) -> int:
     except KeyboardInterrupt:
         print("error: interrupted; rerun with --resume to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:
+        if exc.errno != errno.ENOSPC:
+            print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_FAILED
+        where = f" writing {exc.filename}" if exc.filename else ""
+        print(f"error: run failed: no space left on device{where}; free space and rerun "
+              "with --resume (finished chunks are kept)", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
     except Exception as exc:
-        print(f"error: run failed: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        kind = "" if getattr(exc, "one_line", False) else f"{type(exc).__name__}: "
+        print(f"error: run failed: {kind}{_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     print(summary.line())
     for case, message in sorted(summary.errors.items())[:ERRORS_SHOWN]:
