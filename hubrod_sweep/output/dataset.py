@@ -18,6 +18,7 @@ import xarray as xr
 from hubrod_sweep.kernels import status as status_codes
 from hubrod_sweep.plan.layout import STATUS_DTYPE, Layout, clean_attrs, declaration
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES
+from hubrod_sweep.study.sample import CASE_AXIS
 
 # name -> (units, long_name, description) of every coordinate that is not a swept input.
 COORDINATES: dict[str, tuple[str, str, str]] = {
@@ -26,6 +27,7 @@ COORDINATES: dict[str, tuple[str, str, str]] = {
     "mode_index": ("1", "clamped-free mode number i", "index of the mode shape phi_i"),
     "branch_mode": ("1", "mode number k of a branch", "k-th natural frequency at rest"),
     "whirl": ("1", "whirl direction", "1: forward (with the hub), -1: backward"),
+    "case": ("1", "case number of the sampled design", "the sampled inputs are coordinates"),
 }
 
 
@@ -53,13 +55,13 @@ def variable_attrs(name: str) -> dict[str, Any]:
     return clean_attrs(attrs)
 
 
-def coordinate_attrs(name: str) -> dict[str, Any]:
-    """Attributes of coordinate ``name``: a tail coordinate or a swept input."""
+def coordinate_attrs(name: str, sampled: bool = False) -> dict[str, Any]:
+    """Attributes of coordinate ``name``: a tail coordinate, a swept or a sampled input."""
     if name in COORDINATES:
         units, long_name, description = COORDINATES[name]
     else:
         units, long_name = INPUT_UNITS_AND_NAMES[name]
-        description = f"swept input {name}"
+        description = f"{'sampled' if sampled else 'swept'} input {name}"
     return clean_attrs({"long_name": long_name, "units": units or None, "description": description})
 
 
@@ -72,6 +74,8 @@ def build_dataset(layout: Layout, arrays: Mapping[str, np.ndarray]) -> xr.Datase
         name: xr.Variable((name,), values, attrs=coordinate_attrs(name))
         for name, values in layout.coords.items()
     }
+    for name, values in layout.case_coords.items():
+        coords[name] = xr.Variable((CASE_AXIS,), values, attrs=coordinate_attrs(name, True))
     data_vars = {
         name: xr.Variable(
             layout.dims(name),

@@ -20,6 +20,7 @@ import numpy as np
 
 from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
 from hubrod_sweep.plan.layout import Layout
+from hubrod_sweep.study.sample import CASE_AXIS
 
 ZLIB_LEVEL = 4  # zlib compression level of every variable (1 fastest .. 9 smallest)
 CHUNK_BYTES = 1 << 20  # target size of one HDF5 chunk [bytes]
@@ -77,12 +78,14 @@ def temporary_path(path: Path) -> Path:
     return path.with_name(f".{path.stem}.{os.getpid()}.tmp.nc")
 
 
-def _coordinate(nc: Any, name: str, values: np.ndarray) -> None:
+def _coordinate(nc: Any, name: str, values: np.ndarray, dim: str | None = None) -> None:
+    """A coordinate variable; ``dim``: the dimension of a non-dimension coordinate."""
+    dims = (dim or name,)
     if values.dtype == object:
-        var = nc.createVariable(name, str, (name,))
+        var = nc.createVariable(name, str, dims)
     else:
-        var = nc.createVariable(name, values.dtype, (name,), fill_value=False)
-    var.setncatts(coordinate_attrs(name))
+        var = nc.createVariable(name, values.dtype, dims, fill_value=False)
+    var.setncatts(coordinate_attrs(name, sampled=dim is not None))
     var[:] = values
 
 
@@ -95,6 +98,8 @@ def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
     fill = np.nan if dtype.kind == "f" else False
     var = nc.createVariable(name, dtype, layout.dims(name), fill_value=fill, **options)
     var.setncatts(variable_attrs(name))
+    if layout.case_coords:  # (CF: names the non-dimension coordinates along case)
+        var.setncattr("coordinates", " ".join(layout.case_coords))
     tail = layout.tail_shape(name)
     case_bytes = math.prod(tail) * dtype.itemsize
     grid_shape = layout.grid.shape
@@ -126,6 +131,8 @@ def write_netcdf(
                 nc.createDimension(name, values.size)
             for name, values in layout.coords.items():
                 _coordinate(nc, name, values)
+            for name, values in layout.case_coords.items():
+                _coordinate(nc, name, values, CASE_AXIS)
             for name in layout.variables:
                 _variable(nc, layout, store, name)
         os.replace(tmp, path)

@@ -1,5 +1,8 @@
 """The case table of a study: swept axes, their Cartesian product and its chunks.
 
+A ``[sample]`` is one more axis, ``case`` (first, before the swept axes), whose values are
+the case numbers of the sample and whose updates are the sampled points' inputs.
+
 Cases are numbered in C order over the axes in the order the study lists them (the last
 axis varies fastest), so case ``i`` sits at ``numpy.unravel_index(i, grid.shape)`` of every
 output variable. Cases whose arrays have the same shapes and run the same kernel (same
@@ -20,6 +23,7 @@ import numpy as np
 from hubrod_sweep.columns import CaseTable
 from hubrod_sweep.plan.checks import check_grid
 from hubrod_sweep.study.load import SCENE_INPUTS, Study, input_value, with_inputs
+from hubrod_sweep.study.sample import CASE_AXIS, Sample, sample_points
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
 GROUP_KEYS = ("N", "model", "method", "t_end", "save_dt", "count")
@@ -50,6 +54,16 @@ class Grid:
     base: Mapping[str, Any]
     axes: tuple[tuple[str, tuple], ...]
     updates: tuple[tuple[Mapping[str, Any], ...], ...]
+    # the [sample] (axis CASE_AXIS) and its points, shape (n_points, d), or None
+    sample: Sample | None = None
+    points: np.ndarray | None = None
+
+    @property
+    def sampled(self) -> dict[str, np.ndarray]:
+        """Each sampled input's values along the ``case`` axis (empty without a sample)."""
+        if self.sample is None or self.points is None:
+            return {}
+        return {name: self.points[:, k] for k, name in enumerate(self.sample.names)}
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -73,11 +87,14 @@ class Grid:
         return tuple(int(j) for j in np.unravel_index(index, self.shape)) if self.axes else ()
 
     def case_values(self, index: int) -> dict[str, Any]:
-        """The swept values of case ``index``, by axis name."""
-        return {
-            name: values[j]
-            for (name, values), j in zip(self.axes, self.position(index), strict=True)
-        }
+        """The swept values of case ``index``, by axis name (the sample's: by input name)."""
+        out: dict[str, Any] = {}
+        for (name, values), j in zip(self.axes, self.position(index), strict=True):
+            if name == CASE_AXIS:
+                out.update({k: float(v[j]) for k, v in self.sampled.items()})
+            else:
+                out[name] = values[j]
+        return out
 
     def case_inputs(self, index: int) -> dict[str, Any]:
         """The full inputs of case ``index``: the base inputs with its swept values applied."""
@@ -134,7 +151,13 @@ def make_grid(study: Study) -> Grid:
     or a time step beyond its method's limit in some case (``checks.check_grid``).
     """
     base = base_inputs(study)
-    updates = []
+    axes, updates, points = [], [], None
+    if study.sample is not None:
+        points = sample_points(study.sample)
+        names = study.sample.names
+        rows = points.tolist()
+        updates.append(tuple(MappingProxyType(dict(zip(names, r, strict=True))) for r in rows))
+        axes.append((CASE_AXIS, tuple(range(len(rows)))))
     for name, values in study.sweep:
         per_value = []
         for value in values:
@@ -147,8 +170,10 @@ def make_grid(study: Study) -> Grid:
     grid = Grid(
         scene=study.info.scene,
         base=MappingProxyType(base),
-        axes=tuple(study.sweep),
+        axes=(*axes, *study.sweep),
         updates=tuple(updates),
+        sample=study.sample,
+        points=points,
     )
     check_grid(study, grid)
     return grid
@@ -174,5 +199,10 @@ def describe(grid: Grid) -> list[str]:
     if not grid.axes:
         lines.append("no sweep: a single case")
     for name, values in grid.axes:
+        if name == CASE_AXIS and grid.sample is not None:
+            lines.append(f"  {name} ({len(values)}): {grid.sample.design} sample of")
+            for s in grid.sample.inputs:
+                lines.append(f"    {s.name} in [{s.low:g}, {s.high:g}] ({s.scale})")
+            continue
         lines.append(f"  {name} ({len(values)}): {_format_values(values)}")
     return lines

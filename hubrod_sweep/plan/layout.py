@@ -17,6 +17,7 @@ import numpy as np
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES, common, modes, outputs
 from hubrod_sweep.study.load import ConfigError, Study
+from hubrod_sweep.study.sample import CASE_AXIS, SALTELLI_LAYOUT
 from hubrod_sweep.version import __version__
 
 CONVENTIONS = "CF-1.10"  # the CF conventions the attributes follow
@@ -25,6 +26,8 @@ STATUS_DTYPE = outputs.STATUS_DTYPE
 WHIRLS = modes.WHIRLS  # values of the whirl coordinate: forward (with the hub), backward
 # Value of a global input attribute whose input is a sweep axis.
 SWEPT_ATTR = "swept (see the coordinate of that name)"
+# Value of a global input attribute whose input is sampled.
+SAMPLED_ATTR = "sampled (see the coordinate of that name, along case)"
 # Not stored with time.tolerance: the modal coordinates' shape depends on the N chosen.
 NOT_WITH_TOLERANCE = ("c", "e")
 # Value of the global attributes N and dt with time.tolerance.
@@ -94,7 +97,7 @@ class Layout:
 
     ``variables``: stored output variables, in output order; ``tails``: size of each tail
     dimension (tau, mode, mode_index) they use; ``coords``: values of every dimension
-    coordinate (swept axes, then tails); ``attrs``: global attributes.
+    coordinate (the sample's ``case``, swept axes, then tails); ``attrs``: global attributes.
     """
 
     grid: Grid
@@ -102,6 +105,11 @@ class Layout:
     tails: Mapping[str, int]
     coords: Mapping[str, np.ndarray]
     attrs: Mapping[str, Any]
+
+    @property
+    def case_coords(self) -> dict[str, np.ndarray]:
+        """Coordinates along ``case`` that are not dimensions: each sampled input's values."""
+        return {name: v.astype(FLOAT_DTYPE) for name, v in self.grid.sampled.items()}
 
     def dims(self, name: str) -> tuple[str, ...]:
         """Dimensions of variable ``name``: the swept keys in study order, then its tail."""
@@ -135,10 +143,11 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
         "hubrod_sweep_version": __version__,
         "study_file": study.source,
         "study_text": study.text,
-        "swept_inputs": " ".join(grid.names) or None,
+        "swept_inputs": " ".join(n for n in grid.names if n != CASE_AXIS) or None,
     }
     for name, value in grid.base.items():
         attrs[name] = SWEPT_ATTR if name in grid.names else value
+    attrs.update(sample_attrs(grid))
     if tolerance_mode(grid):
         attrs.update({name: CHOSEN_ATTR.format(name=name) for name in ("N", "dt")})
     for name, value in study.system.physical or ():
@@ -147,6 +156,27 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
         attrs["time_scale"] = study.system.time_scale
         attrs["time_scale_units"] = "1/s"
     return clean_attrs(attrs)
+
+
+def sample_attrs(grid: Grid) -> dict[str, Any]:
+    """Global attributes of a sampled design: design, n, seed, the inputs and their ranges,
+    and for the saltelli design the order of its cases (``sample_layout``)."""
+    sample = grid.sample
+    if sample is None:
+        return {}
+    attrs: dict[str, Any] = {
+        "sample_design": sample.design,
+        "sample_n": sample.n,
+        "sample_seed": sample.seed,
+        "sampled_inputs": " ".join(sample.names),
+        "sample_low": [s.low for s in sample.inputs],
+        "sample_high": [s.high for s in sample.inputs],
+        "sample_scale": " ".join(s.scale for s in sample.inputs),
+    }
+    if sample.design == "saltelli":
+        attrs["sample_layout"] = SALTELLI_LAYOUT
+    attrs.update({name: SAMPLED_ATTR for name in sample.names})
+    return attrs
 
 
 # Errors of cases listed in the file's ``case_errors`` attribute at most (the rest counted).

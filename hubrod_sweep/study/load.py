@@ -19,6 +19,7 @@ from typing import Any
 
 from hubrod_sweep.methods import registry
 from hubrod_sweep.study.axes import axis_values
+from hubrod_sweep.study.sample import parse_sample, without_inputs
 from hubrod_sweep.study.si_units import SI_TIMES, system_from_si, times_from_si
 from hubrod_sweep.study.types import Modes, Motion, Study, StudyInfo, System, Time, Torque
 from hubrod_sweep.study.vocabulary import (
@@ -119,7 +120,7 @@ def _build(data: Mapping, source: str, text: str) -> tuple[Study, Mapping]:
     check_keys(data, SECTIONS, "", source)
     tables = {s: sub_table(data, s, source) for s in SECTIONS}
     for s, keys in SECTIONS.items():
-        if s != "sweep":
+        if s not in ("sweep", "sample"):
             check_keys(tables[s], keys, f"{s}.", source)
     for k in ("name", "scene"):
         if k not in tables["study"]:
@@ -157,6 +158,8 @@ def _given(tables: Mapping[str, Mapping]) -> dict[str, str]:
     """Bare name -> dotted key of every input the file gives (its tables and its sweep)."""
     given: dict[str, str] = {}
     for section, table in tables.items():
+        if section == "sample":
+            continue  # (its inputs are added with the sample: _with_sample)
         for key in table:
             if section == "sweep":
                 given[str(key)] = f"sweep.{key}"
@@ -241,7 +244,8 @@ def _replace(study: Study, values: Mapping[str, Any], key_of: Callable[[str], st
             raise ConfigError(src, key_of(name), values[name], problem)
     gone = _aliases(values)
     sweep = tuple(axis for axis in study.sweep if axis[0] not in gone)
-    out = dataclasses.replace(study, **new, sweep=sweep, given=tuple(given.items()))
+    sample = without_inputs(study.sample, gone)
+    out = dataclasses.replace(study, **new, sweep=sweep, sample=sample, given=tuple(given.items()))
     return _tolerance_mode(out, given) if "tolerance" in given else out
 
 
@@ -272,6 +276,28 @@ def _with_sweep(base: Study, table: Mapping, skip: set[str]) -> Study:
             if problem:
                 raise ConfigError(src, f"sweep.{timed[-1][0]}", combo[-1], problem)
     return dataclasses.replace(base, sweep=tuple(axes))
+
+
+def _with_sample(study: Study, table: Mapping, skip: set[str]) -> Study:
+    """``study`` with its ``[sample]`` table (inputs in ``skip``, the overridden ones, left
+    out). A sampled input must not also be given in a table or swept; both ends of its range
+    are validated as the input itself (the range of every input is an interval).
+    """
+    sample = without_inputs(parse_sample(table, study.source), skip)
+    if sample is None:
+        return study
+    given = dict(study.given)
+    for name in sample.names:
+        key = f"sample.{name}"
+        for alias in sorted(_aliases([name])):
+            if alias in given:
+                problem = f"also given as {given[alias]}; sample it or give it, not both"
+                raise ConfigError(study.source, key, None, problem)
+        for end in ("low", "high"):
+            s = next(s for s in sample.inputs if s.name == name)
+            _replace(study, {name: getattr(s, end)}, lambda n, k=f"{key}.{end}": k)
+        given[name] = key
+    return dataclasses.replace(study, sample=sample, given=tuple(given.items()))
 
 
 def _read(study: str | os.PathLike | Mapping) -> tuple[str, str, Mapping]:
@@ -307,7 +333,8 @@ def load_study(study: str | os.PathLike | Mapping, **overrides: Any) -> Study:
     base, sweep_table = _build(data, source, text)
     if overrides:
         base = _replace(base, overrides, lambda n: f"overrides.{n}")
-    return _with_sweep(base, sweep_table, _aliases(overrides))
+    swept = _with_sweep(base, sweep_table, _aliases(overrides))
+    return _with_sample(swept, sub_table(data, "sample", source), _aliases(overrides))
 
 
 def with_inputs(study: Study, **values: Any) -> Study:

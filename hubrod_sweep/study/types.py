@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from hubrod_sweep.methods import registry
+from hubrod_sweep.study.sample import Sample
 
 
 @dataclass(frozen=True)
@@ -93,8 +94,11 @@ class Study:
     # (bare name, dotted key) of every input given explicitly: in the file, swept or
     # overridden (time.tolerance refuses an explicit N or dt)
     given: tuple[tuple[str, str], ...] = ()
+    # the [sample] table: one axis "case" of sampled points, before the sweep axes
+    sample: Sample | None = None
 
     @property
     def n_cases(self) -> int:
-        """Number of cases in the sweep grid (1 without a sweep)."""
-        return math.prod(len(values) for _, values in self.sweep)
+        """Number of cases: the sample's points times the sweep grid's (1 without either)."""
+        points = self.sample.n_cases if self.sample is not None else 1
+        return points * math.prod(len(values) for _, values in self.sweep)

@@ -132,9 +132,10 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "modes": ("gamma", "count"),
     "time": ("t_end", "dt", "method", "save_dt", "substep", "tolerance", "physical"),
     "sweep": (),
+    "sample": (),
 }
 # bare name -> (Study attribute, field); "T" depends on the scene
-FIELDS = {n: (s, n) for s, ks in SECTIONS.items() for n in ks if s != "sweep"}
+FIELDS = {n: (s, n) for s, ks in SECTIONS.items() for n in ks if s not in ("sweep", "sample")}
 FIELDS.update({n: ("info", n) for n in SECTIONS["study"]})
 FIELDS["d_over_l"] = ("system", "eta_1")
 
