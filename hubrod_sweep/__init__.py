@@ -1,9 +1,10 @@
 """hubrod_sweep: parameter sweeps of a rotating hub carrying a flexible rod with a point mass.
 
 ``hubrod_sweep.run(study, ...)`` runs a study and returns its ``xarray.Dataset``
-(``api.run``); ``hubrod_sweep.ConfigError`` is the one error of an invalid study. Both are
-loaded on first use, so that importing the package (and the command line's ``--help``)
-stays cheap.
+(``api.run``); ``hubrod_sweep.sensitivity(ds, of=...)`` its Sobol indices over a saltelli
+sample (``analysis.sensitivity``); ``hubrod_sweep.ConfigError`` is the one error of an
+invalid study. They are loaded on first use, so that importing the package (and the
+command line's ``--help``) stays cheap.
 """
 
 from typing import Any
@@ -19,6 +20,10 @@ def __getattr__(name: str) -> Any:
         from hubrod_sweep.api import run
 
         return run
+    if name == "sensitivity":
+        from hubrod_sweep.analysis.sensitivity import sensitivity
+
+        return sensitivity
     if name == "ConfigError":
         from hubrod_sweep.study.vocabulary import ConfigError
 
@@ -26,4 +31,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'hubrod_sweep' has no attribute {name!r}")
 
 
-__all__ = ["ConfigError", "__version__", "run"]
+__all__ = ["ConfigError", "__version__", "run", "sensitivity"]

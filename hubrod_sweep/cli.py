@@ -1,6 +1,6 @@
 """The command line: ``python -m hubrod_sweep STUDY.toml [options]`` (README.md).
 
-``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot``)
+``main`` dispatches on its first argument: a word in ``SUBCOMMANDS`` (``plot``, ``sensitivity``)
 goes to that handler; anything else is a study file run by :func:`run_study`.
 """
 
@@ -35,13 +35,23 @@ def _plot(argv: Sequence[str]) -> int:
     return plot.main(list(argv))
 
 
-SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {"plot": _plot}
+def _sensitivity(argv: Sequence[str]) -> int:
+    from hubrod_sweep.analysis import sensitivity
+
+    return sensitivity.main(list(argv))
+
+
+SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
+    "plot": _plot,
+    "sensitivity": _sensitivity,
+}
 
 DESCRIPTION = """\
 Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
 the swept inputs, in the order the file lists them), in parallel on dask workers, written
 to one labelled NetCDF file. To draw its figures afterwards:
-python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot --help)."""
+python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot --help); Sobol indices of a
+[sample] design = 'saltelli' study: python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
 
 EPILOG = f"""\
 output file:

@@ -30,6 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("tolerance",),
     ("execute",),
     ("output",),
+    ("analysis",),
     ("api", "cli", "__init__", "__main__"),
 )
 # What the kernels may import besides themselves.
