@@ -12,7 +12,7 @@ import re
 import typing
 
 from hubrod_sweep.methods import registry
-from hubrod_sweep.study import si_units, types
+from hubrod_sweep.study import sample, si_units, types
 from hubrod_sweep.study import vocabulary as v
 
 # The scenes a section's inputs serve (T sits in [motion] and in [torque]).
@@ -37,6 +37,16 @@ NOTES = {
     "model": "by scene: see below",
     "count": "NaN beyond the frequencies the model has",
 }
+# The [sample] table's own keys: (key, valid, default, meaning).
+SAMPLE_ROWS = [
+    ("`design`", "one of " + ", ".join(f"`{d}`" for d in sample.DESIGNS), "required",
+     "the design: scrambled Sobol or Halton points, Latin hypercube, uniform random, or "
+     "Saltelli's matrices for Sobol indices (scipy.stats.qmc)"),
+    ("`n`", "integer >= 1; a power of two for " + ", ".join(f"`{d}`" for d in
+     sample.POWER_OF_TWO), "required",
+     "number of points; for `saltelli` the base points, `n (d + 2)` cases for `d` inputs"),
+    ("`seed`", "integer >= 0", "`0`", "seed of the scrambling or random draws"),
+]  # fmt: skip
 # A default of None, in words.
 NONE_DEFAULTS = {"output": "`results/<name>.nc`", "tolerance": "none (N and dt as given)"}
 TEMPLATE = """\
@@ -75,6 +85,24 @@ value, no duplicates; the only form for strings), or a table
 `beta = {{ start = 0.0, stop = 1.0, num = 11 }}` (num values evenly spaced from start to
 stop, both included; an `int` key needs whole values). Each value is checked as the key is.
 Sweepable, in the scenes that use them (tables above): {sweepable}.
+
+## [sample]
+
+A sampled design instead of, or crossed with, the grid: `n` points in the box of the
+sampled inputs' ranges, one output dimension `case` with each sampled input a coordinate
+along it (the `[sweep]` axes follow as dimensions of their own). Keys:
+
+{sample}
+
+Every other key is an input to sample, a table `{{ low, high, scale }}`: `low < high`, both
+valid values of the input; `scale` is `"linear"` (the default) or `"log"` (then `low > 0`).
+Sampleable: {sampleable}. A sampled input may not also be given in its table, swept, or
+sampled twice; overriding it leaves it out of the sample. The design's attributes
+(`sample_design`, `sample_n`, `sample_seed`, `sampled_inputs`, `sample_low`, `sample_high`,
+`sample_scale`) go into the output. The `saltelli` design is what
+`python -m hubrod_sweep sensitivity` reads: a Sobol base of `2 d` columns gives the
+matrices A and B, and `AB_i` is A with input `i` from B; its `n (d + 2)` cases are in the
+order (attribute `sample_layout`) {layout}.
 
 ## Rules
 
@@ -178,7 +206,10 @@ def parts() -> dict[str, str]:
              for section, keys in si_units.SI_TIMES.items()
              for key, (name, kind) in keys.items()]  # fmt: skip
     return {
-        "tables": "".join(key_table(s) for s in v.SECTIONS if s != "sweep"),
+        "tables": "".join(key_table(s) for s in v.SECTIONS if s not in ("sweep", "sample")),
+        "sample": table(("key", "valid", "default", "meaning"), SAMPLE_ROWS),
+        "sampleable": ", ".join(f"`{k}`" for k in sample.SAMPLEABLE),
+        "layout": sample.SALTELLI_LAYOUT.split(": ", 1)[1],
         "models": table(("scene", "models (`[study] model`)", "methods (`[time] method`)"), models),
         "methods": table(head, rows),
         "si": si,

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 
 import numpy as np
@@ -148,3 +149,32 @@ def test_dry_run_describes_the_sample(tmp_path, capsys):
     out, _ = capsys.readouterr()
     assert "32 cases" in out and "case (32): saltelli sample of" in out
     assert "T in [2, 30] (log)" in out
+
+
+SALTELLI = with_sample(design="saltelli", n=8)
+
+
+def test_saltelli_points_that_differ_in_delta_alone_share_one_solve(monkeypatch):
+    from hubrod_sweep.execute import worker
+    from hubrod_sweep.plan.chunks import delta_family_size, plan_chunks
+
+    # delta and T sampled: A_j and AB_delta,j = (delta_B, T_A) differ in delta alone, and so
+    # do AB_T,j = (delta_A, T_B) and B_j
+    grid = api.prepare(SALTELLI).grid
+    assert delta_family_size(grid, grid.case_inputs(0)) == 2.0
+    for size in (1, 3, 7):
+        chunks = plan_chunks(grid, workers=2, chunk_size=size)
+        assert sorted(np.concatenate(chunks).tolist()) == list(range(grid.n_cases))
+        chunk_of = {int(c): k for k, chunk in enumerate(chunks) for c in chunk}
+        for j in range(8):  # the pairs of points j 4 + (0, 1) and (2, 3), at each gamma0
+            for g, first in itertools.product(range(2), (0, 2)):
+                assert chunk_of[(4 * j + first) * 2 + g] == chunk_of[(4 * j + first + 1) * 2 + g]
+    solved = []
+    run_cases = worker._run_cases
+    monkeypatch.setattr(worker, "_run_cases", lambda s, t, f: solved.append(len(t["delta"]))
+                        or run_cases(s, t, f))  # fmt: skip
+    shared = hubrod_sweep.run(SALTELLI, workers=1, processes=False, chunk_size=5)
+    assert sum(solved) == 8 * 2 * 2  # two solves per base point and gamma0
+    monkeypatch.undo()
+    direct = hubrod_sweep.run(SALTELLI, workers=1, processes=False, shortcuts=False)
+    np.testing.assert_allclose(shared.tip_v_max.values, direct.tip_v_max.values, rtol=1e-9)

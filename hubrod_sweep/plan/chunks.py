@@ -1,11 +1,13 @@
 """The chunks of a grid: cases grouped by shape, sized by their estimated cost.
 
 Cases that differ only in delta (a delta family, ``shares_delta``) stay in one chunk, where
-the worker solves them once.
+the worker solves them once: those along a swept delta axis, and the points of a sample that
+differ only in a sampled delta (in the saltelli design, A_j and AB_delta,j).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -45,9 +47,26 @@ def shares_delta(scene: str, inputs: Mapping[str, Any]) -> bool:
     return method_of(inputs).delta_linear
 
 
-def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> int:
-    """Cases that share one solve because they differ only in delta (1 if none do)."""
-    if "delta" not in grid.names or not shares_delta(grid.scene, inputs):
+def _sampled_delta(grid: Grid) -> bool:
+    return "delta" in grid.sampled
+
+
+def _sample_families(grid: Grid) -> np.ndarray:
+    """Family of each sampled point: equal for points that differ only in delta, (n_points,)."""
+    rest = [v for k, v in grid.sampled.items() if k != "delta"]
+    if not rest:
+        return np.zeros(grid.shape[0], dtype=np.int64)
+    return np.unique(np.stack(rest, axis=1), axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> float:
+    """Cases per solve when cases that differ only in delta share one (1 if none do; for a
+    sampled delta the mean over the sample's families)."""
+    if not shares_delta(grid.scene, inputs):
+        return 1
+    if _sampled_delta(grid):
+        return grid.shape[0] / (int(_sample_families(grid).max()) + 1)
+    if "delta" not in grid.names:
         return 1
     return len(dict(grid.axes)["delta"])
 
@@ -69,6 +88,21 @@ def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
     rest = np.delete(pos, k, axis=0)
     family = np.ravel_multi_index(rest, np.delete(grid.shape, k)) if rest.size else pos[k] * 0
     return members[np.lexsort((pos[k], family))]
+
+
+def _sampled_family_chunks(grid: Grid, members: np.ndarray, size: int) -> list[np.ndarray]:
+    """Chunks of about ``size`` cases of whole families of a sampled delta."""
+    pos = np.array(np.unravel_index(members, grid.shape))
+    pos[0] = _sample_families(grid)[pos[0]]
+    shape = (int(pos[0].max()) + 1, *grid.shape[1:])
+    family = np.ravel_multi_index(pos, shape)
+    order = np.argsort(family, kind="stable")
+    members, family = members[order], family[order]
+    starts = np.flatnonzero(np.r_[True, family[1:] != family[:-1]])
+    wanted = np.searchsorted(starts, np.arange(0, members.size, size))
+    cuts = np.unique(starts[np.minimum(wanted, starts.size - 1)])
+    bounds = [*cuts.tolist(), members.size]
+    return [np.sort(members[a:b]) for a, b in itertools.pairwise(bounds)]
 
 
 def auto_chunk_size(scene: str, inputs: Mapping[str, Any], n_group: int, workers: int) -> int:
@@ -93,6 +127,11 @@ def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> 
     for members in grid.groups():
         inputs = grid.case_inputs(int(members[0]))
         family = delta_family_size(grid, inputs)
+        if family > 1 and _sampled_delta(grid):
+            per_family = auto_chunk_size(grid.scene, inputs, round(members.size / family), workers)
+            size = chunk_size or max(1, round(per_family * family))
+            chunks.extend(_sampled_family_chunks(grid, members, size))
+            continue
         if family > 1:
             # whole delta families per chunk: each family is one solve (worker.run_chunk)
             members = _family_order(grid, members)
