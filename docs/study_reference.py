@@ -96,8 +96,8 @@ along it (the `[sweep]` axes follow as dimensions of their own). Keys:
 
 Every other key is an input to sample, a table `{{ low, high, scale }}`: `low < high`, both
 valid values of the input; `scale` is `"linear"` (the default) or `"log"` (then `low > 0`).
-Sampleable: {sampleable}. A sampled input may not also be given in its table, swept, or
-sampled twice; overriding it leaves it out of the sample. The design's attributes
+Sampleable: {sampleable}. A sampled input may not also be given in its table or swept;
+overriding it leaves it out of the sample. The design's attributes
 (`sample_design`, `sample_n`, `sample_seed`, `sampled_inputs`, `sample_low`, `sample_high`,
 `sample_scale`) go into the output. The `saltelli` design is what
 `python -m hubrod_sweep sensitivity` reads: a Sobol base of `2 d` columns gives the
