@@ -12,7 +12,7 @@ import subprocess
 import sys
 import typing
 
-from hubrod_sweep.study import types, vocabulary
+from hubrod_sweep.study import sample, types, vocabulary
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs"))
@@ -61,7 +61,7 @@ def test_every_key_has_its_kind_and_default():
     hints = typing.get_type_hints(types.Study)
     expected = set()
     for section, keys in vocabulary.SECTIONS.items():
-        if section == "sweep":
+        if section in ("sweep", "sample"):
             continue
         defaults = {
             f.name: f.default for f in dataclasses.fields(hints.get(section) or hints["info"])
@@ -79,4 +79,12 @@ def test_every_key_has_its_kind_and_default():
                 assert cells[3] == f"`{value!r}`".replace("'", '"'), (section, key)
             elif value is dataclasses.MISSING:
                 assert cells[3] == "required", (section, key)
-    assert set(rows) == expected
+    assert {k for k in rows if k[0] != "sample"} == expected
+
+
+def test_the_sample_table_names_its_keys_designs_and_sampleable_inputs():
+    rows = key_rows()
+    assert {k for s, k in rows if s == "sample"} == set(sample.SAMPLE_KEYS)
+    assert all(f"`{d}`" in rows[("sample", "design")][1] for d in sample.DESIGNS)
+    text = REFERENCE.read_text(encoding="utf-8")
+    assert all(f"`{name}`" in text.split("Sampleable:")[1] for name in sample.SAMPLEABLE)

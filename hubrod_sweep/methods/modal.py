@@ -31,6 +31,10 @@ MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
 STATE_FIELDS = ("c", "e", "state")  # outputs built from the stored modal states
 # Outputs taken from a case's speed profile.
 PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
+# Distinct profiles per kernel call at most: a sampled design gives every case a profile of
+# its own, and one call's tables for thousands of them outgrow the caches (the tables of a
+# few dozen stay in them).
+PROFILE_BLOCK = 32
 
 
 def _bases(cases: columns.Columns, models: Sequence | None) -> tuple[Bases, np.ndarray]:
@@ -119,8 +123,51 @@ def run_batch(
         raise ValueError("the *_max summaries need monitor=True")
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
-    bases, basis_of = _bases(cases, models)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
+    if first.size > PROFILE_BLOCK:
+        return _run_blocks(cases, fields, models, monitor, profile_of // PROFILE_BLOCK)
+    return _run_block(cases, fields, models, monitor, first, profile_of)
+
+
+def _run_blocks(
+    cases: columns.Columns,
+    fields: Sequence[str],
+    models: Sequence[rod.RodModel] | None,
+    monitor: bool | np.ndarray,
+    block_of: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """``run_batch`` one block of cases at a time (``block_of``: each case's block), the
+    outputs put back in case order (tails padded to the longest block's with NaN)."""
+    parts = []
+    for b in range(int(block_of.max()) + 1):
+        rows = np.flatnonzero(block_of == b)
+        sub = columns.take(cases, rows)
+        first, profile_of = columns.distinct(sub, PROFILE_KEYS)
+        own_models = None if models is None else [models[i] for i in rows]
+        own_monitor = monitor if np.ndim(monitor) == 0 else np.asarray(monitor)[rows]
+        parts.append((rows, _run_block(sub, fields, own_models, own_monitor, first, profile_of)))
+    out = {}
+    for f in fields:
+        tail = tuple(np.max([part[f].shape[1:] for _, part in parts], axis=0).tolist())
+        dtype = parts[0][1][f].dtype
+        fill = np.nan if dtype.kind == "f" else 0
+        out[f] = np.full((block_of.size, *tail), fill, dtype=dtype)
+        for rows, part in parts:
+            out[f][(rows, *(slice(0, k) for k in part[f].shape[1:]))] = part[f]
+    return out
+
+
+def _run_block(
+    cases: columns.Columns,
+    fields: Sequence[str],
+    models: Sequence[rod.RodModel] | None,
+    monitor: bool | np.ndarray,
+    first: np.ndarray,
+    profile_of: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """``run_batch`` of cases with few distinct profiles (``columns.distinct`` of
+    PROFILE_KEYS: ``first``, ``profile_of``) in one kernel call."""
+    bases, basis_of = _bases(cases, models)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
     want_samples = any(f in fields for f in common.MONITORED)

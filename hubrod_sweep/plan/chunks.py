@@ -51,21 +51,13 @@ def _sampled_delta(grid: Grid) -> bool:
     return "delta" in grid.sampled
 
 
-def _sample_families(grid: Grid) -> np.ndarray:
-    """Family of each sampled point: equal for points that differ only in delta, (n_points,)."""
-    rest = [v for k, v in grid.sampled.items() if k != "delta"]
-    if not rest:
-        return np.zeros(grid.shape[0], dtype=np.int64)
-    return np.unique(np.stack(rest, axis=1), axis=0, return_inverse=True)[1].reshape(-1)
-
-
 def delta_family_size(grid: Grid, inputs: Mapping[str, Any]) -> float:
     """Cases per solve when cases that differ only in delta share one (1 if none do; for a
     sampled delta the mean over the sample's families)."""
     if not shares_delta(grid.scene, inputs):
         return 1
     if _sampled_delta(grid):
-        return grid.shape[0] / (int(_sample_families(grid).max()) + 1)
+        return grid.shape[0] / (int(grid.point_families.max()) + 1)
     if "delta" not in grid.names:
         return 1
     return len(dict(grid.axes)["delta"])
@@ -93,7 +85,7 @@ def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
 def _sampled_family_chunks(grid: Grid, members: np.ndarray, size: int) -> list[np.ndarray]:
     """Chunks of about ``size`` cases of whole families of a sampled delta."""
     pos = np.array(np.unravel_index(members, grid.shape))
-    pos[0] = _sample_families(grid)[pos[0]]
+    pos[0] = grid.point_families[pos[0]]
     shape = (int(pos[0].max()) + 1, *grid.shape[1:])
     family = np.ravel_multi_index(pos, shape)
     order = np.argsort(family, kind="stable")

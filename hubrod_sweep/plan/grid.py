@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -64,6 +65,16 @@ class Grid:
         if self.sample is None or self.points is None:
             return {}
         return {name: self.points[:, k] for k, name in enumerate(self.sample.names)}
+
+    @cached_property
+    def point_families(self) -> np.ndarray:
+        """Family of each sampled point, (n_points,): equal for points that differ in a
+        sampled delta alone (all zero without a sample). Computed once per grid."""
+        rest = [v for k, v in self.sampled.items() if k != "delta"]
+        if not rest:
+            return np.zeros(self.shape[0] if self.sample else 0, dtype=np.int64)
+        stacked = np.stack(rest, axis=1)
+        return np.unique(stacked, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
     @property
     def names(self) -> tuple[str, ...]:

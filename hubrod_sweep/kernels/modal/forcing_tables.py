@@ -29,6 +29,9 @@ from hubrod_sweep.kernels.time_nodes import time_nodes
 
 # Breakpoints of a speed profile besides t_end: T, 2T, 3T (eq. 27).
 N_BREAKS = 3
+# The phase at rest after 3T (``fixed_axes.profile_phase``): its forcing data do not depend
+# on the time, so a step there reuses those of the step before.
+AT_REST = 4
 
 
 @kernel
@@ -103,7 +106,10 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
                 # a breakpoint: the left data from this step's phase (one-sided gamma'')
                 phase = step_phase
                 h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(ta, gamma0, T, phase)
-            h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
+            if phase != AT_REST:
+                h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
+            else:
+                h1r, h1i, f1r, f1i, g1r, g1i = h0r, h0i, f0r, f0i, g0r, g0i
             hh = h * h
             data[s, 0, 0] = h1r - h0r
             data[s, 1, 0] = h1i - h0i
