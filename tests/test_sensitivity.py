@@ -94,3 +94,14 @@ def test_engine_indices_of_delta_and_of_an_input_that_does_not_enter(tmp_path):
     with xr.open_dataset(tmp_path / "delta_beta.sensitivity.nc") as written:
         assert list(written["input"].values) == ["delta", "beta"]
     assert main(["sensitivity", str(path), "--of", "nothing"]) == 2
+
+
+def test_plot_draws_a_bar_chart_of_a_sensitivity_file(tmp_path):
+    from hubrod_sweep.analysis.sensitivity import CONTENT
+    from hubrod_sweep.output import plot
+
+    assert plot.SENSITIVITY_CONTENT == CONTENT
+    path = tmp_path / "ishigami.sensitivity.nc"
+    sensitivity(ishigami_dataset(64), of="f", resamples=20).to_netcdf(path, engine="netcdf4")
+    assert main(["plot", str(path)]) == 0
+    assert (tmp_path / "ishigami.sensitivity_sensitivity.png").stat().st_size > 1000

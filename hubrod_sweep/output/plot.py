@@ -1,5 +1,5 @@
 """Figures drawn from a study's Dataset alone: tip trajectories, time histories, Campbell
-diagrams and frequency-against-parameter curves.
+diagrams and frequency-against-parameter curves; and bar charts of a sensitivity file.
 
 ``python -m hubrod_sweep plot results/<name>.nc`` writes ``<name>_<kind>.png`` beside the
 file (or into ``--output-dir``). The scene and the phase lengths come from the Dataset's
@@ -182,10 +182,44 @@ def frequency_curves(ds: xr.Dataset, ax) -> None:
         ax.legend(fontsize=7)
 
 
+# The ``content`` attribute of a file of Sobol indices (``analysis.sensitivity.CONTENT``).
+SENSITIVITY_CONTENT = "Sobol sensitivity indices"
+
+
+def sensitivity_bars(ds: xr.Dataset) -> plt.Figure:
+    """One panel per output: each input's first-order and total Sobol index with its
+    bootstrap interval (at the first point of any other dimension)."""
+    rest = {d: 0 for d in ds["S1"].dims if d not in ("output", "input")}
+    point = ds.isel(rest)
+    outputs, inputs = list(point["output"].values), list(point["input"].values)
+    fig, axes = plt.subplots(1, len(outputs), figsize=(1.2 + 2.6 * len(outputs), 3.8),
+                             squeeze=False, sharey=True)  # fmt: skip
+    x = np.arange(len(inputs))
+    for ax, name in zip(axes[0], outputs, strict=True):
+        r = point.sel(output=name)
+        for k, (index, colour) in enumerate((("S1", "tab:blue"), ("ST", "tab:orange"))):
+            value = r[index].values
+            err = np.abs(np.stack([value - r[f"{index}_low"].values,
+                                   r[f"{index}_high"].values - value]))  # fmt: skip
+            ax.bar(x + (k - 0.5) * 0.38, value, 0.38, yerr=err, color=colour, capsize=3,
+                   label="first order" if index == "S1" else "total")  # fmt: skip
+        ax.set_xticks(x, [f"${SYMBOLS[i]}$" if i in SYMBOLS else i for i in inputs])
+        ax.set_title(name, fontsize=9)
+        ax.axhline(0.0, color="k", lw=0.6)
+    axes[0][0].set_ylabel("Sobol index")
+    axes[0][0].legend(fontsize=7)
+    where = ", ".join(_label(d, point[d].item()) for d in rest)
+    if where:
+        fig.suptitle(where, fontsize=9)
+    return fig
+
+
 def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
     """The figures that fit the Dataset's scene and dimensions, by kind."""
     figures = {}
-    if ds.attrs.get("scene") in ("prescribed", "torque") and "tip_v" in ds:
+    if ds.attrs.get("content") == SENSITIVITY_CONTENT:
+        figures["sensitivity"] = sensitivity_bars(ds)
+    elif ds.attrs.get("scene") in ("prescribed", "torque") and "tip_v" in ds:
         fig, ax = plt.subplots(figsize=(5.5, 4.5))
         trajectory(ds, ax)
         figures["trajectory"] = fig
