@@ -81,3 +81,27 @@ def test_a_summaries_only_file_is_refused_with_a_reason(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "nothing to plot" in err and "store = 'full'" in err
     assert not list((tmp_path / "png").glob("*.png"))
+
+
+def test_design_map_hatches_the_linear_limit_and_marks_failed_cases():
+    import xarray as xr
+
+    T, gamma0 = np.linspace(2.0, 20.0, 7), np.linspace(0.1, 1.0, 5)
+    value = np.outer(1.0 / T, gamma0)
+    status = np.zeros(value.shape, dtype=np.int32)
+    status[0, -2:] = 4  # beyond the linear range: hatched
+    status[3, 1] = 2  # diverged: a cross
+    ds = xr.Dataset(
+        {"tip_v_max": (("T", "gamma0"), value, {"long_name": "peak", "units": "1"}),
+         "status": (("T", "gamma0"), status)},
+        coords={"T": T, "gamma0": gamma0}, attrs={"scene": "prescribed"},
+    )  # fmt: skip
+    figures = plot.draw(ds)
+    assert set(figures) == {"map_tip_v_max"}
+    ax = figures["map_tip_v_max"].axes[0]
+    crosses = [line for line in ax.get_lines() if line.get_marker() == "x"]
+    assert len(crosses) == 1
+    assert (crosses[0].get_xdata()[0], crosses[0].get_ydata()[0]) == (T[3], gamma0[1])
+    hatched = [c for c in ax.collections if "//" in (getattr(c, "hatches", None) or ())]
+    assert hatched and "beyond the linear model" in ax.get_title()
+    assert ax.get_xlabel() == "T" and ax.get_ylabel() == r"$\gamma_0$"

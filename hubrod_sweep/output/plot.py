@@ -1,5 +1,6 @@
 """Figures drawn from a study's Dataset alone: tip trajectories, time histories, Campbell
-diagrams and frequency-against-parameter curves; and bar charts of a sensitivity file.
+diagrams and frequency-against-parameter curves; design maps of the summaries over two
+swept inputs; and bar charts of a sensitivity file.
 
 ``python -m hubrod_sweep plot results/<name>.nc`` writes ``<name>_<kind>.png`` beside the
 file (or into ``--output-dir``). The scene and the phase lengths come from the Dataset's
@@ -17,6 +18,8 @@ matplotlib.use("Agg")  # no screen: files only
 import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
+
+from hubrod_sweep.kernels.status import FLAGS, LINEAR_LIMIT, OK
 
 MAX_CURVES = 12  # cases drawn as separate curves in one panel, at most
 DPI = 130  # resolution of the written figures
@@ -214,6 +217,44 @@ def sensitivity_bars(ds: xr.Dataset) -> plt.Figure:
     return fig
 
 
+def map_names(ds: xr.Dataset) -> list[str]:
+    """The real-valued summaries over exactly two numeric swept inputs (none otherwise)."""
+    dims = _swept(ds, ())
+    if len(dims) != 2 or any(ds.sizes[d] < 2 or ds[d].dtype.kind not in "if" for d in dims):
+        return []
+    return [v for v in ds.data_vars
+            if set(ds[v].dims) == set(dims) and ds[v].dtype.kind == "f"]  # fmt: skip
+
+
+def design_map(ds: xr.Dataset, name: str, ax) -> None:
+    """Filled contours of summary ``name`` over the two swept inputs; the cases beyond the
+    linear model's range (status LINEAR_LIMIT) hatched, failed cases (numbers unusable)
+    marked with a cross."""
+    x_dim, y_dim = _swept(ds, ())
+    values = ds[name].transpose(y_dim, x_dim)
+    status = ds["status"].transpose(y_dim, x_dim).values
+    x, y = ds[x_dim].values, ds[y_dim].values
+    filled = ax.contourf(x, y, values.values, levels=20, cmap="viridis")
+    bar = ax.figure.colorbar(filled, ax=ax)
+    units = values.attrs.get("units")
+    bar.set_label(values.attrs.get("long_name", name) + (f" [{units}]" if units else ""))
+    beyond = (status == LINEAR_LIMIT).astype(float)
+    if beyond.any():
+        ax.contourf(x, y, beyond, levels=[0.5, 1.5], colors="none", hatches=["//"])
+        ax.contour(x, y, beyond, levels=[0.5], colors="white", linewidths=0.8)
+    failed = (status != OK) & ~np.isin(status, list(FLAGS))
+    if failed.any():
+        rows, cols = np.nonzero(failed)
+        ax.plot(x[cols], y[rows], "rx", ms=5, label="failed case")
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel(f"${SYMBOLS[x_dim]}$" if x_dim in SYMBOLS else x_dim)
+    ax.set_ylabel(f"${SYMBOLS[y_dim]}$" if y_dim in SYMBOLS else y_dim)
+    if beyond.any():
+        ax.set_title(f"{name} (hatched: beyond the linear model's range)", fontsize=9)
+    else:
+        ax.set_title(name, fontsize=9)
+
+
 def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
     """The figures that fit the Dataset's scene and dimensions, by kind."""
     figures = {}
@@ -241,6 +282,10 @@ def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
             figures["frequency"] = fig
         else:
             plt.close(fig)
+    for name in map_names(ds) if not figures else ():
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        design_map(ds, name, ax)
+        figures[f"map_{name}"] = fig
     return figures
 
 
@@ -274,7 +319,8 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m hubrod_sweep plot",
         description="Draw the figures of study output files (NetCDF written by hubrod_sweep): "
-        "tip trajectories, time histories, Campbell diagrams, frequency curves. "
+        "tip trajectories, time histories, Campbell diagrams, frequency curves, design maps "
+        "of summaries over two swept inputs, bars of a sensitivity file. "
         "Writes <name>_<kind>.png beside each file or into --output-dir.",
     )
     parser.add_argument("files", nargs="+", metavar="FILE.nc", help="study output files")
@@ -291,7 +337,8 @@ def main(argv: list[str]) -> int:
         if not paths:
             print(
                 f"error: {name}: nothing to plot: it holds no time histories or frequencies "
-                "(a store = 'summary' study); rerun it with store = 'full'",
+                "(a store = 'summary' study) and no summary over two swept inputs; rerun it "
+                "with store = 'full'",
                 file=sys.stderr,
             )
             return 2

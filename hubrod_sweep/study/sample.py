@@ -20,7 +20,6 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
 from hubrod_sweep.study.vocabulary import (
     SPECS,
@@ -151,6 +150,8 @@ def parse_sample(table: Mapping, source: str) -> Sample | None:
 
 def unit_points(sample: Sample) -> np.ndarray:
     """The design's points in the unit cube, shape (n_cases, d), cases in sample order."""
+    from scipy.stats import qmc  # (late: loading and refusing a study stay quick)
+
     d = len(sample.inputs)
     if sample.design == "saltelli":
         base = qmc.Sobol(2 * d, scramble=True, seed=sample.seed).random_base2(
