@@ -178,3 +178,23 @@ def test_saltelli_points_that_differ_in_delta_alone_share_one_solve(monkeypatch)
     monkeypatch.undo()
     direct = hubrod_sweep.run(SALTELLI, workers=1, processes=False, shortcuts=False)
     np.testing.assert_allclose(shared.tip_v_max.values, direct.tip_v_max.values, rtol=1e-9)
+
+
+def test_modal_batches_in_blocks_of_profiles_give_the_results_of_one_call(monkeypatch):
+    from hubrod_sweep.methods import modal
+
+    rng = np.random.default_rng(3)
+    k = 70  # every case its own profile and rod; t_end differs, so tails are padded
+    cases = {
+        "alpha": rng.uniform(0, 1, k), "beta": rng.uniform(0.1, 1, k),
+        "delta": rng.uniform(0, 0.5, k), "gamma0": rng.uniform(0.05, 0.5, k),
+        "T": rng.uniform(0.5, 2.0, k), "t_end": np.where(np.arange(k) % 3, 4.0, 5.0),
+        "save_dt": np.full(k, 0.25), "dt": np.full(k, 0.125), "N": np.full(k, 2),
+    }  # fmt: skip
+    fields = ["tip_v", "tau", "gamma", "tip_v_max", "root_mw_max", "status"]
+    blocks = modal.run_batch(cases, fields)
+    monkeypatch.setattr(modal, "PROFILE_BLOCK", 10_000)
+    whole = modal.run_batch(cases, fields)
+    for f in fields:
+        np.testing.assert_array_equal(blocks[f], whole[f], err_msg=f)
+    assert np.isnan(blocks["tip_v"][1, -1]) and not np.isnan(blocks["tip_v"][0, -1])

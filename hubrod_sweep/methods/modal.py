@@ -124,28 +124,36 @@ def run_batch(
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
+    bases, basis_of = _bases(cases, models)
     if first.size > PROFILE_BLOCK:
-        return _run_blocks(cases, fields, models, monitor, profile_of // PROFILE_BLOCK)
-    return _run_block(cases, fields, models, monitor, first, profile_of)
+        return _run_blocks(cases, fields, monitor, first, profile_of, bases, basis_of)
+    return _run_block(cases, fields, monitor, first, profile_of, bases, basis_of)
 
 
 def _run_blocks(
     cases: columns.Columns,
     fields: Sequence[str],
-    models: Sequence[rod.RodModel] | None,
     monitor: bool | np.ndarray,
-    block_of: np.ndarray,
+    first: np.ndarray,
+    profile_of: np.ndarray,
+    bases: Bases,
+    basis_of: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """``run_batch`` one block of cases at a time (``block_of``: each case's block), the
-    outputs put back in case order (tails padded to the longest block's with NaN)."""
+    """``run_batch`` PROFILE_BLOCK profiles at a time (profiles numbered by first
+    appearance, ``columns.distinct``), the outputs put back in case order (tails padded to
+    the longest block's with NaN)."""
     parts = []
+    block_of = profile_of // PROFILE_BLOCK
     for b in range(int(block_of.max()) + 1):
         rows = np.flatnonzero(block_of == b)
-        sub = columns.take(cases, rows)
-        first, profile_of = columns.distinct(sub, PROFILE_KEYS)
-        own_models = None if models is None else [models[i] for i in rows]
-        own_monitor = monitor if np.ndim(monitor) == 0 else np.asarray(monitor)[rows]
-        parts.append((rows, _run_block(sub, fields, own_models, own_monitor, first, profile_of)))
+        own = (
+            columns.take(cases, rows),
+            fields,
+            monitor if np.ndim(monitor) == 0 else np.asarray(monitor)[rows],
+            first[b * PROFILE_BLOCK : (b + 1) * PROFILE_BLOCK],
+            profile_of[rows] - b * PROFILE_BLOCK,
+        )
+        parts.append((rows, _run_block(*own, bases, basis_of[rows], first_of=cases)))
     out = {}
     for f in fields:
         tail = tuple(np.max([part[f].shape[1:] for _, part in parts], axis=0).tolist())
@@ -160,15 +168,18 @@ def _run_blocks(
 def _run_block(
     cases: columns.Columns,
     fields: Sequence[str],
-    models: Sequence[rod.RodModel] | None,
     monitor: bool | np.ndarray,
     first: np.ndarray,
     profile_of: np.ndarray,
+    bases: Bases,
+    basis_of: np.ndarray,
+    first_of: columns.Columns | None = None,
 ) -> dict[str, np.ndarray]:
-    """``run_batch`` of cases with few distinct profiles (``columns.distinct`` of
-    PROFILE_KEYS: ``first``, ``profile_of``) in one kernel call."""
-    bases, basis_of = _bases(cases, models)
-    values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
+    """``run_batch`` of cases with few distinct profiles in one kernel call: ``profile_of``
+    each case's profile, ``first`` the first case of each (rows of ``first_of``, by default
+    ``cases``); ``basis_of`` each case's rod in ``bases``."""
+    source = cases if first_of is None else first_of
+    values = [np.asarray(source[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
     want_samples = any(f in fields for f in common.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)

@@ -121,7 +121,7 @@ class Grid:
         stride = self.n_cases
         for (_, values), updates in zip(self.axes, self.updates, strict=True):
             stride //= len(values)
-            if any(key in upd for upd in updates for key in GROUP_KEYS):
+            if not set(GROUP_KEYS).isdisjoint(set().union(*updates)):  # (keys of every update)
                 codes = codes * len(values) + (flat // stride) % len(values)
         return codes
 
@@ -167,7 +167,8 @@ def make_grid(study: Study) -> Grid:
         points = sample_points(study.sample)
         names = study.sample.names
         rows = points.tolist()
-        updates.append(tuple(MappingProxyType(dict(zip(names, r, strict=True))) for r in rows))
+        # (plain dicts: a read-only view of each of 100,000 records costs a second)
+        updates.append(tuple(dict(zip(names, r, strict=True)) for r in rows))
         axes.append((CASE_AXIS, tuple(range(len(rows)))))
     for name, values in study.sweep:
         per_value = []
