@@ -55,9 +55,10 @@ def fingerprint(layout: Layout) -> str:
         "axes": [(n, [repr(v) for v in values]) for n, values in grid.axes],
         "variables": list(layout.variables),
         "tails": sorted(layout.tails.items()),
-        # the sampled points (a sample's axis holds case numbers only)
-        "sampled": {k: hashlib.sha256(v.tobytes()).hexdigest() for k, v in grid.sampled.items()},
     }
+    if grid.sampled:  # the sampled points (a sample's axis holds case numbers only)
+        digests = {k: hashlib.sha256(v.tobytes()).hexdigest() for k, v in grid.sampled.items()}
+        ident["sampled"] = digests
     return hashlib.sha256(json.dumps(ident).encode()).hexdigest()
 
 
