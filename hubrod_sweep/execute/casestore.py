@@ -69,6 +69,9 @@ def fingerprint(layout: Layout) -> str:
         "variables": list(layout.variables),
         "tails": sorted(layout.tails.items()),
     }
+    if grid.sampled:  # the sampled points (a sample's axis holds case numbers only)
+        digests = {k: hashlib.sha256(v.tobytes()).hexdigest() for k, v in grid.sampled.items()}
+        ident["sampled"] = digests
     return hashlib.sha256(json.dumps(ident).encode()).hexdigest()
 
 

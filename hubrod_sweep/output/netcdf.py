@@ -29,6 +29,7 @@ import numpy as np
 from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
 from hubrod_sweep.output.si import time_coordinate
 from hubrod_sweep.plan.layout import Layout
+from hubrod_sweep.study.sample import CASE_AXIS
 
 ZLIB_LEVEL = 4  # zlib compression level of every variable (1 fastest .. 9 smallest)
 CHUNK_BYTES = 1 << 20  # target size of one HDF5 chunk [bytes]
@@ -136,12 +137,14 @@ def _full_disk(directory: Path) -> bool:
         return False
 
 
-def _coordinate(nc: Any, name: str, values: np.ndarray) -> None:
+def _coordinate(nc: Any, name: str, values: np.ndarray, dim: str | None = None) -> None:
+    """A coordinate variable; ``dim``: the dimension of a non-dimension coordinate."""
+    dims = (dim or name,)
     if values.dtype == object:
-        var = nc.createVariable(name, str, (name,))
+        var = nc.createVariable(name, str, dims)
     else:
-        var = nc.createVariable(name, values.dtype, (name,), fill_value=False)
-    var.setncatts(coordinate_attrs(name))
+        var = nc.createVariable(name, values.dtype, dims, fill_value=False)
+    var.setncatts(coordinate_attrs(name, sampled=dim is not None))
     var[:] = values
 
 
@@ -154,8 +157,11 @@ def _variable(nc: Any, layout: Layout, store: Any, name: str) -> None:
     fill = np.nan if dtype.kind == "f" else False
     var = nc.createVariable(name, dtype, layout.dims(name), fill_value=fill, **options)
     var.setncatts(variable_attrs(name))
-    if "tau" in layout.dims(name) and "t" in nc.variables:
-        var.setncattr("coordinates", "t")  # (CF: the auxiliary coordinate t [s])
+    names = ["t"] if "tau" in layout.dims(name) and "t" in nc.variables else []
+    if CASE_AXIS in layout.dims(name):
+        names += list(layout.case_coords)
+    if names:  # (CF: the auxiliary coordinates: t [s] beside tau, the sampled inputs)
+        var.setncattr("coordinates", " ".join(names))
     tail = layout.tail_shape(name)
     case_bytes = math.prod(tail) * dtype.itemsize
     grid_shape = layout.grid.shape
@@ -194,6 +200,8 @@ def write_netcdf(
             if t is not None:
                 nc.createVariable("t", t.dtype, t.dims, fill_value=False).setncatts(t.attrs)
                 nc.variables["t"][:] = t.values
+            for name, values in layout.case_coords.items():
+                _coordinate(nc, name, values, CASE_AXIS)
             for name in layout.variables:
                 _variable(nc, layout, store, name)
         now = os.lstat(tmp)

@@ -1,5 +1,6 @@
 """Figures drawn from a study's Dataset alone: tip trajectories, time histories, Campbell
-diagrams and frequency-against-parameter curves.
+diagrams and frequency-against-parameter curves; design maps of the summaries over two
+swept inputs; and bar charts of a sensitivity file.
 
 ``python -m hubrod_sweep plot results/<name>.nc`` writes ``<name>_<kind>.png`` beside the
 file (or into ``--output-dir``). The scene and the phase lengths come from the Dataset's
@@ -328,10 +329,82 @@ def frequency_curves(ds: xr.Dataset, ax) -> None:
         _legend_or_colourbar(ax.figure, [ax], colouring)
 
 
+# The ``content`` attribute of a file of Sobol indices (``analysis.sensitivity.CONTENT``).
+SENSITIVITY_CONTENT = "Sobol sensitivity indices"
+
+
+def sensitivity_bars(ds: xr.Dataset) -> plt.Figure:
+    """One panel per output: each input's first-order and total Sobol index with its
+    bootstrap interval (at the first point of any other dimension)."""
+    rest = {d: 0 for d in ds["S1"].dims if d not in ("output", "input")}
+    point = ds.isel(rest)
+    outputs, inputs = list(point["output"].values), list(point["input"].values)
+    fig, axes = plt.subplots(1, len(outputs), figsize=(1.2 + 2.6 * len(outputs), 3.8),
+                             squeeze=False, sharey=True, layout="constrained")  # fmt: skip
+    x = np.arange(len(inputs))
+    for ax, name in zip(axes[0], outputs, strict=True):
+        r = point.sel(output=name)
+        for k, (index, colour) in enumerate((("S1", "tab:blue"), ("ST", "tab:orange"))):
+            value = r[index].values
+            err = np.abs(np.stack([value - r[f"{index}_low"].values,
+                                   r[f"{index}_high"].values - value]))  # fmt: skip
+            ax.bar(x + (k - 0.5) * 0.38, value, 0.38, yerr=err, color=colour, capsize=3,
+                   label="first order" if index == "S1" else "total")  # fmt: skip
+        ax.set_xticks(x, [f"${SYMBOLS[i]}$" if i in SYMBOLS else i for i in inputs])
+        ax.set_title(name, fontsize=9)
+        ax.axhline(0.0, color="k", lw=0.6)
+    axes[0][0].set_ylabel("Sobol index")
+    axes[0][0].legend(fontsize=7)
+    where = ", ".join(_label(d, point[d].item()) for d in rest)
+    if where:
+        fig.suptitle(where, fontsize=9)
+    return fig
+
+
+def map_names(ds: xr.Dataset) -> list[str]:
+    """The real-valued summaries over exactly two numeric swept inputs (none otherwise)."""
+    dims = _swept(ds, ())
+    if len(dims) != 2 or any(ds.sizes[d] < 2 or ds[d].dtype.kind not in "if" for d in dims):
+        return []
+    return [v for v in ds.data_vars
+            if set(ds[v].dims) == set(dims) and ds[v].dtype.kind == "f"]  # fmt: skip
+
+
+def design_map(ds: xr.Dataset, name: str, ax) -> None:
+    """Filled contours of summary ``name`` over the two swept inputs; the cases beyond the
+    linear model's range (status LINEAR_LIMIT) hatched, failed cases (numbers unusable)
+    marked with a cross."""
+    x_dim, y_dim = _swept(ds, ())
+    values = ds[name].transpose(y_dim, x_dim)
+    status = ds["status"].transpose(y_dim, x_dim).values
+    x, y = ds[x_dim].values, ds[y_dim].values
+    filled = ax.contourf(x, y, values.values, levels=20, cmap="viridis")
+    bar = ax.figure.colorbar(filled, ax=ax)
+    units = values.attrs.get("units")
+    bar.set_label(values.attrs.get("long_name", name) + (f" [{units}]" if units else ""))
+    beyond = (status == status_codes.LINEAR_LIMIT).astype(float)
+    if beyond.any():
+        ax.contourf(x, y, beyond, levels=[0.5, 1.5], colors="none", hatches=["//"])
+        ax.contour(x, y, beyond, levels=[0.5], colors="white", linewidths=0.8)
+    failed = (status != status_codes.OK) & ~np.isin(status, list(status_codes.FLAGS))
+    if failed.any():
+        rows, cols = np.nonzero(failed)
+        ax.plot(x[cols], y[rows], "rx", ms=5, label="failed case")
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel(f"${SYMBOLS[x_dim]}$" if x_dim in SYMBOLS else x_dim)
+    ax.set_ylabel(f"${SYMBOLS[y_dim]}$" if y_dim in SYMBOLS else y_dim)
+    if beyond.any():
+        ax.set_title(f"{name} (hatched: beyond the linear model's range)", fontsize=9)
+    else:
+        ax.set_title(name, fontsize=9)
+
+
 def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
     """The figures that fit the Dataset's scene and dimensions, by kind."""
     figures = {}
-    if ds.attrs.get("scene") in ("prescribed", "torque") and "tip_v" in ds:
+    if ds.attrs.get("content") == SENSITIVITY_CONTENT:
+        figures["sensitivity"] = sensitivity_bars(ds)
+    elif ds.attrs.get("scene") in ("prescribed", "torque") and "tip_v" in ds:
         fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
         trajectory(ds, ax)
         figures["trajectory"] = fig
@@ -355,6 +428,10 @@ def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
             figures["frequency"] = fig
         else:
             plt.close(fig)
+    for name in map_names(ds) if not figures else ():
+        fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
+        design_map(ds, name, ax)
+        figures[f"map_{name}"] = fig
     return figures
 
 
@@ -387,7 +464,8 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m hubrod_sweep plot",
         description="Draw the figures of study output files (NetCDF written by hubrod_sweep): "
-        "tip trajectories, time histories, Campbell diagrams, frequency curves. "
+        "tip trajectories, time histories, Campbell diagrams, frequency curves, design maps "
+        "of summaries over two swept inputs, bars of a sensitivity file. "
         "Writes <name>_<kind>.png beside each file or into --output-dir.",
     )
     parser.add_argument("files", nargs="+", metavar="FILE.nc", help="study output files")
@@ -404,7 +482,8 @@ def main(argv: list[str]) -> int:
         if not paths:
             print(
                 f"error: {name}: nothing to plot: it holds no time histories or frequencies "
-                "(a store = 'summary' study); rerun it with store = 'full'",
+                "(a store = 'summary' study) and no summary over two swept inputs; rerun it "
+                "with store = 'full'",
                 file=sys.stderr,
             )
             return 2

@@ -1,5 +1,8 @@
 """The case table of a study: swept axes, their Cartesian product and its chunks.
 
+A ``[sample]`` is one more axis, ``case`` (first, before the swept axes), whose values are
+the case numbers of the sample and whose updates are the sampled points' inputs.
+
 Cases are numbered in C order over the axes in the order the study lists them (the last
 axis varies fastest), so case ``i`` sits at ``numpy.unravel_index(i, grid.shape)`` of every
 output variable. Cases whose arrays have the same shapes and run the same kernel (same
@@ -12,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -20,6 +24,7 @@ import numpy as np
 from hubrod_sweep.columns import CaseTable
 from hubrod_sweep.plan.checks import check_grid
 from hubrod_sweep.study.load import SCENE_INPUTS, Study, input_value, with_inputs
+from hubrod_sweep.study.sample import CASE_AXIS, Sample, sample_points
 
 # Inputs that change the shape of a case's arrays or which kernel runs it.
 GROUP_KEYS = ("N", "model", "integrator", "t_end", "save_dt", "count")
@@ -50,6 +55,26 @@ class Grid:
     base: Mapping[str, Any]
     axes: tuple[tuple[str, tuple], ...]
     updates: tuple[tuple[Mapping[str, Any], ...], ...]
+    # the [sample] (axis CASE_AXIS) and its points, shape (n_points, d), or None
+    sample: Sample | None = None
+    points: np.ndarray | None = None
+
+    @property
+    def sampled(self) -> dict[str, np.ndarray]:
+        """Each sampled input's values along the ``case`` axis (empty without a sample)."""
+        if self.sample is None or self.points is None:
+            return {}
+        return {name: self.points[:, k] for k, name in enumerate(self.sample.names)}
+
+    @cached_property
+    def point_families(self) -> np.ndarray:
+        """Family of each sampled point, (n_points,): equal for points that differ in a
+        sampled delta alone (all zero without a sample). Computed once per grid."""
+        rest = [v for k, v in self.sampled.items() if k != "delta"]
+        if not rest:
+            return np.zeros(self.shape[0] if self.sample else 0, dtype=np.int64)
+        stacked = np.stack(rest, axis=1)
+        return np.unique(stacked, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -73,11 +98,14 @@ class Grid:
         return tuple(int(j) for j in np.unravel_index(index, self.shape)) if self.axes else ()
 
     def case_values(self, index: int) -> dict[str, Any]:
-        """The swept values of case ``index``, by axis name."""
-        return {
-            name: values[j]
-            for (name, values), j in zip(self.axes, self.position(index), strict=True)
-        }
+        """The swept values of case ``index``, by axis name (the sample's: by input name)."""
+        out: dict[str, Any] = {}
+        for (name, values), j in zip(self.axes, self.position(index), strict=True):
+            if name == CASE_AXIS:
+                out.update({k: float(v[j]) for k, v in self.sampled.items()})
+            else:
+                out[name] = values[j]
+        return out
 
     def case_inputs(self, index: int) -> dict[str, Any]:
         """The full inputs of case ``index``: the base inputs with its swept values applied."""
@@ -93,7 +121,7 @@ class Grid:
         stride = self.n_cases
         for (_, values), updates in zip(self.axes, self.updates, strict=True):
             stride //= len(values)
-            if any(key in upd for upd in updates for key in GROUP_KEYS):
+            if not set(GROUP_KEYS).isdisjoint(set().union(*updates)):  # (keys of every update)
                 codes = codes * len(values) + (flat // stride) % len(values)
         return codes
 
@@ -134,7 +162,14 @@ def make_grid(study: Study) -> Grid:
     or a time step beyond its method's limit in some case (``checks.check_grid``).
     """
     base = base_inputs(study)
-    updates = []
+    axes, updates, points = [], [], None
+    if study.sample is not None:
+        points = sample_points(study.sample)
+        names = study.sample.names
+        rows = points.tolist()
+        # (plain dicts: a read-only view of each of 100,000 records costs a second)
+        updates.append(tuple(dict(zip(names, r, strict=True)) for r in rows))
+        axes.append((CASE_AXIS, tuple(range(len(rows)))))
     for name, values in study.sweep:
         per_value = []
         for value in values:
@@ -147,8 +182,10 @@ def make_grid(study: Study) -> Grid:
     grid = Grid(
         scene=study.info.scene,
         base=MappingProxyType(base),
-        axes=tuple(study.sweep),
+        axes=(*axes, *study.sweep),
         updates=tuple(updates),
+        sample=study.sample,
+        points=points,
     )
     check_grid(study, grid)
     return grid
@@ -174,5 +211,10 @@ def describe(grid: Grid) -> list[str]:
     if not grid.axes:
         lines.append("no sweep: a single case")
     for name, values in grid.axes:
+        if name == CASE_AXIS and grid.sample is not None:
+            lines.append(f"  {name} ({len(values)}): {grid.sample.design} sample of")
+            for s in grid.sample.inputs:
+                lines.append(f"    {s.name} in [{s.low:g}, {s.high:g}] ({s.scale})")
+            continue
         lines.append(f"  {name} ({len(values)}): {_format_values(values)}")
     return lines

@@ -18,6 +18,7 @@ from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.scenes import SCENES, common, modes, outputs
 from hubrod_sweep.study import limits
 from hubrod_sweep.study.load import ConfigError, Study
+from hubrod_sweep.study.sample import CASE_AXIS, SALTELLI_LAYOUT
 from hubrod_sweep.version import __version__
 
 CONVENTIONS = "CF-1.8"  # the CF conventions the attributes follow (checked by cfchecks)
@@ -98,7 +99,7 @@ class Layout:
 
     ``variables``: stored output variables, in output order; ``tails``: size of each tail
     dimension (tau, mode, mode_index) they use; ``coords``: values of every dimension
-    coordinate (swept axes, then tails); ``attrs``: global attributes.
+    coordinate (the sample's ``case``, swept axes, then tails); ``attrs``: global attributes.
     """
 
     grid: Grid
@@ -106,6 +107,11 @@ class Layout:
     tails: Mapping[str, int]
     coords: Mapping[str, np.ndarray]
     attrs: Mapping[str, Any]
+
+    @property
+    def case_coords(self) -> dict[str, np.ndarray]:
+        """Coordinates along ``case`` that are not dimensions: each sampled input's values."""
+        return {name: v.astype(FLOAT_DTYPE) for name, v in self.grid.sampled.items()}
 
     def dims(self, name: str) -> tuple[str, ...]:
         """Dimensions of variable ``name``: the swept keys in study order, then its tail."""
@@ -150,20 +156,42 @@ def _global_attrs(study: Study, grid: Grid) -> dict[str, Any]:
         "references": REFERENCES,
         "study_file": study.source,
         "study_text": study.text,
-        "swept_inputs": " ".join(grid.names) or None,
+        "swept_inputs": " ".join(n for n in grid.names if n != CASE_AXIS) or None,
     }
-    # an input's attribute has one type whatever the study: a swept input's values are its
-    # coordinate, an input chosen per case its *_chosen variable, so they have none
+    # an input's attribute has one type whatever the study: a swept or sampled input's
+    # values are its coordinate, an input chosen per case its *_chosen variable: none
     chosen = CHOSEN_PER_CASE if tolerance_mode(grid) else ()
+    sampled = grid.sample.names if grid.sample is not None else ()  # (coordinates along case)
     for name, value in grid.base.items():
-        if name not in grid.names and name not in chosen:
+        if name not in grid.names and name not in chosen and name not in sampled:
             attrs[name] = value
+    attrs.update(sample_attrs(grid))
     for name, value in study.system.physical or ():
         attrs[f"physical_{name}"] = value
     if study.system.time_scale is not None:
         attrs["time_scale"] = study.system.time_scale
         attrs["time_scale_units"] = "1/s"
     return clean_attrs(attrs)
+
+
+def sample_attrs(grid: Grid) -> dict[str, Any]:
+    """Global attributes of a sampled design: design, n, seed, the inputs and their ranges,
+    and for the saltelli design the order of its cases (``sample_layout``)."""
+    sample = grid.sample
+    if sample is None:
+        return {}
+    attrs: dict[str, Any] = {
+        "sample_design": sample.design,
+        "sample_n": sample.n,
+        "sample_seed": sample.seed,
+        "sampled_inputs": " ".join(sample.names),
+        "sample_low": [s.low for s in sample.inputs],
+        "sample_high": [s.high for s in sample.inputs],
+        "sample_scale": " ".join(s.scale for s in sample.inputs),
+    }
+    if sample.design == "saltelli":
+        attrs["sample_layout"] = SALTELLI_LAYOUT
+    return attrs
 
 
 # Errors of cases listed in the file's ``case_errors`` attribute at most (the rest counted).
