@@ -130,7 +130,9 @@ class TimeModel:
         ):
             return False
         self._rechecked.add(key)
-        if self.cache.allows(run.n, run.dt / 2, final=False):
+        spacing = self.cache.stride * self.cache.save_dt  # (of a rung: final=False)
+        within = 2.0 * spacing / run.dt <= MAX_SUBSTEPS * (1.0 + 1e-12)
+        if within and self.cache.allows(run.n, run.dt / 2, final=False):
             coarse, fine = run, self.cache.run(run.n, run.dt / 2, final=False)
         elif self.cache.allows(run.n, 2.0 * run.dt, final=False):
             coarse, fine = self.cache.run(run.n, 2.0 * run.dt, final=False), run
