@@ -53,8 +53,11 @@ WORKER_START = "fork" if sys.platform.startswith("linux") else "spawn"
 WORKER_TIMEOUT = 60.0
 # Longest wait for a chunk before checking for Ctrl-C, the scheduler and the workers [s].
 POLL_SECONDS = 0.5
-# Loggers of dask's own messages while the run's faults are reported as one line.
-DASK_LOGGERS = ("distributed", "tornado")
+# Longest wait for a finished chunk's result to arrive before the cluster is checked again.
+RESULT_SECONDS = 30.0
+# Loggers of dask's own messages (and of its event loop) while the run's faults are reported
+# as one line.
+DASK_LOGGERS = ("distributed", "tornado", "asyncio")
 
 
 class RunFailed(RuntimeError):
@@ -126,18 +129,17 @@ def _children_ignore_sigint() -> Iterator[None]:
 
 @contextlib.contextmanager
 def _quiet_dask() -> Iterator[None]:
-    """dask's own log messages off (a lost scheduler logs tracebacks); faults that end
-    the run are raised as RunFailed instead."""
+    """dask's own log messages off (a lost scheduler logs tracebacks; so does, at exit, a
+    result fetch that a lost worker left behind); faults that end the run are raised as
+    RunFailed instead."""
     names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in DASK_LOGGERS]
     loggers = [logging.getLogger(name) for name in {*DASK_LOGGERS, *names}]
     levels = [log.level for log in loggers]
     for log in loggers:
         log.setLevel(logging.CRITICAL + 1)
-    try:
-        yield
-    finally:
-        for log, level in zip(loggers, levels, strict=True):
-            log.setLevel(level)
+    yield  # (a run ended by a fault leaves them off: dask's dropped tasks log at exit)
+    for log, level in zip(loggers, levels, strict=True):
+        log.setLevel(level)
 
 
 @contextlib.contextmanager
@@ -267,13 +269,22 @@ def _wait_some(futures: list, watch: _Watch) -> list:
 
 
 def _store_result(store: Any, chunk_id: int, future: Any, watch: _Watch) -> None:
-    """Write a finished chunk to the store (a cancelled one means the scheduler is gone)."""
-    if future.status == "cancelled":
-        raise SchedulerLost(watch.lost())
-    try:
-        result = future.result()
-    except (CommClosedError, OSError):  # (fetching the result from a lost scheduler)
-        raise SchedulerLost(watch.lost()) from None
+    """Write a finished chunk to the store (a cancelled one means the scheduler is gone; a
+    result whose worker died before it was fetched is waited for under ``watch``)."""
+    while True:
+        if future.status == "cancelled":
+            raise SchedulerLost(watch.lost())
+        if future.status not in ("finished", "error"):  # (its worker died: it is redone)
+            time.sleep(POLL_SECONDS)
+            watch.check()
+            continue
+        try:
+            result = future.result(timeout=RESULT_SECONDS)
+            break
+        except TimeoutError:  # (its worker died while it was fetched)
+            watch.check()
+        except (CommClosedError, OSError):  # (fetching the result from a lost scheduler)
+            raise SchedulerLost(watch.lost()) from None
     cases = store.chunks[chunk_id]
     errors = [(int(cases[i]), msg) for i, msg in result.pop(CASE_ERRORS, ())]
     store.write(chunk_id, result, errors)
