@@ -45,3 +45,12 @@ def fig05() -> dict:
 @pytest.fixture
 def fig08() -> dict:
     return dict(FIG08)
+
+
+@pytest.fixture(scope="session")
+def reference():
+    """The Fig. 8 case by DOP853 on the dense transcription of eq. (23) (made once for the
+    torque tests of every method)."""
+    from tests.test_torque import fig08_dop853
+
+    return fig08_dop853()

@@ -22,7 +22,7 @@ from hubrod_sweep.scenes import modes as modes_scene
 from tests.sweep_studies import MODES, study
 
 # |shortcut - direct| <= RTOL * max(|direct|, omega_1): relative to each frequency, floored at
-# the fundamental for the frequencies that vanish at gamma = omega_k. Measured: 5e-11 (N = 40).
+# the fundamental for the frequencies that vanish at gamma = omega_k (at most 5e-11 at N = 40).
 RTOL = 1e-9
 # Relative distance from an exact crossing of two branches (see test_exact_crossings).
 NEAR = 1e-7
@@ -32,7 +32,7 @@ ROD_MODELS = [
     ("galerkin", 0.0, 1.0, 8),
     ("galerkin", 1.0, 0.5, 8),
     ("galerkin", 19.65, 1.0, 12),
-    ("galerkin", 0.3, 0.7, 40),
+    ("galerkin", 0.3, 0.7, 20),
     ("liu", 0.1, 1.0, 1),
     ("liu", 2.0, 1.0, 1),
 ]

@@ -50,19 +50,11 @@ def fixed_axes_reference(inputs, tau):
     states = np.empty((tau.size, 4 * n + 1))
     for lo, hi in itertools.pairwise(breaks):
         sel = (tau >= lo) & (tau <= hi)
-        sol = solve_ivp(
-            rhs,
-            (lo, hi),
-            y,
-            method="DOP853",
-            rtol=1e-12,
-            atol=1e-16,
-            t_eval=tau[sel],
-            dense_output=False,
-        )
+        grid = np.unique(np.r_[tau[sel], hi])  # (and the state at hi, to go on from)
+        sol = solve_ivp(rhs, (lo, hi), y, method="DOP853", rtol=1e-12, atol=1e-16, t_eval=grid)
         assert sol.success
-        states[sel] = sol.y.T
-        y = solve_ivp(rhs, (lo, hi), y, method="DOP853", rtol=1e-12, atol=1e-16).y[:, -1]
+        states[sel] = sol.y[:, np.isin(grid, tau[sel])].T
+        y = sol.y[:, -1]
     Z = states[:, :n] + 1j * states[:, n : 2 * n]
     rot = Z * np.exp(-1j * states[:, -1])[:, None]  # back to the rotating frame: c + i e
     return rot.real @ m.tip, rot.imag @ m.tip

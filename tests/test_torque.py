@@ -44,8 +44,7 @@ def momentum_and_energy(state, m, inputs):
     return p, kinetic + potential
 
 
-@pytest.fixture(scope="module")
-def reference():
+def fig08_dop853():
     """Fig. 8 case by DOP853 on the dense numpy transcription of eq. (23)."""
     inp = dict(FIG08)
     n = inp["N"]
@@ -72,10 +71,10 @@ def reference():
     tau = np.arange(0, 1001) * 0.05
     first, later = tau <= inp["T"], tau > inp["T"]
     kw = {"method": "DOP853", "rtol": 1e-11, "atol": 1e-15}
-    s1 = solve_ivp(rhs, (0, inp["T"]), np.zeros(4 * n + 2), t_eval=tau[first], **kw)
-    y_T = solve_ivp(rhs, (0, inp["T"]), np.zeros(4 * n + 2), **kw).y[:, -1]
-    s2 = solve_ivp(rhs, (inp["T"], inp["t_end"]), y_T, t_eval=tau[later], **kw)
-    return np.hstack([s1.y, s2.y]).T
+    grid = np.unique(np.r_[tau[first], inp["T"]])  # (and the state at T, to go on from)
+    s1 = solve_ivp(rhs, (0, inp["T"]), np.zeros(4 * n + 2), t_eval=grid, **kw)
+    s2 = solve_ivp(rhs, (inp["T"], inp["t_end"]), s1.y[:, -1], t_eval=tau[later], **kw)
+    return np.hstack([s1.y[:, np.isin(grid, tau[first])], s2.y]).T
 
 
 def rel_errors(out, ref, n):

@@ -20,7 +20,7 @@ from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod as modal
 from hubrod_sweep.scenes import common as scenes
 from hubrod_sweep.scenes import torque as torque_scene
-from tests.test_torque import momentum_and_energy, reference, rel_errors  # noqa: F401
+from tests.test_torque import momentum_and_energy, rel_errors
 
 # A case of ``benchmarks/tolerance_cost.py`` (a heavy hub, a mid-span mass).
 MID = {
@@ -48,7 +48,7 @@ def rk4_reference(case):
     return simulate("torque", {**case, "integrator": "rk4", "dt": 1.0, "substep": True})
 
 
-def test_matches_independent_solver(fig08, reference):  # noqa: F811
+def test_matches_independent_solver(fig08, reference):
     fig08.update(integrator="exponential", dt=0.05)  # RK4's limit at this N is 0.023
     out = simulate("torque", fig08)
     assert out["status"] == 0
