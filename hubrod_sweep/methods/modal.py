@@ -18,6 +18,7 @@ import numpy as np
 
 from hubrod_sweep import columns
 from hubrod_sweep.kernels.modal.batch import modal_batch_solve
+from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, case_lanes_solve, layout_of
 from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
 from hubrod_sweep.kernels.modal.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
@@ -101,6 +102,7 @@ def run_batch(
     fields: Sequence[str],
     models: Sequence[rod.RodModel] | None = None,
     monitor: bool | np.ndarray = True,
+    layout: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Run prescribed-scene cases in one call; each of ``fields`` stacked over the cases.
 
@@ -113,7 +115,8 @@ def run_batch(
     ``monitor`` (for every case, or per case) watches the outputs at every step (peaks,
     divergence, the linear-range flag); without it (tolerance mode's probe runs, which only
     compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite state
-    from OK.
+    from OK. ``layout``: the kernel's lane layout (``kernels.modal.case_lanes.layout_of``
+    chooses it unless given; the case lanes take summaries only, every case monitored).
     """
     if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
         raise ValueError("the *_max summaries need monitor=True")
@@ -137,18 +140,29 @@ def run_batch(
         n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
     else:
         n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
-    modal_batch_solve(
-        bases.n_modes,
-        bases.omega,
-        bases.phi_a,
-        bases.out_rows,
-        basis_of,
-        profile_of,
-        delta,
-        tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
-        tables.data, tables.rot, tables.gam,
-        n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
-    )  # fmt: skip
+    summaries_only = not (want_samples or want_states) and bool(np.all(n_peak == N_ROWS))
+    if layout is None:
+        layout = layout_of(n, summaries_only)
+    if layout == CASE_LANE_BLOCKS and summaries_only:
+        order = np.lexsort((bases.n_modes[basis_of], profile_of))
+        case_lanes_solve(
+            bases.n_modes, bases.omega, bases.phi_a, bases.out_rows, basis_of, profile_of,
+            delta, order, tables.n_steps, tables.n_h, tables.h_unique, tables.hid,
+            tables.data, tables.rot, tables.gam, common.DIVERGENCE_BOUND, peaks, status,
+        )  # fmt: skip
+    else:
+        modal_batch_solve(
+            bases.n_modes,
+            bases.omega,
+            bases.phi_a,
+            bases.out_rows,
+            basis_of,
+            profile_of,
+            delta,
+            tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
+            tables.data, tables.rot, tables.gam,
+            n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
+        )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
     out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
     if want_states:

@@ -1,0 +1,347 @@
+"""Summaries of many prescribed-scene cases with the cases in the vector lanes.
+
+The step rule, forcing tables and peaks are those of ``batch`` (exact modal propagation,
+continuous peaks from each step's cubic Hermite). ``batch`` puts one case's modes in the
+vector lanes, which a case of few modes cannot fill (``batch.lanes_of``: below PAD_FROM
+modes its loops run scalar). Here a block of CASE_LANES cases with the same forcing table
+and the same number of modes fills the lanes instead: every loop over the block's lanes
+is a flat loop over the cases (the modes are looped outside it), so it vectorises at any
+N. ``layout_of`` chooses between the two layouts.
+
+Only the summaries come out (peaks and status: no samples, no states), with every case
+watched at every step. A case that fails (non-finite or past the divergence bound) gets
+the status and the peaks ``batch`` gives it; its lane is then zeroed (coefficients, state
+and the previous outputs), so that it stays 0 and leaves its peaks as they are while the
+block's other cases run on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.modal.batch import HERMITE_SLOPE_BOUND, N_COEF, _step_peak
+from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
+from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
+
+# Cases in one block: the width of the lane loops.
+CASE_LANES = 32
+# Cases of fewer modes than this run in case lanes (summaries only); from this N on the
+# mode lanes of ``batch`` cost less per case.
+CASE_LANES_BELOW = 16
+
+# Layouts of a batch (``layout_of``).
+MODE_LANES = 0
+CASE_LANE_BLOCKS = 1
+
+
+@kernel
+def layout_of(n_modes, summaries_only):
+    """The layout a batch of cases of at most ``n_modes`` modes runs in, by measurement.
+
+    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes.
+    """
+    if summaries_only and n_modes < CASE_LANES_BELOW:
+        return CASE_LANE_BLOCKS
+    return MODE_LANES
+
+
+@kernel(inline=True)
+def hermite_peak(peak, x0, x1, m0, m1):
+    """``batch._step_peak`` without branches, so that a loop over lanes vectorises.
+
+    Both interior critical points of the cubic Hermite are evaluated and selected (the
+    arithmetic of ``batch.cubic_peak``); where ``_step_peak`` skips them (its bound is below
+    the peak so far) they are below the peak too, so the result is the same.
+    """
+    a = 2.0 * x0 + m0 - 2.0 * x1 + m1
+    b = -3.0 * x0 - 2.0 * m0 + 3.0 * x1 - m1
+    disc = b * b - 3.0 * a * m0
+    q = -(b + math.copysign(math.sqrt(max(disc, 0.0)), b))
+    u1 = q / (3.0 * a)
+    u2 = m0 / q
+    p1 = abs(((a * u1 + b) * u1 + m0) * u1 + x0)
+    p2 = abs(((a * u2 + b) * u2 + m0) * u2 + x0)
+    real = disc >= 0.0
+    p1 = p1 if real & (a != 0.0) & (u1 > 0.0) & (u1 < 1.0) else 0.0
+    p2 = p2 if real & (q != 0.0) & (u2 > 0.0) & (u2 < 1.0) else 0.0
+    return max(max(peak, abs(x0)), max(abs(x1), max(p1, p2)))
+
+
+@kernel
+def _kill_lane(lane, coef, state, prev):
+    """Zero lane ``lane`` of a block: it then stays 0 and raises no peak."""
+    n_lanes = prev.shape[2]
+    for q in range(lane, state.shape[1], n_lanes):
+        for j in range(coef.shape[0]):
+            for i in range(coef.shape[1]):
+                coef[j, i, q] = 0.0
+        for i in range(state.shape[0]):
+            state[i, q] = 0.0
+    for r in range(prev.shape[0]):
+        for i in range(prev.shape[1]):
+            prev[r, i, lane] = 0.0
+
+
+@kernel
+def _settle_lanes(out, prev, peaks, status, h, bound, coef, state):
+    """The peaks of a step in which some lane failed, lane by lane as ``batch`` does.
+
+    A lane that fails gets its status and is zeroed (``_kill_lane``); the rows before the
+    failing one still raise their peaks, as in ``batch._solve_one``.
+    """
+    for lane in range(out.shape[2]):
+        for r in range(out.shape[0]):
+            v = out[r, 0, lane]
+            w = out[r, 1, lane]
+            if not (math.isfinite(v) and math.isfinite(w)):
+                status[lane] = NONFINITE
+                _kill_lane(lane, coef, state, prev)
+                break
+            if abs(v) > bound or abs(w) > bound:
+                status[lane] = DIVERGED
+                _kill_lane(lane, coef, state, prev)
+                break
+            vd = out[r, 2, lane]
+            wd = out[r, 3, lane]
+            peaks[2 * r, lane] = _step_peak(
+                peaks[2 * r, lane], prev[r, 0, lane], v, h * prev[r, 2, lane], h * vd
+            )
+            peaks[2 * r + 1, lane] = _step_peak(
+                peaks[2 * r + 1, lane], prev[r, 1, lane], w, h * prev[r, 3, lane], h * wd
+            )
+            prev[r, 0, lane] = v
+            prev[r, 1, lane] = w
+            prev[r, 2, lane] = vd
+            prev[r, 3, lane] = wd
+
+
+@kernel(inline=True)
+def _propagate_block(cf, data, s, state):
+    """One exact step of every mode of every lane (``batch._propagate``, cases in lanes).
+
+    ``state`` (4, n L) and ``cf`` (N_COEF, n L) hold mode k of lane l at k L + l: one flat
+    loop over all of them, long enough for LLVM's vector path at any n.
+    """
+    a0 = data[s, 0, 0]
+    a1 = data[s, 0, 1]
+    a2 = data[s, 0, 2]
+    a3 = data[s, 0, 3]
+    a4 = data[s, 0, 4]
+    b0 = data[s, 1, 0]
+    b1 = data[s, 1, 1]
+    b2 = data[s, 1, 2]
+    b3 = data[s, 1, 3]
+    b4 = data[s, 1, 4]
+    for q in range(state.shape[1]):
+        c = cf[0, q]
+        sn = cf[1, q]
+        ms = cf[2, q]
+        er = state[0, q]
+        ei = state[1, q]
+        dr = state[2, q]
+        di = state[3, q]
+        w0 = cf[3, q]
+        w1 = cf[4, q]
+        w2 = cf[5, q]
+        w3 = cf[6, q]
+        w4 = cf[7, q]
+        d0 = cf[8, q]
+        d1 = cf[9, q]
+        d2 = cf[10, q]
+        d3 = cf[11, q]
+        d4 = cf[12, q]
+        state[0, q] = c * er + sn * dr + (w0 * a0 + w1 * a1 + w2 * a2 + w3 * a3 + w4 * a4)
+        state[1, q] = c * ei + sn * di + (w0 * b0 + w1 * b1 + w2 * b2 + w3 * b3 + w4 * b4)
+        state[2, q] = ms * er + c * dr + (d0 * a0 + d1 * a1 + d2 * a2 + d3 * a3 + d4 * a4)
+        state[3, q] = ms * ei + c * di + (d0 * b0 + d1 * b1 + d2 * b2 + d3 * b3 + d4 * b4)
+
+
+@kernel(inline=True)
+def _observe_block(rows, state, ct, st, g, bound, out):
+    """(v, w, v', w') of every row and lane after a step; returns the lanes that failed.
+
+    Row sums run over the modes in order for each lane (no reassociation is needed: the
+    lanes are the vector).
+    """
+    n_lanes = out.shape[2]
+    failed = 0
+    for r in range(rows.shape[0]):
+        for ln in range(n_lanes):
+            out[r, 0, ln] = 0.0
+            out[r, 1, ln] = 0.0
+            out[r, 2, ln] = 0.0
+            out[r, 3, ln] = 0.0
+        for k in range(state.shape[1] // n_lanes):
+            for ln in range(n_lanes):
+                q = k * n_lanes + ln
+                c = rows[r, q]
+                out[r, 0, ln] += c * state[0, q]
+                out[r, 1, ln] += c * state[1, q]
+                out[r, 2, ln] += c * state[2, q]
+                out[r, 3, ln] += c * state[3, q]
+        for ln in range(n_lanes):
+            # (batch._rotated, written out: a call in a lane loop stops its vectorising)
+            zr = out[r, 0, ln]
+            zi = out[r, 1, ln]
+            zdr = out[r, 2, ln] + g * zi
+            zdi = out[r, 3, ln] - g * zr
+            v = zr * ct + zi * st
+            w = zi * ct - zr * st
+            vd = zdr * ct + zdi * st
+            wd = zdi * ct - zdr * st
+            out[r, 0, ln] = v
+            out[r, 1, ln] = w
+            out[r, 2, ln] = vd
+            out[r, 3, ln] = wd
+            # (not <=: a nan fails it)
+            ok = (abs(v) <= bound) & (abs(w) <= bound)
+            failed += 0 if ok else 1
+    return failed
+
+
+@kernel(inline=True)
+def _raise_peaks(out, prev, peaks, h, need):
+    """Every lane's peaks raised by the step (no lane failed in it).
+
+    A vector pass tests every lane's bound (``batch._step_peak``); only the lanes whose
+    bound passes their peak seek the critical points of their cubic (a square root and two
+    divisions, most of the cost where every lane took them).
+    """
+    n_lanes = out.shape[2]
+    for r in range(out.shape[0]):
+        count = 0
+        for ln in range(n_lanes):
+            pv = peaks[2 * r, ln]
+            pw = peaks[2 * r + 1, ln]
+            bv = max(abs(prev[r, 0, ln]), abs(out[r, 0, ln])) + HERMITE_SLOPE_BOUND * h * (
+                abs(prev[r, 2, ln]) + abs(out[r, 2, ln])
+            )
+            bw = max(abs(prev[r, 1, ln]), abs(out[r, 1, ln])) + HERMITE_SLOPE_BOUND * h * (
+                abs(prev[r, 3, ln]) + abs(out[r, 3, ln])
+            )
+            hit = (bv > pv) | (bw > pw)
+            need[ln] = hit
+            count += 1 if hit else 0
+        if count:
+            for ln in range(n_lanes):
+                if need[ln]:
+                    peaks[2 * r, ln] = hermite_peak(
+                        peaks[2 * r, ln], prev[r, 0, ln], out[r, 0, ln],
+                        h * prev[r, 2, ln], h * out[r, 2, ln],
+                    )  # fmt: skip
+                    peaks[2 * r + 1, ln] = hermite_peak(
+                        peaks[2 * r + 1, ln], prev[r, 1, ln], out[r, 1, ln],
+                        h * prev[r, 3, ln], h * out[r, 3, ln],
+                    )  # fmt: skip
+        for i in range(4):
+            for ln in range(n_lanes):
+                prev[r, i, ln] = out[r, i, ln]
+
+
+@kernel
+def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, state, peaks, status):
+    """One block of cases from rest over one forcing table: peaks and status per lane.
+
+    ``coef`` (n_h, N_COEF, n lanes), ``rows`` (n_rows, n lanes) and ``state`` (4, n lanes)
+    with mode k of lane l at k lanes + l (``_propagate_block``); ``state``, ``peaks``
+    (2 n_rows, lanes) and ``status`` (lanes) are filled.
+    """
+    n_rows = rows.shape[0]
+    n_lanes = status.shape[0]
+    out = np.empty((n_rows, 4, n_lanes))
+    prev = np.zeros((n_rows, 4, n_lanes))
+    need = np.zeros(n_lanes, dtype=np.bool_)
+    state[:] = 0.0
+    peaks[:] = 0.0
+    status[:] = OK
+    start = 0
+    while start < n_steps:  # runs of one step length (as in batch._solve_one)
+        j = hid[start]
+        stop = start + 1
+        while stop < n_steps and hid[stop] == j:
+            stop += 1
+        cf = coef[j]
+        h = h_unique[j]
+        for s in range(start, stop):
+            _propagate_block(cf, data, s, state)
+            if _observe_block(rows, state, rot[s + 1, 0], rot[s + 1, 1], gam[s + 1], bound, out):
+                _settle_lanes(out, prev, peaks, status, h, bound, coef, state)
+            else:
+                _raise_peaks(out, prev, peaks, h, need)
+        start = stop
+    for q in range(state.shape[1]):  # (as batch: a state watched nowhere may be bad)
+        for i in range(4):
+            if status[q % n_lanes] == OK and not math.isfinite(state[i, q]):
+                status[q % n_lanes] = NONFINITE
+
+
+@kernel
+def case_lanes_solve(
+    n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta, order,
+    n_steps, n_h, h_unique, hid, data, rot, gam, bound, peaks, status,
+):  # fmt: skip
+    """The summaries of many cases, CASE_LANES at a time (``batch.modal_batch_solve``'s).
+
+    Arguments as ``batch.modal_batch_solve`` takes them (every case watched: peaks of every
+    output row), besides ``order``: the cases sorted by forcing table, then by modes (a
+    block takes consecutive cases of one table and one number of modes).
+    """
+    n = omega.shape[1]
+    n_rows = out_rows.shape[1]
+    most_h = 1
+    for p in range(n_h.shape[0]):
+        most_h = max(most_h, n_h[p])
+    prop = np.empty((3, n))
+    w_eta = np.empty((N_DATA, n))
+    w_deta = np.empty((N_DATA, n))
+    A = np.empty(N_MOMENTS)
+    B = np.empty(N_MOMENTS)
+    block_peaks = np.zeros((2 * n_rows, CASE_LANES))
+    block_status = np.zeros(CASE_LANES, dtype=np.int64)
+    m = order.shape[0]
+    start = 0
+    while start < m:
+        p = profile_of[order[start]]
+        nb = n_modes[basis_of[order[start]]]
+        stop = start + 1
+        while (
+            stop < m
+            and stop - start < CASE_LANES
+            and profile_of[order[stop]] == p
+            and n_modes[basis_of[order[stop]]] == nb
+        ):
+            stop += 1
+        coef = np.zeros((n_h[p], N_COEF, nb * CASE_LANES))
+        rows = np.zeros((n_rows, nb * CASE_LANES))
+        for ln in range(stop - start):
+            c = order[start + ln]
+            b = basis_of[c]
+            for j in range(n_h[p]):
+                step_coefficients(
+                    omega[b, :nb], phi_a[b, :nb], delta[c], h_unique[p, j],
+                    prop[:, :nb], w_eta[:, :nb], w_deta[:, :nb], A, B,
+                )  # fmt: skip
+                for k in range(nb):
+                    q = k * CASE_LANES + ln
+                    for i in range(3):
+                        coef[j, i, q] = prop[i, k]
+                    for i in range(N_DATA):
+                        coef[j, 3 + i, q] = w_eta[i, k]
+                        coef[j, 3 + N_DATA + i, q] = w_deta[i, k]
+            for i in range(n_rows):
+                for k in range(nb):
+                    rows[i, k * CASE_LANES + ln] = out_rows[b, i, k]
+        state = np.empty((4, nb * CASE_LANES))
+        _solve_block(
+            coef, rows, h_unique[p], n_steps[p], hid[p], data[p], rot[p], gam[p],
+            bound, state, block_peaks, block_status,
+        )  # fmt: skip
+        for ln in range(stop - start):
+            c = order[start + ln]
+            status[c] = block_status[ln]
+            for i in range(2 * n_rows):
+                peaks[c, i] = block_peaks[i, ln]
+        start = stop
