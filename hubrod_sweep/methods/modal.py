@@ -29,7 +29,8 @@ from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
 MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
-STATE_FIELDS = ("c", "e", "state")  # outputs built from the stored modal states
+COORDINATE_FIELDS = ("c", "e")  # outputs of the output rows Phi (the modal coordinates)
+STATE_FIELDS = ("state",)  # outputs built from the stored modal states
 # Outputs taken from a case's speed profile.
 PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
 
@@ -126,13 +127,17 @@ def run_batch(
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     values = [np.asarray(cases[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
-    want_samples = any(f in fields for f in common.MONITORED)
+    want_coordinates = any(f in fields for f in COORDINATE_FIELDS)
+    want_samples = want_coordinates or any(f in fields for f in common.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
     tables = forcing_tables(np.column_stack(values), with_theta=want_states)
     m = basis_of.shape[0]
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
-    samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
+    # c + i e = Phi eta e^{-i theta}: the rows of Phi are output rows like the tip's
+    out_rows = np.concatenate([bases.out_rows, bases.phi], 1) if want_coordinates else None
+    n_rows = N_ROWS + (n if want_coordinates else 0)
+    samples = np.full((m, n_save if want_samples else 0, 2 * n_rows), np.nan)
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
@@ -155,7 +160,7 @@ def run_batch(
             bases.n_modes,
             bases.omega,
             bases.phi_a,
-            bases.out_rows,
+            bases.out_rows if out_rows is None else out_rows,
             basis_of,
             profile_of,
             delta,
@@ -165,8 +170,11 @@ def run_batch(
         )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
     out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    if want_coordinates:
+        out["c"] = samples[:, :, 2 * N_ROWS :: 2]
+        out["e"] = samples[:, :, 2 * N_ROWS + 1 :: 2]
     if want_states:
-        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
+        out["state"] = _state(states, bases, basis_of, tables, profile_of)
     return {f: out[f] for f in fields}
 
 
@@ -222,8 +230,8 @@ def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
     return out
 
 
-def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:
-    """c, e and the state (c, e, c', e') from the fixed-axes modal states."""
+def _state(states, bases, basis_of, tables, profile_of) -> np.ndarray:
+    """The state (c, e, c', e') from the fixed-axes modal states."""
     phi = bases.phi[basis_of]  # (m, N, N)
     rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
     gamma = tables.gamma[profile_of][:, :, None]
@@ -235,11 +243,7 @@ def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.n
     # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}
     pos = np.einsum("msk,mjk->msj", eta, phi) * rot
     vel = np.einsum("msk,mjk->msj", deta - 1j * gamma * eta, phi) * rot
-    return {
-        "c": pos.real,
-        "e": pos.imag,
-        "state": np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1),
-    }
+    return np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1)
 
 
 def simulate(
