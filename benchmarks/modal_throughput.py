@@ -53,6 +53,8 @@ SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
 # Cases of the full-history sweep and the kernels timed inside run_batch.
 FULL_CASES = 1000
 KERNELS = ("modal_batch_solve", "case_lanes_solve")
+# max |u (1 - u)^2| on [0, 1]: a bound of a cubic Hermite's slope terms (batch.py's).
+SLOPE = 4.0 / 27.0
 # Lanes of the reference loop (a block of cases per loop, as the case-lane kernel).
 REFERENCE_LANES = 32
 
@@ -75,8 +77,9 @@ def reference_loop(cases: dict) -> tuple:
     """The summaries by a plain loop across cases: same arithmetic, no bookkeeping.
 
     Blocks of REFERENCE_LANES cases, every loop a flat one over the block's lanes (modes
-    outside), every lane's peak taken branch-free at every step; no status, no failure
-    handling, no sorting. Returns (peaks, seconds of the loop and its coefficients).
+    outside), a lane's peak sought where its bound passes it (as the kernels do); no
+    status, no failure handling, no sorting. Returns (peaks, seconds of the loop and its
+    coefficients).
     """
 
     from hubrod_sweep.methods import modal
@@ -167,19 +170,26 @@ def _reference(omega, phi_a, out_rows, basis_of, delta, n_steps, h_unique, hid, 
             ct, sn, g = rot[s + 1, 0], rot[s + 1, 1], gam[s + 1]
             for r in range(n_rows):
                 z[r] = 0.0
-                for k in range(n):
-                    for ln in range(L):
-                        for i in range(4):
+                for i in range(4):
+                    for k in range(n):
+                        for ln in range(L):
                             z[r, i, ln] += rows[r, k * L + ln] * st[i, k * L + ln]
                 for ln in range(L):
                     zr, zi = z[r, 0, ln], z[r, 1, ln]
                     zdr, zdi = z[r, 2, ln] + g * zi, z[r, 3, ln] - g * zr
                     v, w = zr * ct + zi * sn, zi * ct - zr * sn
                     vd, wdt = zdr * ct + zdi * sn, zdi * ct - zdr * sn
-                    pk[2 * r, ln] = _peak(pk[2 * r, ln], pv[r, 0, ln], v, h * pv[r, 2, ln], h * vd)
-                    pk[2 * r + 1, ln] = _peak(
-                        pk[2 * r + 1, ln], pv[r, 1, ln], w, h * pv[r, 3, ln], h * wdt
-                    )
+                    m0v, m1v, m0w, m1w = h * pv[r, 2, ln], h * vd, h * pv[r, 3, ln], h * wdt
+                    if (
+                        max(abs(pv[r, 0, ln]), abs(v)) + SLOPE * (abs(m0v) + abs(m1v))
+                        > pk[2 * r, ln]
+                    ):
+                        pk[2 * r, ln] = _peak(pk[2 * r, ln], pv[r, 0, ln], v, m0v, m1v)
+                    if (
+                        max(abs(pv[r, 1, ln]), abs(w)) + SLOPE * (abs(m0w) + abs(m1w))
+                        > pk[2 * r + 1, ln]
+                    ):
+                        pk[2 * r + 1, ln] = _peak(pk[2 * r + 1, ln], pv[r, 1, ln], w, m0w, m1w)
                     pv[r, 0, ln], pv[r, 1, ln], pv[r, 2, ln], pv[r, 3, ln] = v, w, vd, wdt
         for ln in range(min(L, m - c0)):
             for i in range(2 * n_rows):

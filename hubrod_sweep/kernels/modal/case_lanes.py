@@ -37,11 +37,11 @@ MODE_LANES = 0
 CASE_LANE_BLOCKS = 1
 
 
-@kernel
-def layout_of(n_modes, summaries_only):
+def layout_of(n_modes: int, summaries_only: bool) -> int:
     """The layout a batch of cases of at most ``n_modes`` modes runs in, by measurement.
 
-    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes.
+    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes
+    (benchmarks/modal_throughput.py times both).
     """
     if summaries_only and n_modes < CASE_LANES_BELOW:
         return CASE_LANE_BLOCKS
@@ -50,11 +50,12 @@ def layout_of(n_modes, summaries_only):
 
 @kernel(inline=True)
 def hermite_peak(peak, x0, x1, m0, m1):
-    """``batch._step_peak`` without branches, so that a loop over lanes vectorises.
+    """``batch._step_peak`` without branches, inlined into the loops over lanes.
 
     Both interior critical points of the cubic Hermite are evaluated and selected (the
     arithmetic of ``batch.cubic_peak``); where ``_step_peak`` skips them (its bound is below
-    the peak so far) they are below the peak too, so the result is the same.
+    the peak so far) they are below the peak too, so the result is the same. (A call of
+    ``_step_peak`` per lane costs more than this arithmetic.)
     """
     a = 2.0 * x0 + m0 - 2.0 * x1 + m1
     b = -3.0 * x0 - 2.0 * m0 + 3.0 * x1 - m1
