@@ -11,9 +11,11 @@ own warm numba cache (a warm-up call first: compile time excluded):
   study: N 4, Fig. 5 profile over tau in [0, 60], steps of 0.125) through
   ``methods.modal.run_batch``: its time and that of the kernel calls in it (the batch
   kernels wrapped with a timer), per case; in this checkout's process also a plain
-  reference loop of the same arithmetic across cases (``reference_loop``), per case;
+  reference loop of the same arithmetic across cases (``reference_loop``), per case, and
+  both lane layouts of the kernel by N (``layouts_by_n``);
 - the 1,000-case sweep of the same study with ``store = "full"``: ``run_batch`` per case;
-- the whole ``--cases`` summaries sweep through the command line (2 workers): wall time.
+- the whole ``--cases`` summaries sweep and the 1,000-case full sweep through the command
+  line (``--workers``, NetCDF file written): wall time.
 
 Times are CPU seconds of the process for the in-process figures (``time.process_time``:
 less disturbed by other load than wall time on a shared machine) and wall seconds for
@@ -53,6 +55,9 @@ SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
 # Cases of the full-history sweep and the kernels timed inside run_batch.
 FULL_CASES = 1000
 KERNELS = ("modal_batch_solve", "case_lanes_solve")
+# N at which both layouts are timed, and the cases timed at each.
+LAYOUT_NS = (2, 4, 8, 12, 14, 16, 20, 24, 32)
+LAYOUT_CASES = 1500
 # max |u (1 - u)^2| on [0, 1]: a bound of a cubic Hermite's slope terms (batch.py's).
 SLOPE = 4.0 / 27.0
 # Lanes of the reference loop (a block of cases per loop, as the case-lane kernel).
@@ -197,6 +202,26 @@ def _reference(omega, phi_a, out_rows, basis_of, delta, n_steps, h_unique, hid, 
     return peaks
 
 
+def layouts_by_n(cases: int = LAYOUT_CASES) -> dict:
+    """run_batch's time per case [us] in each lane layout, by N (the sweep's cases, N
+    changed; summaries only): what ``case_lanes.layout_of`` is set from."""
+    from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, MODE_LANES
+    from hubrod_sweep.methods import modal
+
+    fields = [*SUMMARIES, "status"]
+    out = {}
+    for n in LAYOUT_NS:
+        table = {**sweep_cases(cases), "N": np.full(cases, n)}
+        times = {}
+        for name, layout in (("mode_lanes", MODE_LANES), ("case_lanes", CASE_LANE_BLOCKS)):
+            modal.run_batch({k: v[:40] for k, v in table.items()}, fields, layout=layout)
+            t0 = time.process_time()
+            modal.run_batch(table, fields, layout=layout)
+            times[name] = 1e6 * (time.process_time() - t0) / cases
+        out[str(n)] = times
+    return out
+
+
 def in_process(kernel_cases: int, with_reference: bool) -> dict:
     """The in-process figures of the checkout on sys.path (run in a fresh process)."""
 
@@ -248,6 +273,7 @@ def in_process(kernel_cases: int, with_reference: bool) -> dict:
             for i, k in enumerate(SUMMARIES)
         )
         record["reference_max_relative_gap"] = gap
+        record["layout_us_per_case_by_n"] = layouts_by_n()
     return record
 
 
@@ -265,11 +291,12 @@ def run_version(root: Path, kernel_cases: int, with_reference: bool) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def sweep_wall(root: Path, cases: int, workers: int) -> float:
-    """Wall time of the summaries sweep through the command line, code from ``root``."""
+def sweep_wall(root: Path, cases: int, workers: int, store: str = "summary") -> float:
+    """Wall time of the sweep through the command line, code from ``root``."""
     with tempfile.TemporaryDirectory() as tmp:
         study = Path(tmp) / "study.toml"
-        study.write_text(sweep_100k.study_text(cases, "modal", 0.125))
+        text = sweep_100k.study_text(cases, "modal", 0.125)
+        study.write_text(text.replace('store = "summary"', f'store = "{store}"'))
         argv = [sys.executable, "-m", "hubrod_sweep", str(study), "--output", f"{tmp}/s.nc"]
         env = {**os.environ, "PYTHONPATH": str(root)}
         t0 = time.perf_counter()
@@ -294,10 +321,12 @@ def main() -> None:
         sweep_wall(root, 1000, args.workers)
     rows: dict[str, list] = {name: [] for name in versions}
     walls: dict[str, list] = {name: [] for name in versions}
+    full_walls: dict[str, list] = {name: [] for name in versions}
     for _ in range(args.repeats):
         for name, root in versions.items():
             rows[name].append(run_version(root, args.kernel_cases, name == "this"))
             walls[name].append(sweep_wall(root, args.cases, args.workers))
+            full_walls[name].append(sweep_wall(root, FULL_CASES, args.workers, "full"))
 
     a, b = rows["baseline"][0]["summaries"], rows["this"][0]["summaries"]
     gap = max(float(np.max(np.abs(np.subtract(a[k], b[k])) / np.abs(a[k]))) for k in a)
@@ -306,10 +335,16 @@ def main() -> None:
         keys = [k for k in rows[name][0] if k.endswith(("per_case", "gap"))]
         figures[name] = {k: [r[k] for r in rows[name]] for k in keys}
         figures[name]["sweep_wall_seconds"] = walls[name]
+        figures[name]["full_sweep_wall_seconds"] = full_walls[name]
         figures[name]["statuses"] = rows[name][0]["statuses"]
         figures[name]["code"] = rows[name][0]["code"]
-    med = {n: {k: statistics.median(v) for k, v in f.items() if k not in ("statuses", "code")}
-           for n, f in figures.items()}  # fmt: skip
+    figures["this"]["layout_us_per_case_by_n"] = [
+        r["layout_us_per_case_by_n"] for r in rows["this"]
+    ]
+    med = {
+        n: {k: statistics.median(v) for k, v in f.items() if k.endswith(("case", "gap", "seconds"))}
+        for n, f in figures.items()
+    }
     ratios = {
         "kernel_baseline_over_this": med["baseline"]["kernel_us_per_case"]
         / med["this"]["kernel_us_per_case"],
@@ -319,6 +354,8 @@ def main() -> None:
         / med["this"]["full_ms_per_case"],
         "sweep_wall_baseline_over_this": med["baseline"]["sweep_wall_seconds"]
         / med["this"]["sweep_wall_seconds"],
+        "full_sweep_wall_baseline_over_this": med["baseline"]["full_sweep_wall_seconds"]
+        / med["this"]["full_sweep_wall_seconds"],
     }
     record = {
         "study": sweep_100k.study_text(args.cases, "modal", 0.125),
