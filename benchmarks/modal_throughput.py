@@ -20,7 +20,7 @@ own warm numba cache (a warm-up call first: compile time excluded):
 Times are CPU seconds of the process for the in-process figures (``time.process_time``:
 less disturbed by other load than wall time on a shared machine) and wall seconds for
 the command line. The summaries of both versions are compared (largest relative
-difference) and their error is that of ``sweep_100k`` (the same study and steps). The
+difference), and this checkout's error on random cases of the sweep (``accuracy``). The
 figures go to ``results/benchmarks/modal_throughput.json``.
 """
 
@@ -55,6 +55,8 @@ SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
 # Cases of the full-history sweep and the kernels timed inside run_batch.
 FULL_CASES = 1000
 KERNELS = ("modal_batch_solve", "case_lanes_solve")
+# Random cases of the sweep whose summaries' error is measured.
+ACCURACY_CASES = 200
 # N at which both layouts are timed, and the cases timed at each.
 LAYOUT_NS = (2, 4, 8, 12, 14, 16, 20, 24, 32)
 LAYOUT_CASES = 1500
@@ -277,6 +279,26 @@ def in_process(kernel_cases: int, with_reference: bool) -> dict:
     return record
 
 
+def accuracy(count: int = ACCURACY_CASES) -> dict:
+    """Relative error of this checkout's summaries on ``count`` random cases of the sweep,
+    against the modal method at steps of ``sweep_100k.REFERENCE_DT`` (as ``sweep_100k``)."""
+    from hubrod_sweep.methods import modal
+
+    picks = np.random.default_rng(0).choice(100_000, size=count, replace=False)
+    cases = {k: v[picks] for k, v in sweep_cases(100_000).items()}
+    fine = {**cases, "dt": 0 * cases["dt"] + sweep_100k.REFERENCE_DT}
+    fine["save_dt"] = fine["dt"]
+    got = modal.run_batch(cases, list(SUMMARIES))
+    ref = modal.run_batch(fine, list(SUMMARIES))
+    errors = np.max([np.abs(got[k] - ref[k]) / ref[k] for k in SUMMARIES], axis=0)
+    return {
+        "checked_cases": count,
+        "max_relative_error_of_summaries": float(errors.max()),
+        "median_relative_error_of_summaries": float(np.median(errors)),
+        "reference": f"modal method, dt = save_dt = {sweep_100k.REFERENCE_DT}",
+    }
+
+
 def run_version(root: Path, kernel_cases: int, with_reference: bool) -> dict:
     """``in_process`` in a fresh interpreter on the checkout at ``root`` (also its working
     directory: the first entry of the interpreter's path)."""
@@ -359,7 +381,7 @@ def main() -> None:
     }
     record = {
         "study": sweep_100k.study_text(args.cases, "modal", 0.125),
-        "summaries_error": "that of results/benchmarks/sweep_100k.json (same study and steps)",
+        "summaries_error": accuracy(),
         "kernel_cases": args.kernel_cases,
         "full_cases": FULL_CASES,
         "repeats": args.repeats,
