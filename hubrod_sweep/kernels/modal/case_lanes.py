@@ -292,9 +292,6 @@ def case_lanes_solve(
     """
     n = omega.shape[1]
     n_rows = out_rows.shape[1]
-    most_h = 1
-    for p in range(n_h.shape[0]):
-        most_h = max(most_h, n_h[p])
     prop = np.empty((3, n))
     w_eta = np.empty((N_DATA, n))
     w_deta = np.empty((N_DATA, n))
