@@ -18,6 +18,7 @@ import numpy as np
 
 from hubrod_sweep import columns
 from hubrod_sweep.kernels.modal.batch import modal_batch_solve
+from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, case_lanes_solve, layout_of
 from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
 from hubrod_sweep.kernels.modal.galerkin_runs import N_ROWS, galerkin_runs
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
@@ -28,7 +29,8 @@ from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
 MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
-STATE_FIELDS = ("c", "e", "state")  # outputs built from the stored modal states
+COORDINATE_FIELDS = ("c", "e")  # outputs of the output rows Phi (the modal coordinates)
+STATE_FIELDS = ("state",)  # outputs built from the stored modal states
 # Outputs taken from a case's speed profile.
 PROFILE_FIELDS = ("gamma", "gamma_dot", "tau")
 # Distinct profiles per kernel call at most: a sampled design gives every case a profile of
@@ -105,6 +107,7 @@ def run_batch(
     fields: Sequence[str],
     models: Sequence[rod.RodModel] | None = None,
     monitor: bool | np.ndarray = True,
+    layout: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Run prescribed-scene cases in one call; each of ``fields`` stacked over the cases.
 
@@ -117,7 +120,8 @@ def run_batch(
     ``monitor`` (for every case, or per case) watches the outputs at every step (peaks,
     divergence, the linear-range flag); without it (tolerance mode's probe runs, which only
     compare samples) a case's ``*_max`` are 0 and its status only tells a non-finite state
-    from OK.
+    from OK. ``layout``: the kernel's lane layout (``kernels.modal.case_lanes.layout_of``
+    chooses it unless given; the case lanes take summaries only, every case monitored).
     """
     if np.ndim(monitor) == 0 and not monitor and any(f.endswith("_max") for f in fields):
         raise ValueError("the *_max summaries need monitor=True")
@@ -181,13 +185,17 @@ def _run_block(
     source = cases if first_of is None else first_of
     values = [np.asarray(source[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
-    want_samples = any(f in fields for f in common.MONITORED)
+    want_coordinates = any(f in fields for f in COORDINATE_FIELDS)
+    want_samples = want_coordinates or any(f in fields for f in common.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
     tables = forcing_tables(np.column_stack(values), with_theta=want_states)
     m = basis_of.shape[0]
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
-    samples = np.full((m, n_save if want_samples else 0, 2 * N_ROWS), np.nan)
+    # c + i e = Phi eta e^{-i theta}: the rows of Phi are output rows like the tip's
+    out_rows = np.concatenate([bases.out_rows, bases.phi], 1) if want_coordinates else None
+    n_rows = N_ROWS + (n if want_coordinates else 0)
+    samples = np.full((m, n_save if want_samples else 0, 2 * n_rows), np.nan)
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
@@ -195,22 +203,36 @@ def _run_block(
         n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
     else:
         n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
-    modal_batch_solve(
-        bases.n_modes,
-        bases.omega,
-        bases.phi_a,
-        bases.out_rows,
-        basis_of,
-        profile_of,
-        delta,
-        tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
-        tables.data, tables.rot, tables.gam,
-        n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
-    )  # fmt: skip
+    summaries_only = not (want_samples or want_states) and bool(np.all(n_peak == N_ROWS))
+    if layout is None:
+        layout = layout_of(n, summaries_only)
+    if layout == CASE_LANE_BLOCKS and summaries_only:
+        order = np.lexsort((bases.n_modes[basis_of], profile_of))
+        case_lanes_solve(
+            bases.n_modes, bases.omega, bases.phi_a, bases.out_rows, basis_of, profile_of,
+            delta, order, tables.n_steps, tables.n_h, tables.h_unique, tables.hid,
+            tables.data, tables.rot, tables.gam, common.DIVERGENCE_BOUND, peaks, status,
+        )  # fmt: skip
+    else:
+        modal_batch_solve(
+            bases.n_modes,
+            bases.omega,
+            bases.phi_a,
+            bases.out_rows if out_rows is None else out_rows,
+            basis_of,
+            profile_of,
+            delta,
+            tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
+            tables.data, tables.rot, tables.gam,
+            n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
+        )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
     out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    if want_coordinates:
+        out["c"] = samples[:, :, 2 * N_ROWS :: 2]
+        out["e"] = samples[:, :, 2 * N_ROWS + 1 :: 2]
     if want_states:
-        out.update(_state_fields(states, bases, basis_of, tables, profile_of))
+        out["state"] = _state(states, bases, basis_of, tables, profile_of)
     return {f: out[f] for f in fields}
 
 
@@ -266,8 +288,8 @@ def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
     return out
 
 
-def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.ndarray]:
-    """c, e and the state (c, e, c', e') from the fixed-axes modal states."""
+def _state(states, bases, basis_of, tables, profile_of) -> np.ndarray:
+    """The state (c, e, c', e') from the fixed-axes modal states."""
     phi = bases.phi[basis_of]  # (m, N, N)
     rot = np.exp(-1j * tables.theta[profile_of])[:, :, None]
     gamma = tables.gamma[profile_of][:, :, None]
@@ -279,11 +301,7 @@ def _state_fields(states, bases, basis_of, tables, profile_of) -> dict[str, np.n
     # c + i e = phi eta e^{-i theta}; c' + i e' = phi (eta' - i gamma eta) e^{-i theta}
     pos = np.einsum("msk,mjk->msj", eta, phi) * rot
     vel = np.einsum("msk,mjk->msj", deta - 1j * gamma * eta, phi) * rot
-    return {
-        "c": pos.real,
-        "e": pos.imag,
-        "state": np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1),
-    }
+    return np.concatenate([pos.real, pos.imag, vel.real, vel.imag], axis=-1)
 
 
 def simulate(
