@@ -130,8 +130,8 @@ def run_batch(
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     bases, basis_of = _bases(cases, models)
     if first.size > PROFILE_BLOCK:
-        return _run_blocks(cases, fields, monitor, first, profile_of, bases, basis_of)
-    return _run_block(cases, fields, monitor, first, profile_of, bases, basis_of)
+        return _run_blocks(cases, fields, monitor, first, profile_of, bases, basis_of, layout)
+    return _run_block(cases, fields, monitor, first, profile_of, bases, basis_of, layout=layout)
 
 
 def _run_blocks(
@@ -142,6 +142,7 @@ def _run_blocks(
     profile_of: np.ndarray,
     bases: Bases,
     basis_of: np.ndarray,
+    layout: int | None = None,
 ) -> dict[str, np.ndarray]:
     """``run_batch`` PROFILE_BLOCK profiles at a time (profiles numbered by first
     appearance, ``columns.distinct``), the outputs put back in case order (tails padded to
@@ -157,7 +158,8 @@ def _run_blocks(
             first[b * PROFILE_BLOCK : (b + 1) * PROFILE_BLOCK],
             profile_of[rows] - b * PROFILE_BLOCK,
         )
-        parts.append((rows, _run_block(*own, bases, basis_of[rows], first_of=cases)))
+        block = _run_block(*own, bases, basis_of[rows], first_of=cases, layout=layout)
+        parts.append((rows, block))
     out = {}
     for f in fields:
         tail = tuple(np.max([part[f].shape[1:] for _, part in parts], axis=0).tolist())
@@ -178,10 +180,11 @@ def _run_block(
     bases: Bases,
     basis_of: np.ndarray,
     first_of: columns.Columns | None = None,
+    layout: int | None = None,
 ) -> dict[str, np.ndarray]:
     """``run_batch`` of cases with few distinct profiles in one kernel call: ``profile_of``
     each case's profile, ``first`` the first case of each (rows of ``first_of``, by default
-    ``cases``); ``basis_of`` each case's rod in ``bases``."""
+    ``cases``); ``basis_of`` each case's rod in ``bases``; ``layout`` as ``run_batch``."""
     source = cases if first_of is None else first_of
     values = [np.asarray(source[k], dtype=float)[first] for k in PROFILE_KEYS]
     delta = np.asarray(cases["delta"], dtype=float)
