@@ -107,8 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             first = block.strip().splitlines()[0]
             seconds = times[i] if i < len(times) else float("nan")
             rows.append((f"[python block {i + 1}] {first}", seconds, done.returncode, ""))
-        rows.append(("python blocks, interpreter included", time.perf_counter() - t0,
-                     done.returncode, done.stderr.strip().splitlines()[-1:] and ""))  # fmt: skip
+        total = time.perf_counter() - t0
+        rows.append(("python blocks, interpreter included", total, done.returncode, ""))
     write(args.out, rows, args.skip_test_suite)
     return 0 if all(r[2] == 0 for r in rows) else 1
 

@@ -190,7 +190,7 @@ def test_hard_torque_case_meets_its_tolerance(name):
 
 
 # A heavy mass near the clamp (lambda_N beta reaches pi only from N = 16): the first rungs
-# do not resolve its local mode, and a fit on them alone understated the error of N = 28
+# do not resolve its local mode, and a fit on them alone understates the error of N = 28
 # fifteenfold; the guard against a run at half the N (``space_model.FREE_GUARD``) holds it.
 NEAR_CLAMP = {"alpha": 6.89, "beta": 0.068, "delta": 0.45, "eta_h": 4.18, "eta_1": 1e-5,
               "E0": 1.5, "T": 6.0, "t_end": 12.0, "save_dt": 0.05, "model": "galerkin"}  # fmt: skip
