@@ -169,3 +169,32 @@ def test_design_map_hatches_the_linear_limit_and_marks_failed_cases():
     hatched = [c for c in ax.collections if "//" in (getattr(c, "hatches", None) or ())]
     assert hatched and "beyond the linear model" in ax.get_title()
     assert ax.get_xlabel() == "T" and ax.get_ylabel() == r"$\gamma_0$"
+
+
+def test_a_sample_is_drawn_as_a_scatter_matrix_coloured_by_its_summary():
+    import xarray as xr
+
+    rng = np.random.default_rng(4)
+    alpha, beta, T = rng.uniform(0, 1, 64), rng.uniform(0.1, 1, 64), 10 ** rng.uniform(0, 1, 64)
+    status = np.zeros(64, dtype=np.int32)
+    status[5] = 2  # diverged: grey, out of the colour scale
+    value = alpha + 2 * beta
+    value[5] = 1e3
+    ds = xr.Dataset(
+        {"tip_v_max": ("case", value, {"long_name": "peak", "units": "1"}),
+         "status": ("case", status)},
+        coords={"alpha": ("case", alpha), "beta": ("case", beta), "T": ("case", T)},
+        attrs={"scene": "prescribed", "sampled_inputs": "alpha beta T",
+               "sample_scale": "linear linear log", "sample_design": "sobol"},
+    )  # fmt: skip
+    figures = plot.draw(ds)
+    assert set(figures) == {"scatter_tip_v_max"}
+    fig = figures["scatter_tip_v_max"]
+    shown = [ax for ax in fig.axes if ax.axison]
+    assert len(shown) == 3 * 4 // 2 + 1  # the lower triangle, the diagonal and a colour bar
+    grid = np.array(fig.axes[:9]).reshape(3, 3)
+    assert grid[2][0].get_yscale() == "log" and grid[2][2].get_xscale() == "log"
+    crosses = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert crosses and all(len(ln.get_xdata()) == 1 for ln in crosses)
+    assert fig.axes[-1].get_ylim()[1] < 10.0  # the colour scale leaves the failed case out
+    assert inside_the_figure(fig)

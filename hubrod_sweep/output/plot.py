@@ -1,6 +1,7 @@
 """Figures drawn from a study's Dataset alone: tip trajectories, time histories, Campbell
 diagrams and frequency-against-parameter curves; design maps of the summaries over two
-swept inputs; and bar charts of a sensitivity file.
+swept inputs, scatter matrices of a sample's summaries; and bar charts of a sensitivity
+file.
 
 ``python -m hubrod_sweep plot results/<name>.nc`` writes ``<name>_<kind>.png`` beside the
 file (or into ``--output-dir``). The scene and the phase lengths come from the Dataset's
@@ -19,6 +20,7 @@ matplotlib.use("Agg")  # no screen: files only
 import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
+from matplotlib import ticker
 
 from hubrod_sweep.kernels import status as status_codes
 
@@ -399,6 +401,69 @@ def design_map(ds: xr.Dataset, name: str, ax) -> None:
         ax.set_title(name, fontsize=9)
 
 
+def _plain_log(axis, set_scale) -> None:
+    """A log axis with plain tick labels at 1, 2, 5 times the powers of ten."""
+    set_scale("log")
+    axis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(ticker.NullFormatter())
+
+
+def scatter_names(ds: xr.Dataset) -> list[str]:
+    """The real-valued summaries along a sample's ``case`` dimension alone (none without a
+    sample, or with grid axes crossed with it)."""
+    inputs = str(ds.attrs.get("sampled_inputs", "")).split()
+    if not inputs or "case" not in ds.dims or _swept(ds, ()) != ["case"]:
+        return []
+    return [v for v in ds.data_vars if ds[v].dims == ("case",) and ds[v].dtype.kind == "f"]
+
+
+def scatter_matrix(ds: xr.Dataset, name: str) -> plt.Figure:
+    """The sampled inputs against each other (below the diagonal, coloured by summary
+    ``name``) and ``name`` against each input (on the diagonal); failed cases grey."""
+    inputs = str(ds.attrs["sampled_inputs"]).split()
+    scales = str(ds.attrs.get("sample_scale", "")).split()
+    log = {k for k, scale in zip(inputs, scales, strict=False) if scale == "log"}
+    d = len(inputs)
+    fig, axes = plt.subplots(d, d, figsize=(1.9 * d + 1.4, 1.9 * d), squeeze=False,
+                             layout="constrained")  # fmt: skip
+    status = ds["status"].values
+    ok = (status == status_codes.OK) | np.isin(status, list(status_codes.FLAGS))
+    value = ds[name].values
+    lo, hi = np.nanmin(value[ok]), np.nanmax(value[ok])
+    points = None
+    for i, row in enumerate(inputs):
+        for j, col in enumerate(inputs):
+            ax = axes[i][j]
+            x = ds[col].values
+            if j > i:
+                ax.set_axis_off()
+                continue
+            if i == j:
+                ax.plot(x[ok], value[ok], ".", ms=2, color="tab:blue")
+                ax.set_ylabel(name if j == 0 else "", fontsize=8)
+            else:
+                ax.plot(x[~ok], ds[row].values[~ok], "x", ms=3, color="0.5")
+                points = ax.scatter(x[ok], ds[row].values[ok], c=value[ok], s=3,
+                                    cmap="viridis", vmin=lo, vmax=hi)  # fmt: skip
+                if j == 0:
+                    ax.set_ylabel(_symbol(row))
+            if i == d - 1:
+                ax.set_xlabel(_symbol(col))
+            if col in log:
+                _plain_log(ax.xaxis, ax.set_xscale)
+            if row in log and i != j:
+                _plain_log(ax.yaxis, ax.set_yscale)
+            ax.tick_params(labelsize=7)
+    if points is not None:
+        units = ds[name].attrs.get("units")
+        bar = fig.colorbar(points, ax=axes, shrink=0.8)
+        bar.set_label(ds[name].attrs.get("long_name", name) + (f" [{units}]" if units else ""))
+    fig.suptitle(f"{name} over the {ds.attrs.get('sample_design', '')} sample "
+                 f"({ds.sizes['case']} cases)", fontsize=9)  # fmt: skip
+    return fig
+
+
 def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
     """The figures that fit the Dataset's scene and dimensions, by kind."""
     figures = {}
@@ -432,6 +497,8 @@ def draw(ds: xr.Dataset) -> dict[str, plt.Figure]:
         fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
         design_map(ds, name, ax)
         figures[f"map_{name}"] = fig
+    for name in scatter_names(ds) if not figures else ():
+        figures[f"scatter_{name}"] = scatter_matrix(ds, name)
     return figures
 
 
