@@ -53,8 +53,9 @@ WORKER_START = "fork" if sys.platform.startswith("linux") else "spawn"
 WORKER_TIMEOUT = 60.0
 # Longest wait for a chunk before checking for Ctrl-C, the scheduler and the workers [s].
 POLL_SECONDS = 0.5
-# Longest wait for a finished chunk's result to arrive before the cluster is checked again.
-RESULT_SECONDS = 30.0
+# Longest wait for a finished chunk's result before the cluster is checked again (a longer
+# transfer is waited for again).
+RESULT_SECONDS = 5.0
 # Loggers of dask's own messages (and of its event loop) while the run's faults are reported
 # as one line.
 DASK_LOGGERS = ("distributed", "tornado", "asyncio")
