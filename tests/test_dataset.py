@@ -71,7 +71,8 @@ def test_single_case_has_only_tail_dims_and_global_attributes():
 
 def test_summary_store_keeps_only_summaries():
     ds = api.run(study(PRESCRIBED, {"alpha": [0.0, 0.1]}, study={"store": "summary"}), workers=1)
-    assert set(ds.data_vars) == {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "status"}
+    summaries = {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "residual_amplitude"}
+    assert set(ds.data_vars) == {*summaries, "status"}
     assert "tau" not in ds.dims and ds.attrs["store"] == "summary"
     assert "alpha" not in ds.attrs  # its values are the coordinate
     assert ds.attrs["swept_inputs"] == "alpha"

@@ -102,7 +102,7 @@ def test_batch_runner_matches_single_cases_through_a_chunk():
     for k, inputs in enumerate(cases):
         one = simulate("prescribed", inputs, with_modal=True)
         for f in fields:
-            assert np.array_equal(out[f][k], one[f]), f
+            assert np.array_equal(out[f][k], one[f], equal_nan=True), f
 
 
 def test_tolerance_mode_chooses_once_per_delta_family(monkeypatch):

@@ -29,7 +29,7 @@ from hubrod_sweep.kernels.exponential.solve import (
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod
 from hubrod_sweep.model.recent import RecentValues
-from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes import common, residual, torque
 
 # Growth the linearised step may have over a run (|largest eigenvalue|^n_steps): a stable
 # step's coupled modes are neutral to about 1e-12 per step, an unstable one's grow by >= 1e-3.
@@ -160,7 +160,7 @@ class Prepared:
 
     omega, pa: rest frequencies and phi^T a, (N,); phi: the modes, (N, N); tip_row, root_row:
     the tip and root-moment rows on the modes, (N,); prm: E0, T, delta, J_eff (``layout``);
-    j0: eta_H + eta_1 + delta^2 m_t.
+    j0: eta_H + eta_1 + delta^2 m_t; model: the rod.
     """
 
     omega: np.ndarray
@@ -170,6 +170,7 @@ class Prepared:
     root_row: np.ndarray
     prm: np.ndarray
     j0: float
+    model: rod.RodModel
 
 
 def prepare(inputs: Mapping, model: rod.RodModel) -> Prepared:
@@ -183,7 +184,7 @@ def prepare(inputs: Mapping, model: rod.RodModel) -> Prepared:
     # = I): no solve (``scenes.torque_j_eff`` is the same to round-off)
     prm[layout.P_JEFF] = eta + delta**2 * (model.m_t - float(pa @ pa))
     j0 = eta + delta**2 * model.m_t
-    return Prepared(omega, phi, pa, rows[0], rows[1], prm, j0)
+    return Prepared(omega, phi, pa, rows[0], rows[1], prm, j0, model)
 
 
 def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=None):
@@ -244,20 +245,25 @@ def simulate(
 def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=False) -> dict:
     """The outputs of a torque-scene case run on a checked grid."""
     n = prep.omega.shape[0]
-    width = N_SAMPLE_HEAD + (4 * n if (with_modal or full_state) else 0)
+    width = N_SAMPLE_HEAD + 4 * n  # (the modal state: its last sample gives the residual)
     samples, peaks, status = solve(prep, grid, dt, width)
     out = {name: samples[:, i] for i, name in enumerate(common.MONITORED)}
     out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(common.MONITORED)})
     out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
-    if with_modal or full_state:
-        modal_state = samples[:, N_SAMPLE_HEAD:].reshape(grid.tau.size, 4, n)
-        c, e, c_dot, e_dot = (modal_state[:, j] @ prep.phi.T for j in range(4))
-        if with_modal:
-            out["c"], out["e"] = c, e
-        if full_state:  # y = (theta, c, e, gamma, c', e')
-            out["state"] = np.hstack(
-                [out["theta"][:, None], c, e, out["gamma"][:, None], c_dot, e_dot]
-            )
+    delta = float(prep.prm[layout.P_DELTA])
+    rows = slice(None) if (with_modal or full_state) else slice(-1, None)
+    modal_state = samples[rows, N_SAMPLE_HEAD:].reshape(-1, 4, n)
+    c, e, c_dot, e_dot = (modal_state[:, j] @ prep.phi.T for j in range(4))
+    # y = (theta, c, e, gamma, c', e')
+    state = np.hstack([out["theta"][rows, None], c, e, out["gamma"][rows, None], c_dot, e_dot])
+    if with_modal:
+        out["c"], out["e"] = c, e
+    if full_state:
+        out["state"] = state
+    out["residual_amplitude"] = residual.residual_of_run(
+        torque.SCENE, {"T": float(prep.prm[layout.P_T])}, grid.tau, status, state[-1],
+        lambda y: residual.torque_residual(prep.model, delta, prep.j0, y),
+    )  # fmt: skip
     out["status"] = status
     out["tau"] = grid.tau
     return common.flag_linear_limit(out)

@@ -26,6 +26,7 @@ from hubrod_sweep.model import rod
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
 from hubrod_sweep.scenes import common
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
+from hubrod_sweep.scenes.residual import END_SLACK
 
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
 MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
@@ -202,6 +203,7 @@ def _run_block(
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
     peaks = np.zeros((m, 2 * N_ROWS))
     status = np.zeros(m, dtype=np.int64)
+    residual = np.empty(m)
     if np.ndim(monitor) == 0:  # (np.full: broadcast_to costs several microseconds)
         n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
     else:
@@ -214,7 +216,7 @@ def _run_block(
         case_lanes_solve(
             bases.n_modes, bases.omega, bases.phi_a, bases.out_rows, basis_of, profile_of,
             delta, order, tables.n_steps, tables.n_h, tables.h_unique, tables.hid,
-            tables.data, tables.rot, tables.gam, common.DIVERGENCE_BOUND, peaks, status,
+            tables.data, tables.rot, tables.gam, common.DIVERGENCE_BOUND, peaks, status, residual,
         )  # fmt: skip
     else:
         modal_batch_solve(
@@ -227,10 +229,12 @@ def _run_block(
             delta,
             tables.n_steps, tables.n_h, tables.h_unique, tables.hid, tables.save,
             tables.data, tables.rot, tables.gam,
-            n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states,
+            n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states, residual,
         )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
-    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    ended = _motion_ended(np.column_stack(values))[profile_of]
+    out = _batch_outputs(samples, peaks, status, np.where(ended, residual, np.nan), speeds,
+                         profile_of, fields)  # fmt: skip
     if want_coordinates:
         out["c"] = samples[:, :, 2 * N_ROWS :: 2]
         out["e"] = samples[:, :, 2 * N_ROWS + 1 :: 2]
@@ -261,7 +265,7 @@ def solve_galerkin(
     """
     n_max = int(max(n_modes))
     gamma0, T, t_end, save_dt, dt = np.ascontiguousarray(np.asarray(profiles, dtype=float).T)
-    samples, peaks, status, tau, gamma, gamma_dot = galerkin_runs(
+    samples, peaks, status, tau, gamma, gamma_dot, residual = galerkin_runs(
         alpha, beta, np.asarray(n_modes, dtype=np.int64),
         *rod.mode_constants(n_max), *rod.bare_rod(n_max)[:2], bare_rows(n_max),
         gamma0, T, t_end, save_dt, dt, common.NODE_MERGE,
@@ -269,15 +273,24 @@ def solve_galerkin(
         common.DIVERGENCE_BOUND, any(f in fields for f in common.MONITORED),
     )  # fmt: skip
     speeds = {"tau": tau, "gamma": gamma, "gamma_dot": gamma_dot}
-    out = _batch_outputs(samples, peaks, status, speeds, profile_of, fields)
+    residual = np.where(_motion_ended(profiles)[profile_of], residual, np.nan)
+    out = _batch_outputs(samples, peaks, status, residual, speeds, profile_of, fields)
     return {f: out[f] for f in fields}
 
 
-def _batch_outputs(samples, peaks, status, speeds, profile_of, fields) -> dict:
+def _motion_ended(profiles: np.ndarray) -> np.ndarray:
+    """For each profile (rows of PROFILE_KEYS values): does its run reach the end of the
+    motion, 3T (``scenes.residual.motion_ended``)? The residual amplitude needs it."""
+    profiles = np.asarray(profiles, dtype=float).reshape(-1, len(PROFILE_KEYS))
+    T, t_end = profiles[:, PROFILE_KEYS.index("T")], profiles[:, PROFILE_KEYS.index("t_end")]
+    return t_end >= 3.0 * T * (1.0 - END_SLACK)
+
+
+def _batch_outputs(samples, peaks, status, residual, speeds, profile_of, fields) -> dict:
     """The kernels' arrays as outputs: samples and peaks by name, the status with the
-    linear-range flag, the profile samples asked for (``speeds``: tau, gamma, gamma_dot by
-    profile)."""
-    out: dict[str, np.ndarray] = {}
+    linear-range flag, the residual amplitude, the profile samples asked for (``speeds``:
+    tau, gamma, gamma_dot by profile)."""
+    out: dict[str, np.ndarray] = {"residual_amplitude": residual}
     for i, name in enumerate(common.MONITORED):
         out[f"{name}_max"] = peaks[:, i]
         if samples.shape[1]:
@@ -333,14 +346,14 @@ def simulate(
 def case_outputs(out: Mapping[str, np.ndarray], i: int, n_save: int | None = None) -> dict:
     """Case ``i`` of a ``run_batch`` result as ``simulate`` gives it.
 
-    Plain scalars for the status and the ``*_max`` summaries; ``n_save`` cuts the sample
+    Plain scalars for the status and the summaries; ``n_save`` cuts the sample
     axis to the case's own samples (in a batch of different grids it is the longest).
     """
     case = {}
     for name, value in out.items():
         if name == "status":
             case[name] = int(value[i])
-        elif name.endswith("_max"):
+        elif np.ndim(value) == 1:  # the summaries
             case[name] = float(value[i])
         else:
             case[name] = value[i] if n_save is None else value[i][:n_save]

@@ -187,7 +187,7 @@ register(
         order=6,
         n_cap=128,
         summary="exact propagation of the fixed-axes oscillators, forcing by a sixth-order "
-        "rule; whole chunks in one kernel call; any step is stable",
+        "rule; whole chunks per kernel call",
         delta_linear=True,
         batch=True,
         default_for=("prescribed",),
@@ -203,8 +203,7 @@ register(
         scenes=("torque",),
         order=4,
         n_cap=96,
-        summary="Krogstad's exponential RK4 in fixed axes; no step limit from the rod's "
-        "modes, only from the hub-rod coupling of a light hub",
+        summary="Krogstad's exponential RK4 in fixed axes; no step limit from the rod's modes",
         step_limit="the hub-rod coupling: the step's map linearised at rest must not grow",
         default_for=("torque",),
         cost=Cost(case=5e-4, step=2.5e-7, power=2.0),

@@ -14,7 +14,7 @@ import numpy as np
 
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.model import rod
-from hubrod_sweep.scenes import common, prescribed, torque
+from hubrod_sweep.scenes import common, prescribed, residual, torque
 from hubrod_sweep.scenes.common import MONITORED
 
 # The kernels' id of each scene.
@@ -66,12 +66,17 @@ def simulate_prescribed(
     n = model.n
     grid = _grid(prescribed.SCENE, inputs)
     probe = common.probes(model, 0, 2 * n, with_modal)
-    if full_state:
-        probe = np.vstack([probe, np.eye(4 * n)])
+    probe = np.vstack([probe, np.eye(4 * n)])  # the state: its last sample gives the residual
     prm = prescribed.forcing_params(inputs)
     status, samples, peaks = integrate("prescribed", inputs, model, prm, grid, probe)
-    out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
+    out = _pack(samples, peaks, status, n, with_modal, full_state=True)
     out["tau"] = grid.tau
+    out["residual_amplitude"] = residual.residual_of_run(
+        prescribed.SCENE, inputs, grid.tau, status, out["state"][-1],
+        lambda y: residual.prescribed_residual(model, y),
+    )  # fmt: skip
+    if not full_state:
+        del out["state"]
     return prescribed.add_speed_samples(common.flag_linear_limit(out), inputs)
 
 
@@ -96,10 +101,17 @@ def simulate_torque(
     hub = np.zeros((2, 2 * nq))
     hub[0, 0] = 1.0  # theta
     hub[1, nq] = 1.0  # gamma
-    probe = np.vstack([probe, hub] + ([np.eye(2 * nq)] if full_state else []))
+    probe = np.vstack([probe, hub, np.eye(2 * nq)])  # (the state for the residual)
     status, samples, peaks = integrate("torque", inputs, model, prm, grid, probe)
-    out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
+    out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), True)
     out["tau"] = grid.tau
+    j0 = residual.rigid_inertia(model, inputs)
+    out["residual_amplitude"] = residual.residual_of_run(
+        torque.SCENE, inputs, grid.tau, status, out["state"][-1],
+        lambda y: residual.torque_residual(model, float(prm[layout.P_DELTA]), j0, y),
+    )  # fmt: skip
+    if not full_state:
+        del out["state"]
     return common.flag_linear_limit(out)
 
 

@@ -380,8 +380,13 @@ def design_map(ds: xr.Dataset, name: str, ax) -> None:
     values = ds[name].transpose(y_dim, x_dim)
     status = ds["status"].transpose(y_dim, x_dim).values
     x, y = ds[x_dim].values, ds[y_dim].values
-    filled = ax.contourf(x, y, values.values, levels=20, cmap="viridis")
+    levels = _map_levels(values.values)
+    filled = ax.contourf(x, y, values.values, cmap="viridis", **levels)
     bar = ax.figure.colorbar(filled, ax=ax)
+    if "norm" in levels:  # ticks at the powers of ten, not at the levels
+        bar.locator = matplotlib.ticker.LogLocator()
+        bar.formatter = matplotlib.ticker.LogFormatterSciNotation()
+        bar.update_ticks()
     units = values.attrs.get("units")
     bar.set_label(values.attrs.get("long_name", name) + (f" [{units}]" if units else ""))
     beyond = (status == status_codes.LINEAR_LIMIT).astype(float)
@@ -395,10 +400,27 @@ def design_map(ds: xr.Dataset, name: str, ax) -> None:
         ax.legend(fontsize=7, loc="upper right")
     ax.set_xlabel(f"${SYMBOLS[x_dim]}$" if x_dim in SYMBOLS else x_dim)
     ax.set_ylabel(f"${SYMBOLS[y_dim]}$" if y_dim in SYMBOLS else y_dim)
+    for axis, set_scale, values_on in ((ax.xaxis, ax.set_xscale, x), (ax.yaxis, ax.set_yscale, y)):
+        if values_on.min() > 0 and values_on.max() > WIDE_AXIS * values_on.min():
+            _plain_log(axis, set_scale)  # (a log-spaced input)
     if beyond.any():
         ax.set_title(f"{name} (hatched: beyond the linear model's range)", fontsize=9)
     else:
         ax.set_title(name, fontsize=9)
+
+
+# An input axis spanning more than this ratio (all positive) is drawn on a log scale.
+WIDE_AXIS = 30.0
+
+
+def _map_levels(values: np.ndarray) -> dict:
+    """Contour levels of a map: log-spaced when the values are positive and span more
+    than a hundredfold (a residual vibration's valleys go to zero), else 20 linear."""
+    finite = values[np.isfinite(values)]
+    if finite.size and finite.min() > 0 and finite.max() > 100 * finite.min():
+        lo, hi = np.log10(finite.min()), np.log10(finite.max())
+        return {"levels": np.logspace(lo, hi, 21), "norm": matplotlib.colors.LogNorm()}
+    return {"levels": 20}
 
 
 def _plain_log(axis, set_scale) -> None:

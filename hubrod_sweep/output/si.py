@@ -20,7 +20,10 @@ import xarray as xr
 
 # SI quantity of each dimensionless output: (the scale's name in :func:`scales`, SI units).
 SI_QUANTITIES: dict[str, tuple[str, str]] = {
-    **{n: ("length", "m") for n in ("tip_v", "tip_w", "tip_v_max", "tip_w_max", "c", "e")},
+    **{
+        n: ("length", "m")
+        for n in ("tip_v", "tip_w", "tip_v_max", "tip_w_max", "residual_amplitude", "c", "e")
+    },
     **{n: ("moment", "N m") for n in ("root_mv", "root_mw", "root_mv_max", "root_mw_max")},
     **{n: ("rate", "rad/s") for n in ("gamma", "frequency", "omega", "branch_frequency")},
     "gamma_dot": ("rate2", "rad/s^2"),
@@ -30,6 +33,7 @@ SI_QUANTITIES: dict[str, tuple[str, str]] = {
 SI_LONG_NAMES = {
     "tip_v": "radial tip deflection",
     "tip_w": "tangential tip deflection",
+    "residual_amplitude": "tip amplitude of the residual vibration",
     "root_mv": "bending moment at the clamp, radial direction",
     "root_mw": "bending moment at the clamp, tangential direction",
     "gamma": "hub angular speed",

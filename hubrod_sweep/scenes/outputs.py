@@ -118,6 +118,16 @@ PEAKS = tuple(
            delta_scaled=True)
     for o in SAMPLES
 )  # fmt: skip
+RESIDUAL = Output(
+    "residual_amplitude", (), "1", "tip amplitude of the residual vibration / L",
+    "largest |tip_v + i tip_w| the rod's free vibration reaches once the motion has ended "
+    "(prescribed: hub at rest from 3T; torque: no torque from T; linear free vibration of the "
+    "rod at rest, the hub's recoil included in the torque scene), from the state at t_end: the "
+    "sum over modes of each mode's largest tip deflection (the supremum over time); NaN if "
+    "t_end is before the end of the motion or the case failed (docs/model.md, \"Residual "
+    "vibration\")",
+    delta_scaled=True,
+)  # fmt: skip
 GAMMA = Output(
     "gamma", ("tau",), "1", "hub speed ratio", "hub angular speed in units of the time scale",
     (FULL,),

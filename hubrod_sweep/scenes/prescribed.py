@@ -23,11 +23,24 @@ def breakpoints(inputs: Mapping) -> tuple[float, ...]:
 
 SCENE = o.Scene(
     name="prescribed",
-    outputs=(*o.SAMPLES, o.GAMMA, o.GAMMA_DOT, o.C, o.E, o.STATE, *o.PEAKS, o.STATUS),
+    outputs=(
+        *o.SAMPLES,
+        o.GAMMA,
+        o.GAMMA_DOT,
+        o.C,
+        o.E,
+        o.STATE,
+        *o.PEAKS,
+        o.RESIDUAL,
+        o.STATUS,
+    ),
     breakpoints=breakpoints,
 )
 #: Outputs of every prescribed-scene case (without c, e and the state).
-CASE_FIELDS = (*o.MONITORED, *(p.name for p in o.PEAKS), "status", "gamma", "gamma_dot", "tau")
+CASE_FIELDS = (
+    *o.MONITORED, *(p.name for p in o.PEAKS), o.RESIDUAL.name, "status", "gamma", "gamma_dot",
+    "tau",
+)  # fmt: skip
 
 
 def forcing_params(inputs: Mapping) -> np.ndarray:

@@ -23,7 +23,17 @@ def breakpoints(inputs: Mapping) -> tuple[float, ...]:
 
 SCENE = o.Scene(
     name="torque",
-    outputs=(*o.SAMPLES, o.GAMMA, o.THETA, o.C, o.E, o.STATE, *o.PEAKS, o.STATUS),
+    outputs=(
+        *o.SAMPLES,
+        o.GAMMA,
+        o.THETA,
+        o.C,
+        o.E,
+        o.STATE,
+        *o.PEAKS,
+        o.RESIDUAL,
+        o.STATUS,
+    ),
     breakpoints=breakpoints,
 )
 

@@ -143,10 +143,23 @@ def _propagate(cf, data, s, state, n_lanes):
         state[3, k] = ms * ei + c * di + fdi
 
 
+@kernel(inline=True)
+def free_tip_amplitude(er, ei, dr, di, omega, tip):
+    """Largest |tip| of one mode's free vibration from its fixed-axes state (eta, eta').
+
+    Free, the mode is eta = A e^{i omega s} + B e^{-i omega s}, a forward and a backward
+    whirl with |A| = |eta - i eta'/omega| / 2, |B| = |eta + i eta'/omega| / 2; its tip
+    (``tip`` eta) traces an ellipse of semi-major axis |tip| (|A| + |B|).
+    """
+    forward = math.hypot(er + di / omega, ei - dr / omega)
+    backward = math.hypot(er - di / omega, ei + dr / omega)
+    return 0.5 * abs(tip) * (forward + backward)
+
+
 @kernel(sums=True)
 def _solve_one(
     n_modes, n_lanes, rows, coef, h_unique, n_steps, hid, save, data, rot, gam,
-    n_peak, bound, samples, peaks, states,
+    n_peak, bound, samples, peaks, states, state,
 ):  # fmt: skip
     """One case from rest over one forcing table; returns a status code.
 
@@ -155,9 +168,10 @@ def _solve_one(
     the output rows are summed over the lanes (SIMD partial sums: SUM_OPTIONS) once for
     both uses: the peaks and divergence of the first ``n_peak`` rows, and the samples.
     The observation is written out here rather than in a helper: a helper taking the
-    arrays would pay reference counting at every step, more than its work.
+    arrays would pay reference counting at every step, more than its work. ``state``
+    (4, >= n_lanes) is the caller's: it holds the modal state at the run's end.
     """
-    state = np.zeros((4, n_lanes))
+    state[:, :] = 0.0
     prev = np.zeros((n_peak, 4))  # (v, w, v', w') of each watched row at the step's start
     sample = np.zeros(2 * rows.shape[0])  # (Re, Im) of every row after the step
     peaks[:] = 0.0
@@ -243,7 +257,7 @@ def lanes_of(n):
 def modal_batch_solve(
     n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta,
     n_steps, n_h, h_unique, hid, save, data, rot, gam,
-    n_peak, bound, samples, peaks, status, states,
+    n_peak, bound, samples, peaks, status, states, residual,
 ):  # fmt: skip
     """Run many prescribed-scene cases from rest, each on its basis and forcing table.
 
@@ -281,6 +295,10 @@ def modal_batch_solve(
         Filled with each case's status code.
     states : ndarray, shape (n_cases, n_save, 4, N) or (n_cases, 0, 4, N)
         If not empty, Re eta, Im eta, Re eta', Im eta' at the sample times.
+    residual : ndarray, shape (n_cases,)
+        Filled with the largest |tip| of the free vibration from each case's end state
+        (``free_tip_amplitude`` summed over its modes; rows[0] is the tip), NaN for a case
+        that failed. It is the residual vibration once the hub is at rest at the end.
     """
     n = omega.shape[1]
     n_rows = out_rows.shape[1]
@@ -292,6 +310,7 @@ def modal_batch_solve(
     rows = np.zeros((n_rows, width))
     A = np.empty(N_MOMENTS)
     B = np.empty(N_MOMENTS)
+    state = np.zeros((4, width))
     for c in range(basis_of.shape[0]):
         b = basis_of[c]
         p = profile_of[c]
@@ -310,5 +329,13 @@ def modal_batch_solve(
         rows[:, nb:nl] = 0.0
         status[c] = _solve_one(
             nb, nl, rows, coef, h_unique[p], n_steps[p], hid[p], save[p], data[p], rot[p],
-            gam[p], n_peak[c], bound, samples[c], peaks[c], states[c],
+            gam[p], n_peak[c], bound, samples[c], peaks[c], states[c], state,
         )  # fmt: skip
+        residual[c] = np.nan
+        if status[c] == OK:
+            amplitude = 0.0
+            for k in range(nb):
+                amplitude += free_tip_amplitude(
+                    state[0, k], state[1, k], state[2, k], state[3, k], omega[b, k], rows[0, k]
+                )
+            residual[c] = amplitude

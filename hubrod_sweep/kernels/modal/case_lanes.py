@@ -22,7 +22,12 @@ import math
 import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
-from hubrod_sweep.kernels.modal.batch import HERMITE_SLOPE_BOUND, N_COEF, _step_peak
+from hubrod_sweep.kernels.modal.batch import (
+    HERMITE_SLOPE_BOUND,
+    N_COEF,
+    _step_peak,
+    free_tip_amplitude,
+)
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
@@ -282,13 +287,14 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
 @kernel
 def case_lanes_solve(
     n_modes, omega, phi_a, out_rows, basis_of, profile_of, delta, order,
-    n_steps, n_h, h_unique, hid, data, rot, gam, bound, peaks, status,
+    n_steps, n_h, h_unique, hid, data, rot, gam, bound, peaks, status, residual,
 ):  # fmt: skip
     """The summaries of many cases, CASE_LANES at a time (``batch.modal_batch_solve``'s).
 
     Arguments as ``batch.modal_batch_solve`` takes them (every case watched: peaks of every
-    output row), besides ``order``: the cases sorted by forcing table, then by modes (a
-    block takes consecutive cases of one table and one number of modes).
+    output row, and the free vibration's amplitude ``residual``), besides ``order``: the
+    cases sorted by forcing table, then by modes (a block takes consecutive cases of one
+    table and one number of modes).
     """
     n = omega.shape[1]
     n_rows = out_rows.shape[1]
@@ -342,4 +348,14 @@ def case_lanes_solve(
             status[c] = block_status[ln]
             for i in range(2 * n_rows):
                 peaks[c, i] = block_peaks[i, ln]
+            residual[c] = np.nan
+            if block_status[ln] == OK:
+                amplitude = 0.0
+                for k in range(nb):
+                    q = k * CASE_LANES + ln
+                    amplitude += free_tip_amplitude(
+                        state[0, q], state[1, q], state[2, q], state[3, q],
+                        omega[basis_of[c], k], out_rows[basis_of[c], 0, k],
+                    )  # fmt: skip
+                residual[c] = amplitude
         start = stop

@@ -67,6 +67,9 @@ def galerkin_runs(
     status : ndarray of int, shape (n_cases,)
     tau, gamma, gamma_dot : ndarray, shape (n_prof, n_save)
         Each profile's sample times and speed there.
+    residual : ndarray, shape (n_cases,)
+        The free vibration's tip amplitude from each case's end state
+        (``modal_batch_solve``).
     """
     n = lam.shape[0]
     n_basis = n_modes.shape[0]
@@ -87,11 +90,12 @@ def galerkin_runs(
     status = np.zeros(m, dtype=np.int64)
     states = np.empty((m, 0, 4, n))
     n_peak = np.zeros(m, dtype=np.int64)
+    residual = np.empty(m)
     for c in range(m):
         n_peak[c] = N_ROWS if monitor[c] else 0
     modal_batch_solve(
         n_modes, omega, phi_a, out_rows, basis_of, profile_of, np.full(m, delta),
         n_steps, n_h, h_unique, hid, save, data, rot, gam,
-        n_peak, bound, samples, peaks, status, states,
+        n_peak, bound, samples, peaks, status, states, residual,
     )  # fmt: skip
-    return samples, peaks, status, tau, gamma, gamma_dot
+    return samples, peaks, status, tau, gamma, gamma_dot, residual

@@ -1,0 +1,95 @@
+"""The residual vibration: the tip amplitude of the free vibration once the motion has ended.
+
+After the motion ends (the prescribed hub at rest from 3T, the torque off from T) the rod
+vibrates freely. In the linear model that vibration is a sum of modes of constant amplitude,
+so the largest tip deflection it ever reaches (the supremum over time, the modes' phases
+being independent) is the sum over modes of each mode's largest tip deflection. It follows
+from the state at any time after the end (``docs/model.md``, "Residual vibration"):
+
+- prescribed scene: the hub is at rest, so the rotating frame is fixed; in the modes of
+  (K0, M) each mode whirls forward and backward at omega_k, and its tip traces an ellipse
+  of semi-major axis |tip_k| (|A_k| + |B_k|) (``kernels.modal.batch.free_tip_amplitude``,
+  which the modal method evaluates in its kernels);
+- torque scene: the angular momentum is zero from T on, so linearised about rest the hub's
+  speed is gamma = -delta a.e' / J0 and the tangential motion is free in the modes of
+  (K0, M - delta^2 a a^T / J0) (the hub recoils), the radial one in those of (K0, M). The two
+  directions then have different frequencies, and the supremum of |v + i w| is the hypot of
+  the radial and tangential sums.
+
+These functions take the state stored at the last sample of a run (time-stepped methods).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.linalg import eigh
+
+from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
+from hubrod_sweep.model import rod
+from hubrod_sweep.scenes.outputs import Scene
+
+# Relative slack on "the run reaches the end of the motion" (t_end = 3T given in decimals).
+END_SLACK = 1e-12
+
+
+def motion_ended(scene: Scene, inputs: Mapping, t_last: float) -> bool:
+    """Whether time ``t_last`` is at or after the end of the case's motion (its last
+    breakpoint: 3T prescribed, T torque)."""
+    ends = scene.breakpoints(inputs)
+    return not ends or t_last >= max(ends) * (1.0 - END_SLACK)
+
+
+def _modes(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies and M-orthonormal mode shapes of (K, M)."""
+    w2, phi = eigh(K, M)
+    return np.sqrt(np.maximum(w2, 0.0)), phi
+
+
+def _mode_amplitudes(model: rod.RodModel, M, x, x_dot) -> np.ndarray:
+    """Largest tip deflection of each mode of (K0, M) in the free motion (x, x') (real)."""
+    omega, phi = _modes(model.K0, M)
+    q, q_dot = phi.T @ (M @ x), phi.T @ (M @ x_dot)
+    return np.abs(model.tip @ phi) * np.hypot(q, q_dot / omega)
+
+
+def prescribed_residual(model: rod.RodModel, state: np.ndarray) -> float:
+    """Residual tip amplitude from a state (c, e, c', e') with the hub at rest."""
+    n = model.n
+    z = state[:n] + 1j * state[n : 2 * n]
+    z_dot = state[2 * n : 3 * n] + 1j * state[3 * n :]
+    omega, phi = _modes(model.K0, model.M)
+    q, q_dot = phi.T @ (model.M @ z), phi.T @ (model.M @ z_dot)
+    forward = np.abs(q - 1j * q_dot / omega)
+    backward = np.abs(q + 1j * q_dot / omega)
+    return float(0.5 * np.sum(np.abs(model.tip @ phi) * (forward + backward)))
+
+
+def rigid_inertia(model: rod.RodModel, inputs: Mapping) -> float:
+    """J0 = eta_h + eta_1 + delta^2 m_t: the hub's and rigid rod's inertia."""
+    return float(inputs["eta_h"]) + float(inputs["eta_1"]) + float(inputs["delta"]) ** 2 * model.m_t
+
+
+def torque_residual(model: rod.RodModel, delta: float, j0: float, state: np.ndarray) -> float:
+    """Residual tip amplitude from a state (theta, c, e, gamma, c', e') after the pulse;
+    ``j0``: ``rigid_inertia``."""
+    n = model.n
+    c, e = state[1 : 1 + n], state[1 + n : 1 + 2 * n]
+    c_dot, e_dot = state[2 + 2 * n : 2 + 3 * n], state[2 + 3 * n :]
+    recoil = model.M - delta**2 * np.outer(model.a, model.a) / j0
+    radial = _mode_amplitudes(model, model.M, c, c_dot).sum()
+    tangential = _mode_amplitudes(model, recoil, e, e_dot).sum()
+    return float(np.hypot(radial, tangential))
+
+
+def residual_of_run(
+    scene: Scene, inputs: Mapping, tau: np.ndarray, status: int, last_state, amplitude
+) -> float:
+    """``amplitude(last_state)`` (``prescribed_residual`` or ``torque_residual`` bound to the
+    case), or NaN if the run failed, stopped before the motion ended or is not finite."""
+    if status not in (OK, LINEAR_LIMIT) or not motion_ended(scene, inputs, float(tau[-1])):
+        return float("nan")
+    if not np.all(np.isfinite(last_state)):
+        return float("nan")
+    return amplitude(last_state)
