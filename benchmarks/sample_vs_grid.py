@@ -37,7 +37,7 @@ store = "summary"
 t_end = 60.0
 dt = 0.125
 save_dt = 0.125
-method = "modal"
+integrator = "modal"
 """
 GRID = (
     COMMON

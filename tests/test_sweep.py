@@ -27,7 +27,7 @@ def test_run_chunk_stacks_single_case_results():
     for k, inputs in enumerate(cases):
         one = simulate("prescribed", inputs, with_modal=True)
         for f in fields:
-            assert np.array_equal(out[f][k], one[f]), f
+            assert np.array_equal(out[f][k], one[f], equal_nan=True), f
 
 
 @pytest.mark.parametrize("base", [SWEEP, study(TORQUE, {"E0": [0.5, 1.0], "N": [2, 3]})])

@@ -180,7 +180,8 @@ def table(result: xr.Dataset) -> list[str]:
     every point of the other dimensions)."""
     rest = [d for d in result["S1"].dims if d not in ("output", "input")]
     level = f"{float(result.attrs.get('confidence', CONFIDENCE)):g}"
-    lines = [f"{'output':<14} {'input':<8} {'S1':>8} {level + ' interval':>20} "
+    wide = max(len("output"), *(len(str(n)) for n in result["output"].values))
+    lines = [f"{'output':<{wide}} {'input':<8} {'S1':>8} {level + ' interval':>20} "
              f"{'ST':>8} {level + ' interval':>20}"]  # fmt: skip
     for where in np.ndindex(*(result.sizes[d] for d in rest)):
         point = result.isel(dict(zip(rest, where, strict=True)))
@@ -192,7 +193,8 @@ def table(result: xr.Dataset) -> list[str]:
                 s1 = f"[{float(r.S1_low):.3f}, {float(r.S1_high):.3f}]"
                 st = f"[{float(r.ST_low):.3f}, {float(r.ST_high):.3f}]"
                 lines.append(
-                    f"{name:<14} {inp:<8} {float(r.S1):8.3f} {s1:>20} {float(r.ST):8.3f} {st:>20}"
+                    f"{name:<{wide}} {inp:<8} {float(r.S1):8.3f} {s1:>20} {float(r.ST):8.3f} "
+                    f"{st:>20}"
                 )
     return lines
 

@@ -210,7 +210,8 @@ def _run_block(
         n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
     summaries_only = not (want_samples or want_states) and bool(np.all(n_peak == N_ROWS))
     if layout is None:
-        layout = layout_of(n, summaries_only)
+        groups = np.unique(profile_of * (n + 1) + bases.n_modes[basis_of]).size
+        layout = layout_of(n, summaries_only, m / groups)
     if layout == CASE_LANE_BLOCKS and summaries_only:
         order = np.lexsort((bases.n_modes[basis_of], profile_of))
         case_lanes_solve(

@@ -101,7 +101,7 @@ def test_a_batch_equals_its_cases_run_one_by_one():
     for k, case in enumerate(cases):
         one = simulate("prescribed", case, with_modal=True)
         for f in fields:
-            assert np.array_equal(batch[f][k], one[f]), (k, f)
+            assert np.array_equal(batch[f][k], one[f], equal_nan=True), (k, f)
     assert np.array_equal(batch["tip_v"][0], batch["tip_v"][4])
 
 
@@ -155,7 +155,7 @@ def test_cases_of_different_n_run_side_by_side_as_if_alone():
             if f == "state":
                 assert not got.reshape(got.shape[0], 4, -1)[:, :, n:].any()
                 got = got.reshape(got.shape[0], 4, -1)[:, :, :n].reshape(got.shape[0], -1)
-            assert np.array_equal(got, one[f]), (k, f)
+            assert np.array_equal(got, one[f], equal_nan=True), (k, f)
         # without watching the peaks the samples are the same, bit for bit
         assert np.array_equal(unwatched["tip_v"][k], one["tip_v"])
         assert unwatched["status"][k] == 0
@@ -237,7 +237,7 @@ def test_zero_vector_lanes_change_nothing(n, chosen):
         samples, peaks, states = np.zeros((grid.tau.size, 4)), np.zeros(4), np.zeros((0, 4, n))
         status = _solve_one(
             n, lanes, rows, coef, h_u, steps, hid, save, data, rot, gam, 2, 1e6,
-            samples, peaks, states,
+            samples, peaks, states, np.empty((4, lanes)),
         )  # fmt: skip
         runs.append((status, samples, peaks))
     (s1, x1, p1), (s2, x2, p2) = runs

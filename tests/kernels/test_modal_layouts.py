@@ -70,6 +70,7 @@ def test_layout_follows_the_modes_and_what_is_stored():
     assert layout_of(4, True) == CASE_LANE_BLOCKS
     assert layout_of(4, False) == MODE_LANES  # samples or states: mode lanes only
     assert layout_of(40, True) == MODE_LANES
+    assert layout_of(4, True, cases_per_block=1.0) == MODE_LANES  # a table per case
 
 
 @pytest.mark.parametrize("seed", range(3))

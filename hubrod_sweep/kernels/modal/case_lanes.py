@@ -37,18 +37,25 @@ CASE_LANES = 32
 # mode lanes of ``batch`` cost less per case.
 CASE_LANES_BELOW = 16
 
+# Fewest cases per block, on average, for the case lanes to win: at 4 modes and 640 cases,
+# 8 cases per table ran 1.5x slower in case lanes than in mode lanes, 16 even, 32 at 0.26x.
+CASE_LANES_FILL = 16
+
 # Layouts of a batch (``layout_of``).
 MODE_LANES = 0
 CASE_LANE_BLOCKS = 1
 
 
-def layout_of(n_modes: int, summaries_only: bool) -> int:
+def layout_of(n_modes: int, summaries_only: bool, cases_per_block: float = CASE_LANES) -> int:
     """The layout a batch of cases of at most ``n_modes`` modes runs in, by measurement.
 
-    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes
+    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes when their
+    blocks are full enough: ``cases_per_block`` is the batch's mean number of cases per
+    (forcing table, number of modes), and a block of fewer than CASE_LANES_FILL cases
+    leaves most lanes idle (a sampled design gives every case a table of its own)
     (benchmarks/modal_throughput.py times both).
     """
-    if summaries_only and n_modes < CASE_LANES_BELOW:
+    if summaries_only and n_modes < CASE_LANES_BELOW and cases_per_block >= CASE_LANES_FILL:
         return CASE_LANE_BLOCKS
     return MODE_LANES
 
