@@ -6,7 +6,9 @@ rod's data and time scale ``omega_0 = sqrt(E I / (rho A L^4))`` as global attrib
 [s] stored beside ``tau`` (``t = tau / omega_0``), and :func:`to_si` converts the outputs of
 a Dataset, in memory or read from its file: deflections and modal coordinates in m (times
 L), moments in N m (times E I / L), the hub's speed and frequencies in rad/s (times
-omega_0), the hub's acceleration in rad/s^2, a chosen step in s.
+omega_0), the hub's acceleration in rad/s^2, a chosen step in s; and it adds the peak bending
+stress at the clamp ``root_stress_max`` [Pa] (the combined peak moment over the section
+modulus of the solid circular rod, ``root_moment_max`` times E d / (2 L)).
 """
 
 from __future__ import annotations
@@ -24,8 +26,14 @@ SI_QUANTITIES: dict[str, tuple[str, str]] = {
         n: ("length", "m")
         for n in ("tip_v", "tip_w", "tip_v_max", "tip_w_max", "residual_amplitude", "c", "e")
     },
-    **{n: ("moment", "N m") for n in ("root_mv", "root_mw", "root_mv_max", "root_mw_max")},
-    **{n: ("rate", "rad/s") for n in ("gamma", "frequency", "omega", "branch_frequency")},
+    **{
+        n: ("moment", "N m")
+        for n in ("root_mv", "root_mw", "root_mv_max", "root_mw_max", "root_moment_max")
+    },
+    **{
+        n: ("rate", "rad/s")
+        for n in ("gamma", "frequency", "omega", "branch_frequency", "critical_speed_ratio")
+    },
     "gamma_dot": ("rate2", "rad/s^2"),
     "dt_chosen": ("time", "s"),
 }
@@ -39,7 +47,18 @@ SI_LONG_NAMES = {
     "gamma": "hub angular speed",
     "gamma_dot": "hub angular acceleration",
     "dt_chosen": "time step chosen by time.target_error",
+    "root_moment_max": "largest bending moment at the clamp over the run, both directions",
+    "critical_speed_ratio": "critical hub angular speed",
 }
+# Outputs only SI gives: name -> (the dimensionless output it scales, the scale, SI units,
+# long name, comment).
+SI_DERIVED: dict[str, tuple[str, str, str, str, str]] = {
+    "root_stress_max": (
+        "root_moment_max", "stress", "Pa", "peak bending stress at the clamp",
+        "largest |M| c / I over the run at the outer fibre c = d / 2 of the solid circular "
+        "section, I = pi d^4 / 64: root_moment_max E d / (2 L) (docs/model.md)",
+    ),
+}  # fmt: skip
 T_ATTRS = {
     "long_name": "time",
     "standard_name": "time",
@@ -72,16 +91,23 @@ def scales(attrs: Mapping[str, Any]) -> dict[str, float]:
         "rate": omega0,
         "rate2": omega0**2,
         "time": 1 / omega0,
+        # M c / I with M = m E I / L, c = d / 2: E d / (2 L) per unit of E I / L
+        "stress": modulus * d / (2 * length),
     }
 
 
 def to_si(ds: xr.Dataset) -> xr.Dataset:
     """``ds`` with its outputs in SI units and the coordinate ``t`` [s] (``SI_QUANTITIES``:
-    which, and in what units); every ``units`` attribute says which. The swept inputs and
+    which, and in what units), plus the outputs of ``SI_DERIVED`` (the root stress) where
+    ``ds`` has what they scale; every ``units`` attribute says which. The swept inputs and
     ``tau`` stay dimensionless. Raises ValueError if ``ds`` is not from a study given in SI.
     """
     factor = scales(ds.attrs)
     out = ds.copy()
+    for name, (source, quantity, units, long_name, comment) in SI_DERIVED.items():
+        if source in ds.data_vars:
+            attrs = {"long_name": long_name, "units": units, "comment": comment}
+            out[name] = (ds[source] * factor[quantity]).assign_attrs(attrs)
     for name, (quantity, units) in SI_QUANTITIES.items():
         if name in out.data_vars:
             attrs = {**out[name].attrs, "units": units}

@@ -206,6 +206,12 @@ SCENE = o.Scene(
             "|omega_k - gamma|) or backward (whirl = -1: omega_k + gamma), labelled from the "
             "eigenvectors so that a branch can be followed through crossings",
         ),
+        o.Output(
+            "critical_speed_ratio", (), "1", "critical hub speed ratio",
+            "the steady speed |gamma| at which the lowest rotating-frame frequency vanishes: "
+            "omega_1 of the rod at rest (isotropic rod, docs/model.md \"Steady rotation\"); a "
+            "property of the rod, the same at every gamma",
+        ),
         o.STATUS,
     ),
     time_stepped=False,
@@ -242,7 +248,8 @@ def simulate(
     omega_k solved once per model; with it false, from the 4N x 4N state-space eigenproblem of
     each case (``labelled_frequencies``). Returns frequency (count,), omega (count,) (NaN
     beyond what the model has), branch_frequency (count, 2): mode k's forward [k - 1, 0] and
-    backward [k - 1, 1] whirl branch, and status.
+    backward [k - 1, 1] whirl branch, critical_speed_ratio (omega_1: mode 1's forward
+    branch |omega_1 - gamma| vanishes at gamma = omega_1) and status.
     """
     count = int(inputs["count"])
     gamma = float(inputs["gamma"])
@@ -266,4 +273,10 @@ def simulate(
     for f, k, w in zip(mu, mode_k, whirl, strict=True):
         if k <= count:
             branch[k - 1, 0 if w == FORWARD else 1] = f
-    return {"frequency": frequency, "omega": rest, "branch_frequency": branch, "status": 0}
+    return {
+        "frequency": frequency,
+        "omega": rest,
+        "branch_frequency": branch,
+        "critical_speed_ratio": float(omega[0]),
+        "status": 0,
+    }
