@@ -16,6 +16,7 @@ from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.rhs import accel
 from hubrod_sweep.methods import stepped
 from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 
 def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
@@ -24,7 +25,8 @@ def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
     nq = probe.shape[1] // 2
     q, qd, acc = np.zeros(nq), np.zeros(nq), np.zeros(nq)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(common.MONITORED))
+    peaks = np.zeros(len(PEAK_NAMES))  # (the rows', then the root moment's modulus)
+    k = len(common.MONITORED)
     dt = float(inputs["dt"])
     t = 0.0
     for k, t_next in enumerate(grid.nodes):
@@ -35,7 +37,8 @@ def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
             t += h
         t = t_next
         row = probe @ np.concatenate([q, qd])
-        peaks[:] = np.maximum(peaks, np.abs(row[: peaks.size]))
+        peaks[:k] = np.maximum(peaks[:k], np.abs(row[:k]))
+        peaks[k] = max(peaks[k], float(np.hypot(row[2], row[3])))
         if grid.save_rows[k] >= 0:
             samples[grid.save_rows[k]] = row
     return 0, samples, peaks

@@ -2,7 +2,8 @@
 
 Outputs are linear in the state: ``probe @ y``. The first ``n_peak`` rows are monitored at
 every step (their largest |value| is kept and checked against the divergence bound); all
-rows are stored at the sample times.
+rows are stored at the sample times. Rows MODULUS_RE and MODULUS_IM (the root moment's two
+directions) also have the peak of their modulus, where ``peaks`` has room for it.
 
 An output row is nonzero only over one block of the state (the tip row over c, say), so
 ``row_support`` finds each row's nonzero column range once per run and
@@ -22,6 +23,11 @@ from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # The largest finite float64: |x| <= it is false exactly when x is NaN or infinite.
 LARGEST_FLOAT = float(np.finfo(np.float64).max)
+# Monitored rows whose modulus |row MODULUS_RE + i row MODULUS_IM| has a peak of its own,
+# after the rows' peaks (peaks[n_peak]): the root moment, radial and tangential
+# (``scenes.common.probes``; ``scenes.outputs.PEAK_NAMES`` is the peaks' order).
+MODULUS_RE = 2
+MODULUS_IM = 3
 
 
 @kernel
@@ -67,7 +73,9 @@ def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
     """Update ``peaks`` with |probe[:n_peak] @ y| (rows summed over their support); status.
 
     The whole state is checked for NaN/Inf first: a non-finite entry outside a row's
-    support would be missed by the restricted sums.
+    support would be missed by the restricted sums. With a place for it (``peaks`` longer
+    than n_peak, which then covers MODULUS_RE and MODULUS_IM) peaks[n_peak] is raised to
+    the rows' modulus.
 
     Parameters
     ----------
@@ -78,7 +86,7 @@ def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
         From ``row_support``.
     y : ndarray, shape (ny,)
     bound : float
-    peaks : ndarray, shape (n_peak,)
+    peaks : ndarray, shape (n_peak,) or (n_peak + 1,)
         Updated in place.
 
     Returns
@@ -87,10 +95,14 @@ def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
     """
     if not all_finite(y):
         return NONFINITE
+    re = 0.0
+    im = 0.0
     for r in range(n_peak):
         s = 0.0
         for j in range(lo[r], hi[r]):
             s += probe[r, j] * y[j]
+        re = s if r == MODULUS_RE else re
+        im = s if r == MODULUS_IM else im
         v = abs(s)
         if not math.isfinite(v):
             return NONFINITE
@@ -98,6 +110,10 @@ def observe_support(probe, n_peak, lo, hi, y, bound, peaks):
             peaks[r] = v
         if v > bound:
             return DIVERGED
+    if peaks.shape[0] > n_peak:
+        m2 = re * re + im * im
+        if m2 > peaks[n_peak] * peaks[n_peak]:
+            peaks[n_peak] = math.sqrt(m2)
     return OK
 
 

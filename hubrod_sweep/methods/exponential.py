@@ -30,6 +30,7 @@ from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod
 from hubrod_sweep.model.recent import RecentValues
 from hubrod_sweep.scenes import common, residual, torque
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 # Growth the linearised step may have over a run (|largest eigenvalue|^n_steps): a stable
 # step's coupled modes are neutral to about 1e-12 per step, an unstable one's grow by >= 1e-3.
@@ -201,14 +202,14 @@ def checked_grid(prep: Prepared, t_end: float, save_dt: float, dt: float, grid=N
 def solve(
     prep: Prepared, grid, dt: float, width: int = N_SAMPLE_HEAD, anchor_every: int = ANCHOR_EVERY
 ):
-    """Run the kernel on a checked grid (``checked_grid``): (samples, peaks (4,), status).
+    """Run the kernel on a checked grid (``checked_grid``): (samples, peaks, status).
 
     ``samples`` (n_save, width) are the rows of ``kernels.exponential.solve
     .torque_exponential_solve``. ``anchor_every``: how often the kernel makes cos and sin of
     theta and of the pulse's phase anew by libm (``ANCHOR_EVERY`` there; 1: at every step).
     """
     samples = np.full((grid.tau.size, width), np.nan)
-    peaks = np.zeros(len(common.MONITORED))
+    peaks = np.zeros(len(PEAK_NAMES))
     status = torque_exponential_solve(
         prep.prm, prep.j0, prep.omega, prep.pa, prep.tip_row, prep.root_row, grid.nodes,
         grid.save_rows, dt, common.DIVERGENCE_BOUND, samples, peaks, anchor_every,
@@ -248,7 +249,7 @@ def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=Fa
     width = N_SAMPLE_HEAD + 4 * n  # (the modal state: its last sample gives the residual)
     samples, peaks, status = solve(prep, grid, dt, width)
     out = {name: samples[:, i] for i, name in enumerate(common.MONITORED)}
-    out.update({f"{name}_max": float(peaks[i]) for i, name in enumerate(common.MONITORED)})
+    out.update({name: float(peak) for name, peak in zip(PEAK_NAMES, peaks, strict=True)})
     out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
     delta = float(prep.prm[layout.P_DELTA])
     rows = slice(None) if (with_modal or full_state) else slice(-1, None)

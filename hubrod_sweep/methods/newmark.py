@@ -21,13 +21,14 @@ from hubrod_sweep.kernels.newmark.step import (
 from hubrod_sweep.methods import stepped
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 
 def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe):
     """Newmark on the coupled form from rest: (status, samples, peaks) of one run."""
     A, b = model.derived()
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(common.MONITORED))
+    peaks = np.zeros(len(PEAK_NAMES))
     status = newmark_solve(
         stepped.SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]),
         grid.nodes, grid.save_rows, float(inputs["dt"]), probe, len(common.MONITORED),

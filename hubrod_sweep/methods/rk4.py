@@ -29,6 +29,7 @@ from hubrod_sweep.methods.step_limits import (
 )
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 # By scene: the map of output rows on the physical state to rows on the modal one.
 MODAL_PROBES = {"prescribed": modal_probe, "torque": torque_modal_probe}
@@ -39,7 +40,7 @@ def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     dt = rk4_step(scene, inputs, model, omega_max_of(w2))
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(common.MONITORED))
+    peaks = np.zeros(len(PEAK_NAMES))
     status = rk4_modal_solve(
         stepped.SCENE_IDS[scene], prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes,
         grid.save_rows, dt, MODAL_PROBES[scene](probe, phi), len(common.MONITORED),

@@ -16,6 +16,7 @@ from hubrod_sweep.kernels import layout
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes import common, prescribed, residual, torque
 from hubrod_sweep.scenes.common import MONITORED
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 # The kernels' id of each scene.
 SCENE_IDS = {"prescribed": layout.PRESCRIBED, "torque": layout.TORQUE}
@@ -25,7 +26,7 @@ Integrate = Callable[..., tuple[int, np.ndarray, np.ndarray]]
 
 def _pack(samples, peaks, status, n, with_modal, extra_rows=(), full_state=False):
     out = {name: samples[:, i] for i, name in enumerate(MONITORED)}
-    out.update({f"{name}_max": peaks[i] for i, name in enumerate(MONITORED)})
+    out.update(zip(PEAK_NAMES, peaks, strict=True))
     k = len(MONITORED)
     if with_modal:
         out["c"] = samples[:, k : k + n]
@@ -58,9 +59,9 @@ def simulate_prescribed(
     """One case of the prescribed scene: hub speed from eq. (27), rod from rest.
 
     Outputs (every method's): tau, tip_v, tip_w, root_mv, root_mw, gamma, gamma_dot, each
-    (n_save,), their ``*_max`` summaries (scalars), ``status``; with ``with_modal`` also c, e
-    (n_save, N); with ``full_state`` y = (c, e, c', e') as ``state`` (n_save, 4N). ``model``
-    replaces the one ``inputs`` describe.
+    (n_save,), the ``*_max`` summaries (scalars, ``outputs.PEAKS``), ``status``; with
+    ``with_modal`` also c, e (n_save, N); with ``full_state`` y = (c, e, c', e') as ``state``
+    (n_save, 4N). ``model`` replaces the one ``inputs`` describe.
     """
     model = model or common.build_model(inputs)
     n = model.n

@@ -113,11 +113,25 @@ ROOT_MW = _sample(
 SAMPLES = (TIP_V, TIP_W, ROOT_MV, ROOT_MW)
 #: Monitored outputs, in the kernels' probe-row order; each has a ``*_max`` summary.
 MONITORED = tuple(o.name for o in SAMPLES)
-PEAKS = tuple(
-    Output(f"{o.name}_max", (), "1", f"largest |{o.name}| over the run", PEAK_DESCRIPTION,
-           delta_scaled=True)
-    for o in SAMPLES
+ROOT_MOMENT_MAX = Output(
+    "root_moment_max", (), "1",
+    "largest bending moment at the clamp over the run, both directions, in units of EI/L",
+    "max |root_mv + i root_mw| = max sqrt(root_mv^2 + root_mw^2) (what the stress of the "
+    "circular section follows); checked at every time step; method modal: the maximum of "
+    "|p|^2 of the complex cubic Hermite interpolant between steps (continuous peak)",
+    delta_scaled=True,
 )  # fmt: skip
+#: The ``*_max`` summaries, in the kernels' peak order: one per monitored output, then the
+#: combined root moment.
+PEAKS = (
+    *(
+        Output(f"{o.name}_max", (), "1", f"largest |{o.name}| over the run", PEAK_DESCRIPTION,
+               delta_scaled=True)
+        for o in SAMPLES
+    ),
+    ROOT_MOMENT_MAX,
+)  # fmt: skip
+PEAK_NAMES = tuple(p.name for p in PEAKS)
 RESIDUAL = Output(
     "residual_amplitude", (), "1", "tip amplitude of the residual vibration / L",
     "largest |tip_v + i tip_w| the rod's free vibration reaches once the motion has ended "

@@ -18,6 +18,7 @@ from hubrod_sweep.kernels.rhs import accel
 from hubrod_sweep.kernels.status import OK
 from hubrod_sweep.methods import step_limits
 from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 
 @numba.njit(error_model="numpy")
@@ -74,7 +75,7 @@ def coupled_integrate(scene, inputs, model, prm, grid, probe):
     A, b = model.derived()
     dt = step_limits.rk4_step(scene, inputs, model)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
-    peaks = np.zeros(len(common.MONITORED))
+    peaks = np.zeros(len(PEAK_NAMES))
     status = rk4_solve(
         SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
         grid.save_rows, dt, probe, len(common.MONITORED), common.DIVERGENCE_BOUND, samples, peaks,

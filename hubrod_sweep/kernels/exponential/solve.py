@@ -40,7 +40,7 @@ H_REUSE = 1e-12
 @kernel(sums=True)
 def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
     """Monitored outputs of the state (q: shape (2, N), as ``krogstad_step``'s) into
-    out[0:4]; peaks updated; status."""
+    out[0:4]; peaks updated (peaks[4], if there, the root moment's modulus); status."""
     tr = ti = rr = ri = 0.0
     for k in range(q.shape[1]):
         tr += tip_row[k] * q[0, k]
@@ -59,6 +59,10 @@ def _observe(cos_t, sin_t, q, tip_row, root_row, bound, peaks, out):
             peaks[r] = a
         if a > bound:
             return DIVERGED
+    if peaks.shape[0] > 4:
+        m2 = out[2] * out[2] + out[3] * out[3]
+        if m2 > peaks[4] * peaks[4]:
+            peaks[4] = math.sqrt(m2)
     return OK
 
 
@@ -113,8 +117,9 @@ def torque_exponential_solve(
     samples : ndarray, shape (n_save, N_SAMPLE_HEAD) or (n_save, N_SAMPLE_HEAD + 4N)
         Filled at the save nodes: tip_v, tip_w, root_mv, root_mw, theta, gamma (and the
         rotating-frame modal state x, s, x', s' if there is room).
-    peaks : ndarray, shape (4,)
-        Largest |monitored output| over the steps, filled.
+    peaks : ndarray, shape (4,) or (5,)
+        Largest |monitored output| over the steps, filled (and the largest root-moment
+        modulus |root_mv + i root_mw| in the fifth).
     anchor_every : int
         cos and sin of theta and of the pulse's phase are turned from one step to the next
         (``rotation.turned``, ``profiles.torque_drive_stages``) and made anew by libm

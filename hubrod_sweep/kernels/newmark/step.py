@@ -149,8 +149,9 @@ def newmark_solve(
         Newton's iteration cap.
     samples : ndarray, shape (n_save, n_out)
         Filled at the save nodes (rows after a failure are left untouched).
-    peaks : ndarray, shape (n_peak,)
-        Largest |output| over the steps, filled.
+    peaks : ndarray, shape (n_peak,) or (n_peak + 1,)
+        Largest |output| over the steps, filled; the extra entry: the largest root-moment
+        modulus (``output.observe_support``).
 
     Returns
     -------

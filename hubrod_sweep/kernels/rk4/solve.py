@@ -76,8 +76,9 @@ def rk4_modal_solve(
         Divergence bound on |monitored output|.
     samples : ndarray, shape (n_save, n_out)
         Filled at the save nodes (rows after a failure are left untouched).
-    peaks : ndarray, shape (n_peak,)
-        Largest |output| over the steps, filled.
+    peaks : ndarray, shape (n_peak,) or (n_peak + 1,)
+        Largest |output| over the steps, filled; the extra entry: the largest root-moment
+        modulus (``output.observe_support``).
 
     Returns
     -------
