@@ -10,7 +10,7 @@ from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import status
 from hubrod_sweep.output.dataset import COORDINATES, status_attrs
 from hubrod_sweep.plan.layout import clean_attrs
-from hubrod_sweep.scenes import SCENES
+from hubrod_sweep.scenes import SCENES, outputs
 from hubrod_sweep.study.load import INPUT_UNITS_AND_NAMES, ConfigError
 from hubrod_sweep.version import __version__
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, study
@@ -71,8 +71,9 @@ def test_single_case_has_only_tail_dims_and_global_attributes():
 
 def test_summary_store_keeps_only_summaries():
     ds = api.run(study(PRESCRIBED, {"alpha": [0.0, 0.1]}, study={"store": "summary"}), workers=1)
-    summaries = {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "residual_amplitude"}
-    assert set(ds.data_vars) == {*summaries, "status"}
+    summaries = {"tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "root_moment_max"}
+    assert set(ds.data_vars) == {*summaries, "residual_amplitude", "status"}
+    assert summaries == {p.name for p in outputs.PEAKS}
     assert "tau" not in ds.dims and ds.attrs["store"] == "summary"
     assert "alpha" not in ds.attrs  # its values are the coordinate
     assert ds.attrs["swept_inputs"] == "alpha"
