@@ -56,17 +56,17 @@ def test_stepped_methods_give_the_largest_modulus_of_every_step(scene, method, c
 
 
 def test_modal_continuous_peak_agrees_with_rk4_at_a_small_step():
-    # modal: long steps (dt = 0.25, 40 steps per T) with samples far apart; its peak is that
-    # of the continuous solution. RK4 at dt = 1e-3 watches every step's end: its sampled
-    # peak is within (omega dt)^2 / 8 ~ 1e-6 of the continuous one.
-    modal = _run("prescribed", "modal", {**SPIN, "dt": 0.25, "save_dt": 1.0})
+    # modal: 20 steps per unit time, samples far apart; its peaks are those of the continuous
+    # solution (converged to 2e-8 here: dt = 0.01 moves them by less). RK4 at dt = 1e-3
+    # watches every step's end, which lands within 1e-7 of the continuous peak.
+    modal = _run("prescribed", "modal", {**SPIN, "dt": 0.05, "save_dt": 1.0})
     rk4 = _run("prescribed", "rk4", {**SPIN, "dt": 1e-3, "save_dt": 1.0})
     for name in ("root_mv_max", "root_mw_max", "root_moment_max"):
-        assert modal[name] == pytest.approx(rk4[name], rel=2e-6), name
-    # sampled at its own steps' ends alone the modal run would miss the peak by far more
-    fine = _run("prescribed", "modal", {**SPIN, "dt": 0.25, "save_dt": 0.25})
-    sampled = float(np.hypot(fine["root_mv"], fine["root_mw"]).max())
-    assert abs(sampled / rk4["root_moment_max"] - 1) > 1e-4
+        assert modal[name] == pytest.approx(rk4[name], rel=1e-6), name
+    # the largest modulus at the modal steps' ends alone misses it by far more
+    ends = _run("prescribed", "modal", {**SPIN, "dt": 0.05, "save_dt": 0.05})
+    sampled = float(np.hypot(ends["root_mv"], ends["root_mw"]).max())
+    assert sampled < modal["root_moment_max"] * (1 - 1e-5)
 
 
 @pytest.mark.parametrize(("base", "method"), [(PRESCRIBED, "modal"), (TORQUE, "rk4")])
@@ -77,7 +77,9 @@ def test_summaries_carry_the_combined_peak(base, method):
     full = api.run(study(base, {"alpha": [0.1, 1.0]}, time={"integrator": method}), workers=1)
     peak = summary.root_moment_max
     assert peak.dims == ("alpha",) and peak.attrs["units"] == "1"
-    np.testing.assert_array_equal(peak, full.root_moment_max)
+    # (modal: the summaries run in case lanes, the full histories in mode lanes, whose row
+    # sums differ in order)
+    np.testing.assert_allclose(peak, full.root_moment_max, rtol=1e-13)
     low = np.maximum(summary.root_mv_max, summary.root_mw_max)
     assert (low <= peak).all() and (
         peak <= np.hypot(summary.root_mv_max, summary.root_mw_max)

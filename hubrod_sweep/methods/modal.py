@@ -25,6 +25,7 @@ from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
 from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
 from hubrod_sweep.scenes.residual import END_SLACK
 
@@ -201,7 +202,7 @@ def _run_block(
     n_rows = N_ROWS + (n if want_coordinates else 0)
     samples = np.full((m, n_save if want_samples else 0, 2 * n_rows), np.nan)
     states = np.full((m, n_save if want_states else 0, 4, n), np.nan)
-    peaks = np.zeros((m, 2 * N_ROWS))
+    peaks = np.zeros((m, len(PEAK_NAMES)))  # (2 N_ROWS components, the root's modulus)
     status = np.zeros(m, dtype=np.int64)
     residual = np.empty(m)
     if np.ndim(monitor) == 0:  # (np.full: broadcast_to costs several microseconds)
@@ -292,8 +293,9 @@ def _batch_outputs(samples, peaks, status, residual, speeds, profile_of, fields)
     linear-range flag, the residual amplitude, the profile samples asked for (``speeds``:
     tau, gamma, gamma_dot by profile)."""
     out: dict[str, np.ndarray] = {"residual_amplitude": residual}
+    for i, name in enumerate(PEAK_NAMES):
+        out[name] = peaks[:, i]
     for i, name in enumerate(common.MONITORED):
-        out[f"{name}_max"] = peaks[:, i]
         if samples.shape[1]:
             out[name] = samples[:, :, i]
     # the linear-range flag of the other methods (common.flag_linear_limit), vectorised

@@ -15,9 +15,9 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     layout_of,
 )
 from hubrod_sweep.methods import modal
-from hubrod_sweep.scenes import common
+from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
-SUMMARIES = [f"{name}_max" for name in common.MONITORED]
+SUMMARIES = list(PEAK_NAMES)  # (the root moment's modulus too)
 
 
 def random_cases(n: int, seed: int) -> dict[str, np.ndarray]:

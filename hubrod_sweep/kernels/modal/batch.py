@@ -21,7 +21,8 @@ the sums split into SIMD partial sums).
 
 Peaks are those of the continuous solution: besides the values at the steps' ends, each
 step's cubic Hermite interpolant of the output (values and exact derivatives at both ends)
-is maximised where its derivative vanishes inside the step. A peak between two steps is
+is maximised where its derivative vanishes inside the step (the root moment's modulus:
+``modulus_peak``). A peak between two steps is
 then found to O(h^4) instead of the O(h^2) of the largest sampled value, which is what lets
 steps stay long (the method is exact for any omega h) while the summaries stay accurate.
 """
@@ -34,6 +35,7 @@ import numpy as np
 
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
+from hubrod_sweep.kernels.modal.modulus_peak import modulus_peak
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Lanes of one vector loop: LLVM vectorises a loop of doubles 4 wide and 4 interleaved, so
@@ -50,6 +52,9 @@ PAD_TAIL_FROM = 12
 # Coefficients per lane and step length: cos, sin / omega, -omega sin, then the N_DATA
 # weights of the step data in eta(h) and the N_DATA in eta'(h).
 N_COEF = 3 + 2 * N_DATA
+# The output row whose modulus |v + i w| has a continuous peak of its own, after the rows'
+# (peaks[2 n_peak], where there is room): the root moment (``modulus_peak``).
+MODULUS_ROW = 1
 # max |u (1 - u)^2| = max |u^2 (1 - u)| on [0, 1]: the largest weight of an end slope in a
 # cubic Hermite interpolant (whose value weights lie in [0, 1] and sum to 1).
 HERMITE_SLOPE_BOUND = 4.0 / 27.0
@@ -176,6 +181,7 @@ def _solve_one(
     sample = np.zeros(2 * rows.shape[0])  # (Re, Im) of every row after the step
     peaks[:] = 0.0
     n_rows = rows.shape[0]
+    with_modulus = peaks.shape[0] > 2 * n_peak and n_peak > MODULUS_ROW  # (room; row watched)
     has_samples = samples.shape[0] > 0
     has_states = states.shape[0] > 0
     if save[0] >= 0:  # from rest: every output is 0
@@ -220,6 +226,11 @@ def _solve_one(
                     peaks[2 * r + 1] = _step_peak(
                         peaks[2 * r + 1], prev[r, 1], w, h * prev[r, 3], h * wd
                     )
+                    if r == MODULUS_ROW and with_modulus:
+                        peaks[2 * n_peak] = modulus_peak(
+                            peaks[2 * n_peak], prev[r, 0], prev[r, 1], v, w,
+                            h * prev[r, 2], h * prev[r, 3], h * vd, h * wd,
+                        )  # fmt: skip
                     prev[r, 0] = v
                     prev[r, 1] = w
                     prev[r, 2] = vd
@@ -289,8 +300,9 @@ def modal_batch_solve(
         Divergence bound on |monitored output|.
     samples : ndarray, shape (n_cases, n_save, 2 n_rows) or (n_cases, 0, 2 n_rows)
         (Re, Im) of each output row at the sample times, if not empty.
-    peaks : ndarray, shape (n_cases, 2 n_peak)
-        Largest |Re| and |Im| of each monitored row over the run (continuous, see module).
+    peaks : ndarray, shape (n_cases, 2 n_peak) or (n_cases, 2 n_peak + 1)
+        Largest |Re| and |Im| of each monitored row over the run (continuous, see module);
+        in the extra column, the largest |Re + i Im| of row MODULUS_ROW.
     status : ndarray of int, shape (n_cases,)
         Filled with each case's status code.
     states : ndarray, shape (n_cases, n_save, 4, N) or (n_cases, 0, 4, N)

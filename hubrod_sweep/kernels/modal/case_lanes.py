@@ -24,11 +24,13 @@ import numpy as np
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.batch import (
     HERMITE_SLOPE_BOUND,
+    MODULUS_ROW,
     N_COEF,
     _step_peak,
     free_tip_amplitude,
 )
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
+from hubrod_sweep.kernels.modal.modulus_peak import hull_squared, modulus_peak
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Cases in one block: the width of the lane loops.
@@ -125,6 +127,12 @@ def _settle_lanes(out, prev, peaks, status, h, bound, coef, state):
             peaks[2 * r + 1, lane] = _step_peak(
                 peaks[2 * r + 1, lane], prev[r, 1, lane], w, h * prev[r, 3, lane], h * wd
             )
+            m = 2 * out.shape[0]  # (the modulus row of ``peaks``, if it has one)
+            if r == MODULUS_ROW and peaks.shape[0] > m:
+                peaks[m, lane] = modulus_peak(
+                    peaks[m, lane], prev[r, 0, lane], prev[r, 1, lane], v, w,
+                    h * prev[r, 2, lane], h * prev[r, 3, lane], h * vd, h * wd,
+                )  # fmt: skip
             prev[r, 0, lane] = v
             prev[r, 1, lane] = w
             prev[r, 2, lane] = vd
@@ -249,9 +257,35 @@ def _raise_peaks(out, prev, peaks, h, need):
                         peaks[2 * r + 1, ln], prev[r, 1, ln], out[r, 1, ln],
                         h * prev[r, 3, ln], h * out[r, 3, ln],
                     )  # fmt: skip
+        if r == MODULUS_ROW and peaks.shape[0] > 2 * out.shape[0]:
+            _raise_modulus(out, prev, peaks[2 * out.shape[0]], h, need)
         for i in range(4):
             for ln in range(n_lanes):
                 prev[r, i, ln] = out[r, i, ln]
+
+
+@kernel(inline=True)
+def _raise_modulus(out, prev, peak, h, need):
+    """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step (``peak``:
+    shape (lanes,)): a vector pass of the control-polygon bound (``hull_squared``), then
+    ``modulus_peak`` in the lanes it lets through."""
+    r = MODULUS_ROW
+    count = 0
+    for ln in range(out.shape[2]):
+        hull = hull_squared(
+            prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln], out[r, 1, ln],
+            h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln], h * out[r, 3, ln],
+        )  # fmt: skip
+        hit = hull > peak[ln] * peak[ln]
+        need[ln] = hit
+        count += 1 if hit else 0
+    if count:
+        for ln in range(out.shape[2]):
+            if need[ln]:
+                peak[ln] = modulus_peak(
+                    peak[ln], prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln], out[r, 1, ln],
+                    h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln], h * out[r, 3, ln],
+                )  # fmt: skip
 
 
 @kernel
@@ -260,7 +294,8 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
 
     ``coef`` (n_h, N_COEF, n lanes), ``rows`` (n_rows, n lanes) and ``state`` (4, n lanes)
     with mode k of lane l at k lanes + l (``_propagate_block``); ``state``, ``peaks``
-    (2 n_rows, lanes) and ``status`` (lanes) are filled.
+    (2 n_rows, lanes; a row more: the modulus of row MODULUS_ROW) and ``status`` (lanes)
+    are filled.
     """
     n_rows = rows.shape[0]
     n_lanes = status.shape[0]
@@ -310,7 +345,7 @@ def case_lanes_solve(
     w_deta = np.empty((N_DATA, n))
     A = np.empty(N_MOMENTS)
     B = np.empty(N_MOMENTS)
-    block_peaks = np.zeros((2 * n_rows, CASE_LANES))
+    block_peaks = np.zeros((2 * n_rows + 1, CASE_LANES))  # (and the modulus peak)
     block_status = np.zeros(CASE_LANES, dtype=np.int64)
     m = order.shape[0]
     start = 0
@@ -353,7 +388,7 @@ def case_lanes_solve(
         for ln in range(stop - start):
             c = order[start + ln]
             status[c] = block_status[ln]
-            for i in range(2 * n_rows):
+            for i in range(peaks.shape[1]):  # (2 n_rows, or one more with the modulus)
                 peaks[c, i] = block_peaks[i, ln]
             residual[c] = np.nan
             if block_status[ln] == OK:

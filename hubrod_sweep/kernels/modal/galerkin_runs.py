@@ -63,7 +63,8 @@ def galerkin_runs(
     -------
     samples : ndarray, shape (n_cases, n_save or 0, 2 N_ROWS)
         (Re, Im) of tip and root moment at the samples (NaN after a case's own).
-    peaks : ndarray, shape (n_cases, 2 N_ROWS)
+    peaks : ndarray, shape (n_cases, 2 N_ROWS + 1)
+        As ``modal_batch_solve`` fills them, the root moment's modulus last.
     status : ndarray of int, shape (n_cases,)
     tau, gamma, gamma_dot : ndarray, shape (n_prof, n_save)
         Each profile's sample times and speed there.
@@ -86,7 +87,7 @@ def galerkin_runs(
     n_steps, n_h, h_unique, hid, save, data, rot, gam, tau, gamma, gamma_dot, _ = tables
     m = basis_of.shape[0]
     samples = np.full((m, tau.shape[1] if want_samples else 0, 2 * N_ROWS), np.nan)
-    peaks = np.zeros((m, 2 * N_ROWS))
+    peaks = np.zeros((m, 2 * N_ROWS + 1))  # (and the root moment's modulus)
     status = np.zeros(m, dtype=np.int64)
     states = np.empty((m, 0, 4, n))
     n_peak = np.zeros(m, dtype=np.int64)
