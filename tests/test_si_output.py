@@ -90,3 +90,23 @@ def test_a_dimensionless_study_has_no_seconds():
     assert "t" not in ds.coords
     with pytest.raises(ValueError, match="not a study given in SI"):
         hubrod_sweep.to_si(ds)
+
+
+def test_root_stress_in_pascal(si_run):
+    ds, output = si_run
+    with xr.open_dataset(output) as on_disk:
+        for si in (hubrod_sweep.to_si(ds), hubrod_sweep.to_si(on_disk.load())):
+            stress = si.root_stress_max
+            assert stress.attrs["units"] == "Pa" and stress.dims == ("model",)
+            # by hand: sigma = M c / I for the solid circle, M in N m, c = d / 2,
+            # I = pi d^4 / 64, i.e. 32 M / (pi d^3)
+            moment = si.root_moment_max
+            assert moment.attrs["units"] == "N m"
+            np.testing.assert_allclose(stress, 32 * moment / (math.pi * D**3), rtol=1e-12)
+            # and from the dimensionless peak: E d / (2 L) = 5e8 Pa per unit of E I / L
+            np.testing.assert_allclose(stress, ds.root_moment_max * 5e8, rtol=1e-12)
+    # Liu's massless rod, spun up slowly: the tip mass's tangential load m r0 dOmega/dt at
+    # the end of the lever L bends the clamp by about that load times L (quasi-static)
+    accel = 2.0 / 15 * (1 - math.cos(2 * math.pi / 15))  # dOmega/dt at 1 s
+    liu = float(hubrod_sweep.to_si(ds).root_stress_max.sel(model="liu"))
+    assert liu == pytest.approx(32 * 0.3 * 0.1 * accel * L / (math.pi * D**3), rel=0.05)
