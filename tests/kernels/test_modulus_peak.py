@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from hubrod_sweep.kernels.modal.modulus_peak import hull_squared, modulus_peak
+from hubrod_sweep.kernels.modal.modulus_peak import bound_squared, modulus_peak
 
 U = np.linspace(0.0, 1.0, 2001)
 # Hermite basis on U: value at 0, slope at 0, value at 1, slope at 1
@@ -52,9 +52,9 @@ def test_modulus_peak_matches_a_refined_dense_search():
         args = (z0.real, z0.imag, z1.real, z1.imag, m0.real, m0.imag, m1.real, m1.imag)
         got = modulus_peak(0.0, *args)
         assert got == pytest.approx(reference_peak(z0, m0, z1, m1), rel=1e-12, abs=0.0)
-        # the control polygon bounds the curve; a peak already above it is returned as it is
-        assert got**2 <= hull_squared(*args) * (1 + 1e-15)
-        above = 1.01 * np.sqrt(hull_squared(*args))
+        # the Bernstein coefficients bound |p|^2; a peak already above them is returned as it is
+        assert got**2 <= bound_squared(*args) * (1 + 1e-15)
+        above = 1.01 * np.sqrt(bound_squared(*args))
         assert modulus_peak(above, *args) == above
 
 

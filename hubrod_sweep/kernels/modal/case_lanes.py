@@ -30,7 +30,7 @@ from hubrod_sweep.kernels.modal.batch import (
     free_tip_amplitude,
 )
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
-from hubrod_sweep.kernels.modal.modulus_peak import hull_squared, modulus_peak
+from hubrod_sweep.kernels.modal.modulus_peak import inner_hull_squared, modulus_peak
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Cases in one block: the width of the lane loops.
@@ -127,12 +127,13 @@ def _settle_lanes(out, prev, peaks, status, h, bound, coef, state):
             peaks[2 * r + 1, lane] = _step_peak(
                 peaks[2 * r + 1, lane], prev[r, 1, lane], w, h * prev[r, 3, lane], h * wd
             )
-            m = 2 * out.shape[0]  # (the modulus row of ``peaks``, if it has one)
+            m = 2 * out.shape[0]  # (the modulus row of ``peaks``, squared, if it has one)
             if r == MODULUS_ROW and peaks.shape[0] > m:
-                peaks[m, lane] = modulus_peak(
-                    peaks[m, lane], prev[r, 0, lane], prev[r, 1, lane], v, w,
+                best = modulus_peak(
+                    math.sqrt(peaks[m, lane]), prev[r, 0, lane], prev[r, 1, lane], v, w,
                     h * prev[r, 2, lane], h * prev[r, 3, lane], h * vd, h * wd,
                 )  # fmt: skip
+                peaks[m, lane] = best * best
             prev[r, 0, lane] = v
             prev[r, 1, lane] = w
             prev[r, 2, lane] = vd
@@ -265,27 +266,37 @@ def _raise_peaks(out, prev, peaks, h, need):
 
 
 @kernel(inline=True)
-def _raise_modulus(out, prev, peak, h, need):
-    """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step (``peak``:
-    shape (lanes,)): a vector pass of the control-polygon bound (``hull_squared``), then
-    ``modulus_peak`` in the lanes it lets through."""
+def _raise_modulus(out, prev, peak_sq, h, need):
+    """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step; ``peak_sq``
+    (lanes,) holds its square.
+
+    A vector pass raises it to the step's end and tests the inner control points of the
+    step's cubic against it (``modulus_peak.inner_hull_squared``); only the lanes where they
+    pass it go on to ``modulus_peak``.
+    """
     r = MODULUS_ROW
     count = 0
     for ln in range(out.shape[2]):
-        hull = hull_squared(
-            prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln], out[r, 1, ln],
+        z1r = out[r, 0, ln]
+        z1i = out[r, 1, ln]
+        inner = inner_hull_squared(
+            prev[r, 0, ln], prev[r, 1, ln], z1r, z1i,
             h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln], h * out[r, 3, ln],
         )  # fmt: skip
-        hit = hull > peak[ln] * peak[ln]
+        top = max(peak_sq[ln], z1r * z1r + z1i * z1i)  # (z0: the step before's end, in it)
+        peak_sq[ln] = top
+        hit = inner > top
         need[ln] = hit
         count += 1 if hit else 0
     if count:
         for ln in range(out.shape[2]):
             if need[ln]:
-                peak[ln] = modulus_peak(
-                    peak[ln], prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln], out[r, 1, ln],
-                    h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln], h * out[r, 3, ln],
+                best = modulus_peak(
+                    math.sqrt(peak_sq[ln]), prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln],
+                    out[r, 1, ln], h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln],
+                    h * out[r, 3, ln],
                 )  # fmt: skip
+                peak_sq[ln] = best * best
 
 
 @kernel
@@ -294,8 +305,8 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
 
     ``coef`` (n_h, N_COEF, n lanes), ``rows`` (n_rows, n lanes) and ``state`` (4, n lanes)
     with mode k of lane l at k lanes + l (``_propagate_block``); ``state``, ``peaks``
-    (2 n_rows, lanes; a row more: the modulus of row MODULUS_ROW) and ``status`` (lanes)
-    are filled.
+    (2 n_rows, lanes; a row more: the square of the modulus peak of row MODULUS_ROW) and
+    ``status`` (lanes) are filled.
     """
     n_rows = rows.shape[0]
     n_lanes = status.shape[0]
@@ -345,7 +356,7 @@ def case_lanes_solve(
     w_deta = np.empty((N_DATA, n))
     A = np.empty(N_MOMENTS)
     B = np.empty(N_MOMENTS)
-    block_peaks = np.zeros((2 * n_rows + 1, CASE_LANES))  # (and the modulus peak)
+    block_peaks = np.zeros((2 * n_rows + 1, CASE_LANES))  # (and the modulus peak squared)
     block_status = np.zeros(CASE_LANES, dtype=np.int64)
     m = order.shape[0]
     start = 0
@@ -388,8 +399,10 @@ def case_lanes_solve(
         for ln in range(stop - start):
             c = order[start + ln]
             status[c] = block_status[ln]
-            for i in range(peaks.shape[1]):  # (2 n_rows, or one more with the modulus)
+            for i in range(min(peaks.shape[1], 2 * n_rows)):
                 peaks[c, i] = block_peaks[i, ln]
+            if peaks.shape[1] > 2 * n_rows:  # (room for the modulus)
+                peaks[c, 2 * n_rows] = math.sqrt(block_peaks[2 * n_rows, ln])
             residual[c] = np.nan
             if block_status[ln] == OK:
                 amplitude = 0.0
