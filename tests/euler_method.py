@@ -26,7 +26,7 @@ def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
     q, qd, acc = np.zeros(nq), np.zeros(nq), np.zeros(nq)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(PEAK_NAMES))  # (the rows', then the root moment's modulus)
-    k = len(common.MONITORED)
+    n_mon = len(common.MONITORED)
     dt = float(inputs["dt"])
     t = 0.0
     for k, t_next in enumerate(grid.nodes):
@@ -37,8 +37,8 @@ def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
             t += h
         t = t_next
         row = probe @ np.concatenate([q, qd])
-        peaks[:k] = np.maximum(peaks[:k], np.abs(row[:k]))
-        peaks[k] = max(peaks[k], float(np.hypot(row[2], row[3])))
+        peaks[:n_mon] = np.maximum(peaks[:n_mon], np.abs(row[:n_mon]))
+        peaks[n_mon] = max(peaks[n_mon], float(np.hypot(row[2], row[3])))
         if grid.save_rows[k] >= 0:
             samples[grid.save_rows[k]] = row
     return 0, samples, peaks
