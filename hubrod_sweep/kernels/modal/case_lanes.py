@@ -30,7 +30,7 @@ from hubrod_sweep.kernels.modal.batch import (
     free_tip_amplitude,
 )
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, step_coefficients
-from hubrod_sweep.kernels.modal.modulus_peak import inner_hull_squared, modulus_peak
+from hubrod_sweep.kernels.modal.modulus_peak import THIRD, modulus_peak
 from hubrod_sweep.kernels.status import DIVERGED, NONFINITE, OK
 
 # Cases in one block: the width of the lane loops.
@@ -259,44 +259,45 @@ def _raise_peaks(out, prev, peaks, h, need):
                         h * prev[r, 3, ln], h * out[r, 3, ln],
                     )  # fmt: skip
         if r == MODULUS_ROW and peaks.shape[0] > 2 * out.shape[0]:
-            _raise_modulus(out, prev, peaks[2 * out.shape[0]], h, need)
+            _raise_modulus(out, prev, peaks, 2 * out.shape[0], h, need)
         for i in range(4):
             for ln in range(n_lanes):
                 prev[r, i, ln] = out[r, i, ln]
 
 
 @kernel(inline=True)
-def _raise_modulus(out, prev, peak_sq, h, need):
-    """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step; ``peak_sq``
-    (lanes,) holds its square.
+def _raise_modulus(out, prev, peaks, m, h, need):
+    """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step; ``peaks[m]``
+    holds its square.
 
     A vector pass raises it to the step's end and tests the inner control points of the
-    step's cubic against it (``modulus_peak.inner_hull_squared``); only the lanes where they
-    pass it go on to ``modulus_peak``.
+    step's cubic against it (``modulus_peak.inner_hull_squared``, written out with h / 3
+    taken once); only the lanes where they pass it go on to ``modulus_peak``.
     """
     r = MODULUS_ROW
+    third_h = THIRD * h
     count = 0
     for ln in range(out.shape[2]):
         z1r = out[r, 0, ln]
         z1i = out[r, 1, ln]
-        inner = inner_hull_squared(
-            prev[r, 0, ln], prev[r, 1, ln], z1r, z1i,
-            h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln], h * out[r, 3, ln],
-        )  # fmt: skip
-        top = max(peak_sq[ln], z1r * z1r + z1i * z1i)  # (z0: the step before's end, in it)
-        peak_sq[ln] = top
-        hit = inner > top
+        ar = prev[r, 0, ln] + third_h * prev[r, 2, ln]
+        ai = prev[r, 1, ln] + third_h * prev[r, 3, ln]
+        br = z1r - third_h * out[r, 2, ln]
+        bi = z1i - third_h * out[r, 3, ln]
+        top = max(peaks[m, ln], z1r * z1r + z1i * z1i)  # (z0: the step before's end, in it)
+        peaks[m, ln] = top
+        hit = max(ar * ar + ai * ai, br * br + bi * bi) > top
         need[ln] = hit
         count += 1 if hit else 0
     if count:
         for ln in range(out.shape[2]):
             if need[ln]:
                 best = modulus_peak(
-                    math.sqrt(peak_sq[ln]), prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln],
+                    math.sqrt(peaks[m, ln]), prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln],
                     out[r, 1, ln], h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln],
                     h * out[r, 3, ln],
                 )  # fmt: skip
-                peak_sq[ln] = best * best
+                peaks[m, ln] = best * best
 
 
 @kernel
