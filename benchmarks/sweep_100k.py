@@ -51,7 +51,7 @@ RK4_CHECK_DT = 0.0005
 # Cases of the reference checked against RK4 (each costs ~0.1 s).
 RK4_CHECKS = 5
 # Summaries compared.
-SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
+SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max", "root_moment_max")
 # Load average below which --wait-idle starts the run, and how long it waits at most [s].
 IDLE_LOAD = 0.6
 IDLE_WAIT = 900
