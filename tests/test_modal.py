@@ -30,6 +30,15 @@ def test_roots_match_published_values_and_asymptote():
     np.testing.assert_allclose(lam[10:], (np.arange(11, 61) - 0.5) * np.pi, rtol=1e-12)
 
 
+def test_tabulated_roots_are_those_the_solver_finds():
+    """The first roots come from a table (a run imports no scipy); beyond it they are solved
+    for, and the solved ones agree with the table bit for bit."""
+    n = len(modal.TABULATED_ROOTS)
+    solved = modal.roots(n + 2)  # (every one of them solved for)
+    assert tuple(modal.roots(n)) == modal.TABULATED_ROOTS == tuple(solved[:n])
+    assert solved[-1] == pytest.approx((n + 1.5) * np.pi, rel=1e-15)
+
+
 def test_orthonormality_and_stiffness_identity_n60():
     n = 60
     xs, ws = composite_gauss()

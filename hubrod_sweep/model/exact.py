@@ -7,7 +7,6 @@ Tip mass (beta = 1), docs/model.md ("Exact frequencies and Liu's model"): 1 + co
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 # Points per unit of lambda when scanning for sign changes (roots are ~pi apart).
 SCAN_DENSITY = 64
@@ -29,6 +28,8 @@ def tip_mass_frequencies(alpha: float, count: int) -> np.ndarray:
     grid = np.linspace(1e-6, hi, int(hi * SCAN_DENSITY))
     f = tip_mass_characteristic(grid, alpha)
     idx = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0][:count]
+    from scipy.optimize import brentq  # (late: a run of the other scenes never needs it)
+
     lam = [brentq(tip_mass_characteristic, grid[i], grid[i + 1], args=(alpha,), xtol=1e-15,
                   rtol=4 * np.finfo(float).eps) for i in idx]  # fmt: skip
     if len(lam) < count:
@@ -79,6 +80,8 @@ def point_mass_frequencies(alpha: float, beta: float, count: int) -> np.ndarray:
     grid = np.linspace(1e-6, hi, int(hi * SCAN_DENSITY))
     f = np.array([point_mass_characteristic(x, alpha, beta) for x in grid])
     idx = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0][:count]
+    from scipy.optimize import brentq
+
     lam = [brentq(point_mass_characteristic, grid[i], grid[i + 1], args=(alpha, beta),
                   xtol=1e-15, rtol=4 * np.finfo(float).eps) for i in idx]  # fmt: skip
     if len(lam) < count:

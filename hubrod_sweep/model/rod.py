@@ -12,12 +12,31 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 # Largest number of modes the root finder is asked for (far beyond any use; guards typos).
 MAX_MODES = 400
 # Relative tolerance of the characteristic-root bracketing solver.
 ROOT_XTOL = 1e-15
+# The first roots as that solver finds them (scipy's brentq, in ``_solved_roots``), so that a run
+# does not import scipy.optimize; tests/test_modal.py checks the table against the solver.
+TABULATED_ROOTS = tuple(
+    float(x)
+    for x in """
+1.8751040687119611 4.694091132974175 7.854757438237611 10.995540734875467 14.13716839104647
+17.278759532088237 20.42035225104125 23.561944901806445 26.7035375555183 29.845130209102816
+32.98672286269284 36.12831551628262 39.269908169872416 42.411500823462205 45.553093477052
+48.69468613064179 51.83627878423159 54.97787143782138 58.119464091411174 61.261056745000964
+64.40264939859077 67.54424205218055 70.68583470577036 73.82742735936014 76.96902001294993
+80.11061266653974 83.25220532012952 86.3937979737193 89.53539062730911 92.6769832808989
+95.81857593448868 98.96016858807849 102.10176124166827 105.24335389525808 108.38494654884786
+111.52653920243765 114.66813185602746 117.80972450961724 120.95131716320702 124.09290981679683
+127.23450247038662 130.37609512397643 133.5176877775662 136.659280431156 139.80087308474577
+142.94246573833559 146.0840583919254 149.22565104551518 152.36724369910496 155.50883635269474
+158.65042900628455 161.79202165987437 164.93361431346415 168.07520696705393 171.2167996206437
+174.35839227423352 177.4999849278233 180.64157758141312 183.7831702350029 186.92476288859268
+190.06635554218246 193.20794819577227 196.34954084936209 199.49113350295187
+""".split()
+)
 
 
 def _characteristic(lam: float) -> float:
@@ -26,8 +45,10 @@ def _characteristic(lam: float) -> float:
         return np.cos(lam) + 1.0 / np.cosh(lam)
 
 
-@cache
-def _roots(n: int) -> tuple[float, ...]:
+def _solved_roots(n: int) -> tuple[float, ...]:
+    """The first ``n`` roots, each solved for in its bracket ((i - 1) pi, i pi)."""
+    from scipy.optimize import brentq  # (late: only beyond the table)
+
     out = []
     for i in range(1, n + 1):
         lo, hi = (i - 1) * np.pi, i * np.pi
@@ -35,6 +56,11 @@ def _roots(n: int) -> tuple[float, ...]:
         lo = max(lo, 1e-3)
         out.append(brentq(_characteristic, lo, hi, xtol=ROOT_XTOL, rtol=4 * np.finfo(float).eps))
     return tuple(out)
+
+
+@cache
+def _roots(n: int) -> tuple[float, ...]:
+    return TABULATED_ROOTS[:n] if n <= len(TABULATED_ROOTS) else _solved_roots(n)
 
 
 def roots(n: int) -> np.ndarray:

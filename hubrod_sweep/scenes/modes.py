@@ -11,8 +11,6 @@ from __future__ import annotations
 from collections.abc import Callable, Hashable, Mapping
 
 import numpy as np
-from scipy.linalg import cho_factor
-from scipy.optimize import linear_sum_assignment
 
 from hubrod_sweep.model import exact
 from hubrod_sweep.model.recent import RecentValues
@@ -23,6 +21,8 @@ from hubrod_sweep.scenes import outputs as o
 
 def orthonormal_stiffness(model: RodModel) -> np.ndarray:
     """K0 in M-orthonormal coordinates: L^-1 K0 L^-T with M = L L^T, symmetrised. (N, N)."""
+    from scipy.linalg import cho_factor  # (late: the time-stepped scenes never need scipy)
+
     L = np.tril(cho_factor(model.M, lower=True)[0])
     Linv = np.linalg.inv(L)  # tiny and well-conditioned (M = I + rank one)
     K = Linv @ model.K0 @ Linv.T
@@ -84,6 +84,8 @@ def labelled_frequencies(model: RodModel, gamma: float) -> tuple[np.ndarray, ...
     zc, ze = V.T @ vec[:n], V.T @ vec[n : 2 * n]
     share = np.abs(zc) ** 2 + np.abs(ze) ** 2  # (mode, eigenvector)
     # two eigenvectors per mode, one to one, the total share largest (see above)
+    from scipy.optimize import linear_sum_assignment
+
     slots, cols = linear_sum_assignment(np.vstack([share, share]), maximize=True)
     mode = np.empty(lam.size, dtype=np.int64)
     mode[cols] = slots % n + 1
