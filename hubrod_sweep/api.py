@@ -1,7 +1,8 @@
 """Run a study from Python: ``hubrod_sweep.run("study.toml", N=8) -> xarray.Dataset``.
 
 The command line (``hubrod_sweep.cli``) is a thin layer over :func:`prepare` and
-:func:`execute`.
+:func:`execute`. A small run goes in this process (``execute.inprocess``), a larger one on
+dask (``execute.cluster``); xarray and distributed are imported only when a run needs them.
 """
 
 from __future__ import annotations
@@ -13,20 +14,20 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import xarray as xr
-
-from hubrod_sweep.execute import casestore, cluster
+from hubrod_sweep.execute import casestore, inprocess
 from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
 from hubrod_sweep.output import netcdf
-from hubrod_sweep.output.dataset import build_dataset
 from hubrod_sweep.plan.chunks import plan_chunks
 from hubrod_sweep.plan.grid import Grid, make_grid
 from hubrod_sweep.plan.layout import Layout, error_attrs, make_layout
 from hubrod_sweep.study.limits import format_bytes
 from hubrod_sweep.study.load import ConfigError, Study, load_study, with_inputs
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 # Longest file name of a file system [bytes] (the output's hidden temporary name adds to its).
 NAME_MAX = 255
@@ -235,18 +236,62 @@ def _open_store(study: Study, layout: Layout, path: Path | None, chunks, resume:
         raise _not_ours(study, path, exc) from None
 
 
-def _run_chunks(
-    client: Any, layout: Layout, store: Any, bar: Progress, worker_timeout: float | None
-) -> None:
-    """Run the chunks not yet done (a case's own failure is its status, not the run's)."""
-    timeout = cluster.WORKER_TIMEOUT if worker_timeout is None else worker_timeout
+def _run_chunks(run: Any, store: Any, bar: Progress) -> None:
+    """Run the chunks not yet done with ``run()`` (a case's own failure is its status, not
+    the run's); on any failure the store is closed and kept (a DiskStore for --resume)."""
     try:
-        cluster.execute(client, layout, store, bar.advance, worker_timeout=timeout)
+        run()
     except BaseException:
-        store.close(remove=False)  # a DiskStore stays for --resume
+        store.close(remove=False)
         raise
     finally:
         bar.close()
+
+
+def _run_here(prepared: Prepared, path: Path | None, options: dict) -> tuple[Any, int]:
+    """Every chunk run in this process (``execute.inprocess``); returns the filled store
+    and how many of its cases a resumed run reused. ``options``: chunk_size, progress and
+    resume of :func:`execute`."""
+    chunks = plan_chunks(prepared.grid, 1, options["chunk_size"])
+    store = _open_store(prepared.study, prepared.layout, path, chunks, options["resume"])
+    reused = _reused(store)
+    bar = Progress(prepared.grid.n_cases, enabled=options["progress"], done=reused)
+    _run_chunks(lambda: inprocess.execute(prepared.layout, store, bar.advance), store, bar)
+    return store, reused
+
+
+def _run_on_dask(
+    prepared: Prepared,
+    path: Path | None,
+    options: dict,
+    workers: int | None,
+    scheduler: str | None,
+    processes: bool | None,
+    worker_timeout: float | None,
+) -> tuple[Any, int]:
+    """Every chunk run on dask workers (``execute.cluster``); returns as :func:`_run_here`."""
+    from hubrod_sweep.execute import cluster  # (late: imports distributed)
+
+    grid, layout = prepared.grid, prepared.layout
+    if processes is None:
+        processes = cluster.choose_processes(grid, workers)
+    timeout = cluster.WORKER_TIMEOUT if worker_timeout is None else worker_timeout
+    with cluster.connect(workers, scheduler, processes) as client:
+        chunks = plan_chunks(grid, sum(client.nthreads().values()), options["chunk_size"])
+        store = _open_store(prepared.study, layout, path, chunks, options["resume"])
+        reused = _reused(store)
+        bar = Progress(grid.n_cases, enabled=options["progress"], done=reused)
+        _run_chunks(
+            lambda: cluster.execute(client, layout, store, bar.advance, worker_timeout=timeout),
+            store,
+            bar,
+        )
+    return store, reused
+
+
+def _reused(store: Any) -> int:
+    """Cases of the chunks a resumed store already holds."""
+    return sum(store.chunks[c].size for c in store.done)
 
 
 def execute(
@@ -259,6 +304,7 @@ def execute(
     chunk_size: int | None = None,
     processes: bool | None = None,
     worker_timeout: float | None = None,
+    open_result: bool = True,
 ) -> tuple[xr.Dataset | None, RunSummary]:
     """Run a prepared study; write it to ``output`` if given; return (Dataset, RunSummary).
 
@@ -269,9 +315,11 @@ def execute(
     couple of seconds. ``resume`` reuses the chunks an interrupted run writing the same
     ``output`` finished (without its sidecar the whole grid runs). ``chunk_size`` is cases
     per chunk (default: chosen per group from the estimated case cost). ``processes``: local
-    workers are processes or threads; by default ``sweep.choose_processes``.
-    ``worker_timeout``: seconds without any worker before the run gives up
-    (``cluster.NoWorkers``; default ``cluster.WORKER_TIMEOUT``). Raises
+    workers are processes or threads; by default a run of little work goes in this process
+    without workers (``inprocess.runs_in_process``), a longer one by
+    ``cluster.choose_processes``. ``worker_timeout``: seconds without any worker before the
+    run gives up (``cluster.NoWorkers``; default ``cluster.WORKER_TIMEOUT``).
+    ``open_result``: False makes no Dataset (None is returned in its place). Raises
     ConfigError for an unusable ``output``, or with ``resume`` when the sidecar was left by
     a run of another study (changed text, inputs, grid or engine version).
     """
@@ -287,14 +335,12 @@ def execute(
         _check_space(study, layout, path)
         _make_parent(study, path)
         netcdf.remove_stale_temporaries(path)
-    if processes is None:
-        processes = cluster.choose_processes(grid, workers)
-    with cluster.connect(workers, scheduler, processes) as client:
-        chunks = plan_chunks(grid, sum(client.nthreads().values()), chunk_size)
-        store = _open_store(study, layout, path, chunks, resume)
-        reused = sum(store.chunks[c].size for c in store.done)
-        bar = Progress(grid.n_cases, enabled=progress, done=reused)
-        _run_chunks(client, layout, store, bar, worker_timeout)
+    options = {"chunk_size": chunk_size, "progress": progress, "resume": resume}
+    if inprocess.runs_in_process(grid, scheduler, processes):
+        store, reused = _run_here(prepared, path, options)
+    else:
+        where = (workers, scheduler, processes, worker_timeout)
+        store, reused = _run_on_dask(prepared, path, options, *where)
     summary = RunSummary(
         name=study.info.name,
         n_cases=grid.n_cases,
@@ -307,6 +353,10 @@ def execute(
     )
     attrs = error_attrs(grid, summary.errors)
     if path is None:
+        if not open_result:
+            return None, summary
+        from hubrod_sweep.output.dataset import build_dataset  # (late: imports xarray)
+
         n = grid.n_cases
         ds = build_dataset(layout, {name: store.read(name, 0, n) for name in layout.variables})
         ds.attrs.update(attrs)
@@ -318,6 +368,10 @@ def execute(
         raise
     store.close(remove=True)
     summary.seconds = time.perf_counter() - start
+    if not open_result:
+        return None, summary
+    import xarray as xr  # (late: the command line writes the file and opens nothing)
+
     return xr.open_dataset(path, engine="netcdf4"), summary
 
 

@@ -17,7 +17,8 @@ from hubrod_sweep.version import __version__
 if TYPE_CHECKING:
     from hubrod_sweep import api
 
-# The engine, xarray and dask are imported late, so that --help and a refused study answer at once.
+# The engine is imported late, so that --help and a refused study answer at once; xarray and
+# dask only by the runs that need them (api).
 
 PROG = "python -m hubrod_sweep"
 EXIT_OK = 0  # the run finished (diverged cases only show in their status)
@@ -48,10 +49,11 @@ SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
 
 DESCRIPTION = """\
 Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
-the swept inputs, in the order the file lists them), in parallel on dask workers, written
-to one labelled NetCDF file. To draw its figures afterwards:
-python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot --help); Sobol indices of a
-[sample] design = 'saltelli' study: python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
+the swept inputs, in the order the file lists them), in parallel on dask workers (a run of
+under a second of estimated work in this process), written to one labelled NetCDF file. To
+draw its figures afterwards: python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot
+--help); Sobol indices of a [sample] design = 'saltelli' study:
+python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
 
 EPILOG = f"""\
 output file:
@@ -152,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
         dest="processes",
         action="store_const",
         const=False,
-        help="local workers are threads of this process; the default for shorter runs",
+        help="local workers are threads of this process; the default for shorter runs, "
+        "except that a run estimated at under 1 s runs in this process without workers",
     )
     parser.add_argument(
         "--chunk-size",
@@ -233,7 +236,7 @@ def run_study(argv: Sequence[str]) -> int:
             _dry_run(prepared, str(path))
             return EXIT_OK
         with numba_cache.compile_notice(quiet=args.quiet) as compiled:
-            ds, summary = api.execute(
+            _, summary = api.execute(
                 prepared,
                 output=path,
                 workers=args.workers,
@@ -243,8 +246,8 @@ def run_study(argv: Sequence[str]) -> int:
                 chunk_size=args.chunk_size,
                 processes=args.processes,
                 worker_timeout=args.worker_timeout,
+                open_result=False,
             )
-        ds.close()
         summary.compile_seconds = compiled.seconds
     except ConfigError as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)

@@ -18,7 +18,6 @@ import logging
 import os
 import signal
 import sys
-import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -30,9 +29,10 @@ from distributed import Client, LocalCluster, wait
 from distributed.client import FIRST_COMPLETED
 from distributed.comm.core import CommClosedError
 
-from hubrod_sweep.execute.worker import CASE_ERRORS, run_chunk
-from hubrod_sweep.plan.chunks import delta_family_size, estimate_seconds
-from hubrod_sweep.plan.grid import Grid, case_table
+from hubrod_sweep.execute.interrupts import deferred_interrupt, in_main_thread
+from hubrod_sweep.execute.worker import case_errors, run_chunk, task_arguments
+from hubrod_sweep.plan.chunks import estimate_seconds
+from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.plan.layout import Layout
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
@@ -110,15 +110,11 @@ def connect(
         yield client
 
 
-def _in_main_thread() -> bool:
-    return threading.current_thread() is threading.main_thread()
-
-
 @contextlib.contextmanager
 def _children_ignore_sigint() -> Iterator[None]:
     """Processes started inside ignore SIGINT (inherited): Ctrl-C reaches the whole
     process group, and only this process should act on it (by closing the cluster)."""
-    if not _in_main_thread():
+    if not in_main_thread():
         yield
         return
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -141,27 +137,6 @@ def _quiet_dask() -> Iterator[None]:
     yield  # (a run ended by a fault leaves them off: dask's dropped tasks log at exit)
     for log, level in zip(loggers, levels, strict=True):
         log.setLevel(level)
-
-
-@contextlib.contextmanager
-def _deferred_interrupt() -> Iterator[Callable[[], bool]]:
-    """Ctrl-C recorded instead of raised inside dask's calls (where it leaves tracebacks);
-    yields a function telling whether it came. A second Ctrl-C interrupts at once."""
-    if not _in_main_thread():
-        yield lambda: False
-        return
-    seen: list[bool] = []
-
-    def record(signum: int, frame: Any) -> None:
-        if seen:
-            raise KeyboardInterrupt
-        seen.append(True)
-
-    previous = signal.signal(signal.SIGINT, record)
-    try:
-        yield lambda: bool(seen)
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 class _Watch:
@@ -210,23 +185,14 @@ def execute(
     its number of cases. Raises KeyboardInterrupt on Ctrl-C, SchedulerLost, or NoWorkers
     after ``worker_timeout`` seconds without a worker; the chunks stored stay stored.
     """
-    grid = layout.grid
     todo = iter([c for c in range(len(store.chunks)) if c not in store.done])
     token = uuid.uuid4().hex[:12]
     threads = max(1, sum(client.nthreads().values()))
     pending: dict[Any, int] = {}  # future -> chunk number
 
     def submit(chunk_id: int) -> None:
-        chunk = store.chunks[chunk_id]
-        share_delta = delta_family_size(grid, grid.case_inputs(int(chunk[0]))) > 1
-        future = client.submit(
-            run_chunk,
-            grid.scene,
-            case_table(grid, chunk),
-            layout.variables,
-            share_delta,
-            key=f"hubrod-{token}-{chunk_id}",
-        )
+        args = task_arguments(layout, store.chunks[chunk_id])
+        future = client.submit(run_chunk, *args, key=f"hubrod-{token}-{chunk_id}")
         pending[future] = chunk_id
 
     for _ in range(IN_FLIGHT_PER_THREAD * threads):
@@ -236,7 +202,7 @@ def execute(
         submit(chunk_id)
     watch = _Watch(client, worker_timeout)
     try:
-        with _deferred_interrupt() as interrupted:
+        with deferred_interrupt() as interrupted:
             while pending:
                 if interrupted():
                     raise KeyboardInterrupt
@@ -286,7 +252,5 @@ def _store_result(store: Any, chunk_id: int, future: Any, watch: _Watch) -> None
             watch.check()
         except (CommClosedError, OSError):  # (fetching the result from a lost scheduler)
             raise SchedulerLost(watch.lost()) from None
-    cases = store.chunks[chunk_id]
-    errors = [(int(cases[i]), msg) for i, msg in result.pop(CASE_ERRORS, ())]
-    store.write(chunk_id, result, errors)
+    store.write(chunk_id, result, case_errors(result, store.chunks[chunk_id]))
     future.release()

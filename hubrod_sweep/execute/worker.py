@@ -24,8 +24,9 @@ from hubrod_sweep import columns, tolerance
 from hubrod_sweep.kernels.status import CASE_ERROR, LINEAR_LIMIT, OK
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.model import rod
-from hubrod_sweep.plan.chunks import shares_delta
-from hubrod_sweep.plan.layout import declaration
+from hubrod_sweep.plan.chunks import delta_family_size, shares_delta
+from hubrod_sweep.plan.grid import case_table
+from hubrod_sweep.plan.layout import Layout, declaration
 from hubrod_sweep.scenes import SCENES, common
 from hubrod_sweep.scenes.outputs import STATUS_DTYPE
 
@@ -35,6 +36,19 @@ UNIT_DELTA = 1.0
 CASE_ERRORS = "case_errors"
 # Statuses of a unit-delta solve that scaling preserves (failures are rerun directly).
 SCALABLE_STATUS = (OK, LINEAR_LIMIT)
+
+
+def task_arguments(layout: Layout, cases: np.ndarray) -> tuple:
+    """The arguments of :func:`run_chunk` for the chunk of flat case numbers ``cases``."""
+    grid = layout.grid
+    share_delta = delta_family_size(grid, grid.case_inputs(int(cases[0]))) > 1
+    return grid.scene, case_table(grid, cases), layout.variables, share_delta
+
+
+def case_errors(result: dict, cases: np.ndarray) -> list[tuple[int, str]]:
+    """The errors of a chunk's cases, taken out of ``result`` (of :func:`run_chunk`): (flat
+    case number, message)."""
+    return [(int(cases[i]), message) for i, message in result.pop(CASE_ERRORS, ())]
 
 
 def _model_key(inputs: Mapping[str, Any]) -> tuple:

@@ -23,11 +23,10 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-import netCDF4
 import numpy as np
 
-from hubrod_sweep.output.dataset import coordinate_attrs, variable_attrs
-from hubrod_sweep.output.si import time_coordinate
+from hubrod_sweep.output.attrs import coordinate_attrs, variable_attrs
+from hubrod_sweep.output.si import T_ATTRS, time_seconds
 from hubrod_sweep.plan.layout import Layout
 from hubrod_sweep.study.sample import CASE_AXIS
 
@@ -184,6 +183,8 @@ def write_netcdf(
     ``store``: the filled case store; ``path``'s directory must exist; ``attrs``: global
     attributes known only after the run (``layout.error_attrs``).
     """
+    import netCDF4  # (late: validating a study and checking its output need no netCDF4)
+
     path = Path(path)
     fd, name = tempfile.mkstemp(TEMP_SUFFIX, temporary_prefix(path), path.parent)
     tmp = Path(name)
@@ -196,10 +197,10 @@ def write_netcdf(
                 nc.createDimension(name, values.size)
             for name, values in layout.coords.items():
                 _coordinate(nc, name, values)
-            t = time_coordinate(layout.coords, layout.attrs)
+            t = time_seconds(layout.coords, layout.attrs)
             if t is not None:
-                nc.createVariable("t", t.dtype, t.dims, fill_value=False).setncatts(t.attrs)
-                nc.variables["t"][:] = t.values
+                nc.createVariable("t", t.dtype, ("tau",), fill_value=False).setncatts(T_ATTRS)
+                nc.variables["t"][:] = t
             for name, values in layout.case_coords.items():
                 _coordinate(nc, name, values, CASE_AXIS)
             for name in layout.variables:

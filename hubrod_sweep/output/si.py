@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 # SI quantity of each dimensionless output: (the scale's name in :func:`scales`, SI units).
 SI_QUANTITIES: dict[str, tuple[str, str]] = {
@@ -48,13 +50,21 @@ T_ATTRS = {
 }
 
 
-def time_coordinate(coords: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> Any:
-    """The coordinate ``t`` [s] on dimension ``tau`` as an ``xarray.Variable``, or None when
-    there is no ``tau`` or no time scale (a study not given in SI)."""
+def time_seconds(coords: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> np.ndarray | None:
+    """The values of the coordinate ``t`` [s] on dimension ``tau`` (its attributes:
+    ``T_ATTRS``), or None when there is no ``tau`` or no time scale (a study not given in SI)."""
     scale = attrs.get("time_scale")
     if "tau" not in coords or scale is None:
         return None
-    return xr.Variable(("tau",), np.asarray(coords["tau"]) / float(scale), attrs=T_ATTRS)
+    return np.asarray(coords["tau"]) / float(scale)
+
+
+def time_coordinate(coords: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> Any:
+    """:func:`time_seconds` as an ``xarray.Variable``, or None."""
+    import xarray as xr  # (late: writing a file needs only the values)
+
+    t = time_seconds(coords, attrs)
+    return None if t is None else xr.Variable(("tau",), t, attrs=T_ATTRS)
 
 
 def scales(attrs: Mapping[str, Any]) -> dict[str, float]:
