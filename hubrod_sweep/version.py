@@ -1,8 +1,7 @@
-"""The installed package's version (``0.0.0+unknown`` from a source tree not installed)."""
+"""The package's version: the one place it is written (pyproject.toml reads it from here).
 
-from importlib.metadata import PackageNotFoundError, version
+A literal rather than a look-up in the installed metadata, which costs every start a
+scan of the installed distributions.
+"""
 
-try:
-    __version__ = version("hubrod_sweep")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+__version__ = "0.1.0"

@@ -259,3 +259,16 @@ def test_dry_run_shows_what_an_si_study_converts_to(capsys):
     out = capsys.readouterr().out
     assert "from SI: alpha = 19.6488" in out and "delta = 0.333333" in out
     assert "time scale 31.0565 1/s" in out
+
+
+def test_the_version_is_the_installed_one(capsys):
+    """``version.py`` is the one place the version is written; the installed metadata
+    (pyproject.toml reads it from there) and ``--version`` agree with it."""
+    from importlib.metadata import version
+
+    from hubrod_sweep.version import __version__
+
+    assert version("hubrod_sweep") == __version__
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert capsys.readouterr().out == f"hubrod_sweep {__version__}\n"

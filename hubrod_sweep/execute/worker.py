@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from hubrod_sweep import columns, tolerance
+from hubrod_sweep import columns
 from hubrod_sweep.kernels.status import CASE_ERROR, LINEAR_LIMIT, OK
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.model import rod
@@ -58,6 +58,8 @@ def _model_key(inputs: Mapping[str, Any]) -> tuple:
 def simulate(scene: str, inputs: Mapping[str, Any], **options: Any) -> dict:
     """One case: in tolerance mode N and dt chosen for it (``tolerance``), else as given."""
     if inputs.get("target_error"):
+        from hubrod_sweep import tolerance  # (late: only tolerance mode needs its models)
+
         return tolerance.simulate(scene, inputs, **options)
     return methods.simulate(scene, inputs, **options)
 
