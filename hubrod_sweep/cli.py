@@ -50,7 +50,7 @@ SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
 DESCRIPTION = """\
 Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
 the swept inputs, in the order the file lists them), in parallel on dask workers (a run of
-under a second of estimated work in this process), written to one labelled NetCDF file. To
+under half a second of estimated work in this process), written to one labelled NetCDF file. To
 draw its figures afterwards: python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot
 --help); Sobol indices of a [sample] design = 'saltelli' study:
 python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_const",
         const=False,
         help="local workers are threads of this process; the default for shorter runs, "
-        "except that a run estimated at under 1 s runs in this process without workers",
+        "except that a run estimated at under 0.5 s runs in this process without workers",
     )
     parser.add_argument(
         "--chunk-size",

@@ -19,9 +19,10 @@ from hubrod_sweep.plan.chunks import estimate_seconds
 from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.plan.layout import Layout
 
-# Estimated one-core work [s] below which a run needs no cluster (benchmarks/fast_start.py
-# times both kinds of run).
-IN_PROCESS_SECONDS = 1.0
+# Estimated one-core work [s] below which a run needs no cluster. Two local threads win only
+# from about 2 s of work (dask's start costs about a second), and the estimate can be several
+# times short of the truth (distinct speed profiles in a sample): a margin below that.
+IN_PROCESS_SECONDS = 0.5
 
 
 def runs_in_process(
