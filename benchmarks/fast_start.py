@@ -12,7 +12,7 @@ and (with ``--cold``) the first run of every bundled study on an empty numba cac
 3. ``python -m hubrod_sweep --help``. Target: <= 0.5 s.
 4. ``--cold``: each study of ``studies/`` run once with an empty numba cache
    (``NUMBA_CACHE_DIR`` a new directory) and then again on the cache that run filled; the
-   difference is the first run's compile cost.
+   difference is the first run's compile cost (this interpreter only: it is the kernels').
 
 Every interpreter (this one, and each ``--compare LABEL=PYTHON``, e.g. another checkout's
 virtual environment) runs in a scratch directory, so it uses its own installed package;
@@ -194,13 +194,12 @@ def main() -> None:
             "`NUMBA_CACHE_DIR` a new directory, then again on the cache it filled (one run "
             "each).",
             "",
-            "| study | interpreter | cold [s] | warm [s] | cold - warm [s] |",
-            "| --- | --- | --- | --- | --- |",
+            "| study | cold [s] | warm [s] | cold - warm [s] |",
+            "| --- | --- | --- | --- |",
         ]
-        for label, py in pythons.items():
-            print(f"cold first runs ({label}) ...", flush=True)
-            for name, cold, warm in cold_starts(py, scratch, args.quick):
-                lines.append(f"| {name} | {label} | {cold:.1f} | {warm:.1f} | {cold - warm:.1f} |")
+        print("cold first runs ...", flush=True)
+        for name, cold, warm in cold_starts(sys.executable, scratch, args.quick):
+            lines.append(f"| {name} | {cold:.1f} | {warm:.1f} | {cold - warm:.1f} |")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fast_start.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
