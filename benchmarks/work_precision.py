@@ -5,6 +5,8 @@ Run on demand from the repository root:
     python benchmarks/work_precision.py [--wait-idle 600]   (about 25 minutes)
     python benchmarks/work_precision.py --confirm-only      (re-measure the ratios only)
     python benchmarks/work_precision.py --quick --out DIR   (seconds: tiny ladders)
+    python benchmarks/work_precision.py --cases fig05_N4 fig08_N4 --near --retries 0
+                                            (minutes: rtol ladders near the target only)
 
 Writes, per case (fig05_N4, fig05_N12, fig08_N4 and, with ``--cases``, fig08_N12; see
 ``precision_common``): ``work_precision_<case>.csv`` (one row per run) and
@@ -20,8 +22,10 @@ Methods: this engine's rk4 (a ladder of dt, only the stable ones), newmark and, 
 prescribed scene, modal, for the torque scene, exponential (ladders of dt; the latter only
 the steps its check accepts), all through ``execute.worker.simulate``; scipy's RK45,
 DOP853 and LSODA on a plain numpy right-hand side at a ladder of rtol (atol = rtol times
-the case's largest |tip|). The engine's steps land on every sample, so its dt is
-save_dt / m for whole m.
+the case's largest |tip|); and, when installed (``pip install -e .[bench]``), the compiled
+peers of ``peers.py`` on the same equations as numba callbacks: CyRK's DOP853 and
+numbalsoda's dop853 and lsoda, at the same rtol ladder (skipped with a note otherwise). The
+engine's steps land on every sample, so its dt is save_dt / m for whole m.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import statistics
 import sys
 
 import numpy as np
+import peers
 import precision_common as pc
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -66,6 +71,8 @@ QUICK_NEWMARK_M = (4, 8)
 QUICK_MODAL_M = (1, 2)
 QUICK_EXPONENTIAL_M = (1, 2)
 QUICK_RTOLS = (1e-5, 1e-7)
+# --near: the rtol ladder around the target error only (the tight end costs most).
+NEAR_RTOLS = (1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8)
 QUICK_REPEATS = 1
 # Marker and colour per method in the diagrams.
 STYLE = {
@@ -76,6 +83,9 @@ STYLE = {
     "RK45": ("v", "C3"),
     "DOP853": ("^", "C4"),
     "LSODA": ("x", "C5"),
+    "CyRK DOP853": ("<", "C7"),
+    "numbalsoda dop853": (">", "C8"),
+    "numbalsoda lsoda": ("+", "C9"),
 }
 CSV_FIELDS = (
     "case",
@@ -110,14 +120,31 @@ def engine_ladder(case: pc.Case, method: str, quick: bool) -> list[int]:
 SCENE_EXTRA = {"prescribed": "modal", "torque": "exponential"}
 
 
-def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]:
+def rtol_ladder(quick: bool, near: bool) -> tuple[float, ...]:
+    """The rtol of the scipy and peer runs."""
+    return QUICK_RTOLS if quick else NEAR_RTOLS if near else RTOLS
+
+
+def load_retries(quick: bool, retries: int | None) -> int:
+    """Re-timings of a batch that other processes slowed (none in quick runs)."""
+    return 0 if quick else pc.LOAD_RETRIES if retries is None else retries
+
+
+def run_case(
+    case: pc.Case,
+    quick: bool,
+    wait: float,
+    near: bool = False,
+    retries: int | None = None,
+    peer_methods: tuple[str, ...] = (),
+) -> tuple[list[dict], dict]:
     """Every run of one case: the table rows and the reference's description."""
     ref = pc.reference(case)
     scale = pc.tip_scale(ref)
     repeats = QUICK_REPEATS if quick else pc.REPEATS
     # quick runs only check that everything runs: no long batches, no load checks
     batch = 0.0 if quick else pc.MIN_BATCH_SECONDS
-    retries = 0 if quick else pc.LOAD_RETRIES
+    retries = load_retries(quick, retries)
     rows = []
     idle = pc.wait_for_idle(wait)
 
@@ -154,12 +181,12 @@ def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]
                 retries=retries,
             )
             add(method, "dt", dt, pc.engine_steps(case, dt), out, seconds, n, load)
-    for method in SCIPY_METHODS:
-        for rtol in QUICK_RTOLS if quick else RTOLS:
+    for method in (*SCIPY_METHODS, *peer_methods):
+        for rtol in rtol_ladder(quick, near):
             if method == "RK45" and rtol < RK45_TIGHTEST:
                 continue
             seconds, n, out, load = pc.timed(
-                lambda rtol=rtol, method=method: pc.run_scipy(case, method, rtol, rtol * scale),
+                tolerance_run(case, method, rtol, scale),
                 repeats,
                 min_batch=batch,
                 retries=retries,
@@ -171,8 +198,16 @@ def run_case(case: pc.Case, quick: bool, wait: float) -> tuple[list[dict], dict]
         "reference_check_difference": ref["check_difference"],
         "atol_scale": scale,
         "idle_fraction_before": idle,
+        "peers_skipped": peers.missing_note(),
     }
     return rows, info
+
+
+def tolerance_run(case: pc.Case, method: str, rtol: float, scale: float):
+    """A closure running scipy's or a peer's ``method`` at ``rtol`` (atol = rtol * scale)."""
+    if method in SCIPY_METHODS:
+        return lambda: pc.run_scipy(case, method, rtol, rtol * scale)
+    return lambda: peers.run(method, case.scene, case.inputs, case.tau, rtol, rtol * scale)
 
 
 def pareto(rows: list[dict]) -> list[dict]:
@@ -263,10 +298,12 @@ def rerun(case: pc.Case, row: dict, scale: float):
     """A closure repeating the run of a table row."""
     if row["knob"] == "dt":
         return lambda: pc.run_engine(case, row["method"], row["value"])
-    return lambda: pc.run_scipy(case, row["method"], row["value"], row["value"] * scale)
+    return tolerance_run(case, row["method"], row["value"], scale)
 
 
-def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
+def confirm(
+    case: pc.Case, rows: list[dict], scale: float, quick: bool, retries: int | None = None
+) -> dict:
     """Times at the target of the methods compared, re-measured in interleaved rounds.
 
     The runs each ratio rests on (``time_at``'s ``used``) are timed again, all of them
@@ -274,9 +311,11 @@ def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
     can be slowed by load the guest cannot see) then hits both sides of a ratio. A run's
     confirmed time is the median over the rounds; the rk4 runs are also timed in the
     kernel alone (``precision_common.kernel_call``: the scene's RK4 kernel on arguments
-    built once).
+    built once). The peers that ran are re-measured beside them.
     """
-    methods = ["rk4", "DOP853", SCENE_EXTRA[case.scene]]
+    ran = {r["method"] for r in rows}
+    peer_methods = [m for m in peers.methods() if m in ran]
+    methods = ["rk4", "DOP853", SCENE_EXTRA[case.scene], *peer_methods]
     at = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
     jobs = []  # (row, key, closure)
     for m in methods:
@@ -286,7 +325,7 @@ def confirm(case: pc.Case, rows: list[dict], scale: float, quick: bool) -> dict:
                 jobs.append((row, "kernel_seconds", pc.kernel_call(case, row["value"])))
     rounds = QUICK_CONFIRM_ROUNDS if quick else CONFIRM_ROUNDS
     batch = 0.0 if quick else pc.MIN_BATCH_SECONDS
-    retries = 0 if quick else pc.LOAD_RETRIES
+    retries = load_retries(quick, retries)
     samples = {id(job): [] for job in jobs}
     for _ in range(rounds):
         for job in jobs:
@@ -326,6 +365,8 @@ def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict
         for extra in ("modal", "exponential"):
             if extra in confirmed[name]:
                 pairs.append(("rk4", extra))
+                peer_pairs = [(p, f) for p in peers.methods() for f in ("rk4", extra)]
+                pairs += [(p, f) for p, f in peer_pairs if p in confirmed[name]]
         for slow, fast in pairs:
             ratios[f"{name}: {slow} / {fast}"] = conf(name, slow, fast)
             if fast in times[name]:
@@ -370,6 +411,14 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny ladders, short interval")
     parser.add_argument("--out", type=pathlib.Path, default=OUT_DIR, help="results directory")
     parser.add_argument("--cases", nargs="*", help="only these cases")
+    parser.add_argument("--near", action="store_true", help="rtol ladders near 1e-6 only")
+    parser.add_argument("--no-peers", action="store_true", help="leave out CyRK and numbalsoda")
+    parser.add_argument(
+        "--retries",
+        type=int,
+        default=None,
+        help=f"re-timings of a batch slowed by other processes (default {pc.LOAD_RETRIES})",
+    )
     parser.add_argument(
         "--confirm-only",
         action="store_true",
@@ -394,7 +443,10 @@ def main(argv=None) -> int:
     for name in names:
         case = all_cases[name]
         print(f"{name}: {case.scene}, N = {case.n}", flush=True)
-        rows, info = run_case(case, args.quick, args.wait_idle)
+        peer_methods = () if args.no_peers else tuple(peers.methods())
+        rows, info = run_case(
+            case, args.quick, args.wait_idle, args.near, args.retries, peer_methods
+        )
         if case.scene == "prescribed":
             # the modal method at a step RK4 refuses (one step per sample)
             info["modal_at_save_dt"] = next(
@@ -409,8 +461,11 @@ def main(argv=None) -> int:
     for name in all_rows:
         print(f"{name}: interleaved re-measurement of the runs the ratios rest on", flush=True)
         case = all_cases[name]
-        confirmed[name] = confirm(case, all_rows[name], infos[name]["atol_scale"], args.quick)
+        scale = infos[name]["atol_scale"]
+        confirmed[name] = confirm(case, all_rows[name], scale, args.quick, args.retries)
     summary = summarise(all_rows, infos, confirmed, args.quick)
+    if peers.missing_note():
+        print(f"peers {peers.missing_note()}")
     suffix = "".join(f"_{c}" for c in args.cases or ())
     (args.out / f"work_precision_summary{suffix}.json").write_text(json.dumps(summary, indent=2))
     print(f"\ntime at relative error {TARGET_ERROR:g}:")

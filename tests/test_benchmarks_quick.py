@@ -40,7 +40,8 @@ def read_csv(path: pathlib.Path) -> list[dict]:
 
 
 def test_work_precision_quick_writes_tables_figures_and_summary(tmp_path):
-    run_quick("work_precision.py", tmp_path)
+    # the compiled peers (their numba compile alone takes ~20 s) are checked below
+    run_quick("work_precision.py", tmp_path, "--no-peers")
     for case in WP_CASES:
         rows = read_csv(tmp_path / f"work_precision_{case}.csv")
         methods = {r["method"] for r in rows}
@@ -122,3 +123,57 @@ def test_tolerance_sweep_quick_finds_a_uniform_choice(tmp_path):
         assert r["uniform"]["worst"] <= r["tolerance"] and r["ratio"] > 0
         assert r["tolerance_mode"]["reported_met"] <= r["cases"]
     assert (tmp_path / "tolerance_sweep.md").read_text().startswith("| scene |")
+
+
+def test_cost_vs_n_quick_writes_table_and_figure(tmp_path):
+    run_quick("cost_vs_n.py", tmp_path)
+    summary = json.loads((tmp_path / "cost_vs_n.json").read_text())
+    methods = {(r["scene"], r["method"]) for r in summary["rows"]}
+    assert methods == {
+        ("prescribed", "rk4"), ("prescribed", "newmark"), ("prescribed", "modal"),
+        ("torque", "rk4"), ("torque", "newmark"), ("torque", "exponential"),
+    }  # fmt: skip
+    assert len(summary["rows"]) == 6 * 2  # N 2 and 4
+    for r in summary["rows"]:
+        assert 0 < r["min_s"] <= r["median_s"] <= r["max_s"]
+        assert 0 <= r["error"] < 1e-2  # each method near its converged reference
+    assert (tmp_path / "cost_vs_n.md").read_text().startswith("# Time per case against N")
+    assert (tmp_path / "cost_vs_n.png").stat().st_size > 0
+
+
+def test_sweep_scaling_quick_measures_time_memory_and_error(tmp_path):
+    run_quick("sweep_scaling.py", tmp_path)
+    summary = json.loads((tmp_path / "sweep_scaling.json").read_text())
+    (size,) = summary["sizes"]
+    assert size == "100"
+    row = summary["sizes"][size]
+    assert row["wall_s"]["median"] > 0 and row["maxrss_bytes"]["median"] > 10 * 2**20
+    assert summary["accuracy"]["max_relative_error_of_summaries"] <= 1e-5
+    assert "| 100 |" in (tmp_path / "sweep_scaling.md").read_text()
+
+
+@pytest.mark.slow
+def test_peers_agree_with_scipy_and_full_history_quick_runs(tmp_path, monkeypatch):
+    """CyRK's and numbalsoda's callbacks solve the same equations as the numpy right-hand
+    sides (both scenes, tight tolerances); the full-history comparison's quick mode runs."""
+    pytest.importorskip("CyRK")
+    pytest.importorskip("numbalsoda")
+    monkeypatch.syspath_prepend(str(BENCH))
+    import full_history_peers
+    import peers
+    import precision_common as pc
+
+    for name, case in pc.cases(t_end=2.0).items():
+        if name == "fig05_N12":
+            continue
+        ref = pc.run_scipy(case, "DOP853", 1e-11, 1e-14)
+        for method in peers.methods():
+            out = peers.run(method, case.scene, case.inputs, case.tau, 1e-11, 1e-14)
+            assert out["success"]
+            err = pc.tip_error(out["tip_v"], out["tip_w"], ref["tip_v"], ref["tip_w"])
+            assert err < 1e-7, (name, method, err)
+    assert full_history_peers.main(["--quick", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "full_history_peers.json").read_text())
+    assert summary["cases"] == 20 and summary["errors"]["engine_1"] < 1e-10
+    assert summary["cyrk_chosen"]["1e-6"]["worst_error"] <= 1e-6
+    assert (tmp_path / "full_history_peers.md").stat().st_size > 0
