@@ -318,9 +318,11 @@ def confirm(
     methods = ["rk4", "DOP853", SCENE_EXTRA[case.scene], *peer_methods]
     at = {m: time_at([r for r in rows if r["method"] == m]) for m in methods}
     jobs = []  # (row, key, closure)
+    rerun_of = {}  # id of a row -> id of the job re-running it
     for m in methods:
         for row, _ in at[m]["used"]:
             jobs.append((row, "confirmed_seconds", rerun(case, row, scale)))
+            rerun_of[id(row)] = id(jobs[-1])
             if m == "rk4":
                 jobs.append((row, "kernel_seconds", pc.kernel_call(case, row["value"])))
     rounds = QUICK_CONFIRM_ROUNDS if quick else CONFIRM_ROUNDS
@@ -333,21 +335,31 @@ def confirm(
             samples[id(job)].append(seconds)
     for job in jobs:
         job[0][job[1]] = statistics.median(samples[id(job)])
-    out = {}
+    out, per_round = {}, {}
     for m in methods:
         used = at[m]["used"]
         out[m] = combine(used, "confirmed_seconds") if used else math.nan
+        if used:
+            # the same log-log combination, round by round (the spread of the figure)
+            per_round[m] = [
+                math.exp(sum(w * math.log(samples[rerun_of[id(r)]][k]) for r, w in used))
+                for k in range(rounds)
+            ]
         if m == "rk4" and used:
             out["rk4 kernel alone"] = combine(used, "kernel_seconds")
-    return out
+    return out, per_round
 
 
-def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict:
+def summarise(
+    all_rows: dict, infos: dict, confirmed: dict, quick: bool, per_round: dict | None = None
+) -> dict:
     """Times at TARGET_ERROR per case and method, and the ratios of issue 7.
 
     ``ratios`` come from the interleaved re-measurement (``confirm``), ``ladder_ratios``
-    from the ladder runs themselves.
+    from the ladder runs themselves; ``ratio_spread`` is the range of each ratio over the
+    interleaved rounds (``per_round``: the confirmed times round by round).
     """
+    per_round = per_round or {}
     times = {}
     for name, rows in all_rows.items():
         methods = sorted({r["method"] for r in rows})
@@ -359,7 +371,7 @@ def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict
     def conf(name, slow, fast):
         return confirmed[name][slow] / confirmed[name][fast]
 
-    ratios, ladder_ratios = {}, {}
+    ratios, ladder_ratios, spreads = {}, {}, {}
     for name in all_rows:
         pairs = [("DOP853", "rk4"), ("DOP853", "rk4 kernel alone")]
         for extra in ("modal", "exponential"):
@@ -367,8 +379,12 @@ def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict
                 pairs.append(("rk4", extra))
                 peer_pairs = [(p, f) for p in peers.methods() for f in ("rk4", extra)]
                 pairs += [(p, f) for p, f in peer_pairs if p in confirmed[name]]
+        rounds = per_round.get(name, {})
         for slow, fast in pairs:
             ratios[f"{name}: {slow} / {fast}"] = conf(name, slow, fast)
+            if slow in rounds and fast in rounds:
+                each = [a / b for a, b in zip(rounds[slow], rounds[fast], strict=True)]
+                spreads[f"{name}: {slow} / {fast}"] = [min(each), max(each)]
             if fast in times[name]:
                 ladder_ratios[f"{name}: {slow} / {fast}"] = ladder(name, slow, fast)
     targets = {}
@@ -385,14 +401,17 @@ def summarise(all_rows: dict, infos: dict, confirmed: dict, quick: bool) -> dict
         "confirmed_times_at_target_seconds": confirmed,
         "ratios": ratios,
         "ladder_ratios": ladder_ratios,
+        "ratio_spread": spreads,
+        "confirmed_per_round_seconds": per_round,
         "targets_met": targets,
         "cases": infos,
     }
 
 
-def read_tables(out: pathlib.Path, names: list[str]) -> tuple[dict, dict]:
-    """The rows of earlier ``work_precision_<case>.csv`` and the case notes of the summary."""
-    notes = json.loads((out / "work_precision_summary.json").read_text())["cases"]
+def read_tables(out: pathlib.Path, names: list[str], suffix: str = "") -> tuple[dict, dict]:
+    """The rows of earlier ``work_precision_<case>.csv`` and the case notes of the summary
+    (``work_precision_summary<suffix>.json``, as ``main`` writes it)."""
+    notes = json.loads((out / f"work_precision_summary{suffix}.json").read_text())["cases"]
     all_rows = {}
     for name in names:
         with (out / f"work_precision_{name}.csv").open() as f:
@@ -403,6 +422,11 @@ def read_tables(out: pathlib.Path, names: list[str]) -> tuple[dict, dict]:
             r["steps_or_nfev"], r["repeats"] = int(r["steps_or_nfev"]), int(r["repeats"])
         all_rows[name] = rows
     return all_rows, {name: notes[name] for name in names}
+
+
+def summary_suffix(cases: list[str] | None) -> str:
+    """The summary file's suffix: the cases named with ``--cases``."""
+    return "".join(f"_{c}" for c in cases or ())
 
 
 def main(argv=None) -> int:
@@ -438,7 +462,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     all_rows, infos = {}, {}
     if args.confirm_only:
-        all_rows, infos = read_tables(args.out, names)
+        all_rows, infos = read_tables(args.out, names, summary_suffix(args.cases))
         names = []
     for name in names:
         case = all_cases[name]
@@ -457,17 +481,20 @@ def main(argv=None) -> int:
         all_rows[name], infos[name] = rows, info
         write_table(args.out / f"work_precision_{name}.csv", rows)
         plot(args.out / f"work_precision_{name}.png", case, rows)
-    confirmed = {}
+    confirmed, per_round = {}, {}
     for name in all_rows:
         print(f"{name}: interleaved re-measurement of the runs the ratios rest on", flush=True)
         case = all_cases[name]
         scale = infos[name]["atol_scale"]
-        confirmed[name] = confirm(case, all_rows[name], scale, args.quick, args.retries)
-    summary = summarise(all_rows, infos, confirmed, args.quick)
+        confirmed[name], per_round[name] = confirm(
+            case, all_rows[name], scale, args.quick, args.retries
+        )
+    summary = summarise(all_rows, infos, confirmed, args.quick, per_round)
     if peers.missing_note():
         print(f"peers {peers.missing_note()}")
-    suffix = "".join(f"_{c}" for c in args.cases or ())
-    (args.out / f"work_precision_summary{suffix}.json").write_text(json.dumps(summary, indent=2))
+    (args.out / f"work_precision_summary{summary_suffix(args.cases)}.json").write_text(
+        json.dumps(summary, indent=2)
+    )
     print(f"\ntime at relative error {TARGET_ERROR:g}:")
     for name, per in summary["times_at_target_seconds"].items():
         for method, t in per.items():
@@ -476,10 +503,13 @@ def main(argv=None) -> int:
     for name, per in summary["confirmed_times_at_target_seconds"].items():
         for method, sec in per.items():
             print(f"  {name:10s} {method:17s} {1e3 * sec:10.3f} ms")
-    print("ratios (interleaved re-measurement; from the ladders in brackets):")
+    print("ratios (interleaved re-measurement [range over rounds]; from the ladders in brackets):")
     for key, value in summary["ratios"].items():
         lad = summary["ladder_ratios"].get(key)
-        print(f"  {key:40s} {value:9.1f}" + (f"  ({lad:.1f})" if lad else ""))
+        lo, hi = summary["ratio_spread"].get(key, (math.nan, math.nan))
+        print(
+            f"  {key:40s} {value:9.1f} [{lo:.1f} .. {hi:.1f}]" + (f"  ({lad:.1f})" if lad else "")
+        )
     for key, ok in summary["targets_met"].items():
         print(f"  target {key}: {'met' if ok else 'MISSED'}")
     print(f"wrote {args.out}")
