@@ -119,30 +119,38 @@ def measure(cases, ns, rounds: int, quick: bool) -> tuple[list[dict], dict]:
 
 
 def write_markdown(path: pathlib.Path, rows: list[dict], ns, rounds: int, note: dict) -> None:
-    """One table: a row per (scene, method), a column per N, time and error in each cell."""
-    head = "| scene | method | dt | " + " | ".join(f"N {n}" for n in ns) + " |"
+    """Two tables, a row per (scene, method) and a column per N: time per case, and error."""
+
+    def row_of(scene, method, n):
+        return next(x for x in rows if (x["scene"], x["method"], x["N"]) == (scene, method, n))
+
+    def table(cell) -> list[str]:
+        out = [
+            "| scene | method | dt | " + " | ".join(f"N {n}" for n in ns) + " |",
+            "| --- | --- | --- | " + " | ".join("---" for _ in ns) + " |",
+        ]
+        for scene, methods in METHODS.items():
+            for method, dt in methods.items():
+                cells = [cell(row_of(scene, method, n)) for n in ns]
+                out.append(f"| {scene} | {method} | {dt:g} | " + " | ".join(cells) + " |")
+        return out
+
     lines = [
         "# Time per case against N",
         "",
-        f"Per cell: time per case in ms, median (min .. max) over {rounds} interleaved rounds, "
-        "and the relative tip error against the same N converged in time "
-        f"(prescribed: {note['prescribed']}; torque: {note['torque']}, within "
-        f"{note['torque_check_difference']:.1e} of {note['torque_check']}). rk4 substeps "
-        "where its stability limit is below its dt.",
+        f"Time per case [ms], median (min .. max) over {rounds} interleaved rounds (one whole "
+        "case through `simulate`, compile excluded); rk4 substeps where its stability limit is "
+        "below its dt.",
         "",
-        head,
-        "| --- | --- | --- | " + " | ".join("---" for _ in ns) + " |",
-    ]
-    for scene, methods in METHODS.items():
-        for method, dt in methods.items():
-            cells = []
-            for n in ns:
-                r = next(x for x in rows if (x["scene"], x["method"], x["N"]) == (scene, method, n))
-                cells.append(
-                    f"{1e3 * r['median_s']:.3g} ({1e3 * r['min_s']:.3g} .. "
-                    f"{1e3 * r['max_s']:.3g}); err {r['error']:.1e}"
-                )
-            lines.append(f"| {scene} | {method} | {dt:g} | " + " | ".join(cells) + " |")
+        *table(lambda r: f"{1e3 * r['median_s']:.3g} ({1e3 * r['min_s']:.3g} .. "
+               f"{1e3 * r['max_s']:.3g})"),
+        "",
+        "Relative tip error of the same runs against the same N converged in time "
+        f"(prescribed: {note['prescribed']}; torque: {note['torque']}, within "
+        f"{note['torque_check_difference']:.1e} of {note['torque_check']}):",
+        "",
+        *table(lambda r: f"{r['error']:.1e}"),
+    ]  # fmt: skip
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -152,6 +160,7 @@ def plot(path: pathlib.Path, rows: list[dict]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     fig, ax = plt.subplots(figsize=(7.0, 5.0))
     for scene, methods in METHODS.items():
@@ -165,6 +174,9 @@ def plot(path: pathlib.Path, rows: list[dict]) -> None:
             ax.loglog(
                 n, t, STYLE[scene], marker="o", color=COLOUR[method], label=f"{scene} {method}"
             )
+    ns = sorted({r["N"] for r in rows})
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("N (modes per direction)")
     ax.set_ylabel("time per case [s] (median, compile excluded)")
     ax.set_title("Fig. 5 (prescribed) and Fig. 8 (torque) cases: cost against N")
