@@ -506,10 +506,9 @@ def main(argv=None) -> int:
     print("ratios (interleaved re-measurement [range over rounds]; from the ladders in brackets):")
     for key, value in summary["ratios"].items():
         lad = summary["ladder_ratios"].get(key)
-        lo, hi = summary["ratio_spread"].get(key, (math.nan, math.nan))
-        print(
-            f"  {key:40s} {value:9.1f} [{lo:.1f} .. {hi:.1f}]" + (f"  ({lad:.1f})" if lad else "")
-        )
+        lo_hi = summary["ratio_spread"].get(key)
+        rng = f" [{lo_hi[0]:.1f} .. {lo_hi[1]:.1f}]" if lo_hi else ""
+        print(f"  {key:40s} {value:9.1f}{rng}" + (f"  ({lad:.1f})" if lad else ""))
     for key, ok in summary["targets_met"].items():
         print(f"  target {key}: {'met' if ok else 'MISSED'}")
     print(f"wrote {args.out}")
