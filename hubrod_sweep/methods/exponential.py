@@ -3,6 +3,15 @@
 Numpy side of ``kernels.exponential``: the rod's M-orthonormal modes, the stability
 check of the step, and the packing of the kernel's samples into the other methods' outputs.
 
+:func:`run_batch` gives what ``simulate`` gives case by case, with the same numbers, for a
+whole chunk: cases with the same rod (model, alpha, beta, N) share its modes, cases with the
+same time grid (T, t_end, save_dt, dt) share it, the kernel inputs are built as arrays, the
+step check of the chunk is one pass of bounds (``steps_clear``; a case near a limit gets its
+own ``check_growth``), and one kernel call (``kernels.exponential.batch``) runs every case.
+A case whose step is refused gets CASE_ERROR and its message; the others run. Without time
+histories among the fields the kernel keeps each case's last sample only (its state gives
+the residual amplitude, ``modal_residuals``) and the summaries are packed in numpy.
+
 The step has no limit from the highest mode (the oscillators are propagated exactly). It
 has one from the hub-rod coupling, which the stages treat explicitly: the map of one step
 linearised at rest (``kernels.exponential.krogstad.linear_step_map``) must not grow over the
@@ -12,25 +21,28 @@ run, checked before the run (``check_growth``).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from hubrod_sweep import columns
 from hubrod_sweep.kernels import layout
 from hubrod_sweep.kernels.bases import rank_one_basis
 from hubrod_sweep.kernels.dense_modes import modal_decoupling
+from hubrod_sweep.kernels.exponential.batch import torque_exponential_batch
 from hubrod_sweep.kernels.exponential.krogstad import linear_step_map
 from hubrod_sweep.kernels.exponential.solve import (
     ANCHOR_EVERY,
     N_SAMPLE_HEAD,
     torque_exponential_solve,
 )
+from hubrod_sweep.kernels.status import CASE_ERROR, LINEAR_LIMIT, OK
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.model import rod
 from hubrod_sweep.model.recent import RecentValues
 from hubrod_sweep.scenes import common, residual, torque
-from hubrod_sweep.scenes.outputs import PEAK_NAMES
+from hubrod_sweep.scenes.outputs import PEAK_NAMES, STATUS_DTYPE
 
 # Growth the linearised step may have over a run (|largest eigenvalue|^n_steps): a stable
 # step's coupled modes are neutral to about 1e-12 per step, an unstable one's grow by >= 1e-3.
@@ -43,6 +55,19 @@ MAX_TURN = 0.5
 # Perturbation that linearises the step: its O(eps^2) terms vanish against it to round-off
 # (and stay far above the smallest normal float).
 LINEARISE_EPS = 1e-100
+# Relative margin by which a chunk's bounds (``steps_clear``) must clear the limits: nearer,
+# the case's own check decides.
+BOUND_SLACK = 1e-9
+MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod and its modes
+GRID_KEYS = ("T", "t_end", "save_dt", "dt")  # fix a time grid
+# Outputs that need no time history (the kernel then keeps each case's last sample only).
+SUMMARY_FIELDS = (
+    *(f"{name}_max" for name in common.MONITORED),
+    "residual_amplitude",
+    "status",
+)
+# Key of ``run_batch``'s result that lists the cases' errors (``execute.worker.CASE_ERRORS``).
+CASE_ERRORS = "case_errors"
 
 
 # The eigenvalues need not be computed when the coupling is weak. With
@@ -245,13 +270,20 @@ def simulate(
 
 def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=False) -> dict:
     """The outputs of a torque-scene case run on a checked grid."""
-    n = prep.omega.shape[0]
-    width = N_SAMPLE_HEAD + 4 * n  # (the modal state: its last sample gives the residual)
+    width = N_SAMPLE_HEAD + 4 * prep.omega.shape[0]  # (the modal state: for the residual)
     samples, peaks, status = solve(prep, grid, dt, width)
+    return case_outputs(prep, grid, samples, peaks, status, with_modal, full_state)
+
+
+def case_outputs(
+    prep: Prepared, grid, samples, peaks, status: int, with_modal=False, full_state=False
+) -> dict:
+    """The outputs of a case from its kernel's ``samples`` (with the state; only the last
+    row unless ``with_modal`` or ``full_state``), ``peaks`` and ``status``."""
+    n = prep.omega.shape[0]
     out = {name: samples[:, i] for i, name in enumerate(common.MONITORED)}
     out.update({name: float(peak) for name, peak in zip(PEAK_NAMES, peaks, strict=True)})
     out["theta"], out["gamma"] = samples[:, 4], samples[:, 5]
-    delta = float(prep.prm[layout.P_DELTA])
     rows = slice(None) if (with_modal or full_state) else slice(-1, None)
     modal_state = samples[rows, N_SAMPLE_HEAD:].reshape(-1, 4, n)
     c, e, c_dot, e_dot = (modal_state[:, j] @ prep.phi.T for j in range(4))
@@ -263,13 +295,213 @@ def run_outputs(prep: Prepared, grid, dt: float, with_modal=False, full_state=Fa
         out["state"] = state
     out["residual_amplitude"] = residual.residual_of_run(
         torque.SCENE, {"T": float(prep.prm[layout.P_T])}, grid.tau, status, state[-1],
-        lambda y: residual.torque_residual(prep.model, delta, prep.j0, y),
+        lambda _: float(modal_residuals([prep], modal_state[-1:])[0]),
     )  # fmt: skip
     out["status"] = status
     out["tau"] = grid.tau
     return common.flag_linear_limit(out)
 
 
+def modal_residuals(preps: list[Prepared], modal_state: np.ndarray) -> np.ndarray:
+    """The residual amplitudes of runs from their last states in their rods' modes
+    (``modal_state`` (m, 4, N): x, s, x', s'; ``residual.torque_modal_residuals``)."""
+    recoil = np.array([float(p.prm[layout.P_DELTA]) ** 2 / p.j0 for p in preps])
+    rods = [np.stack([p.omega, p.pa, p.tip_row]) for p in preps]
+    omega, pa, tip_row = np.moveaxis(np.stack(rods), 1, 0)
+    return residual.torque_modal_residuals(modal_state, omega, pa, tip_row, recoil)
+
+
 def check_step(scene: str, inputs: Mapping, model: rod.RodModel | None = None) -> None:
     """Raise StabilityError if the case's step would grow (``check_growth``)."""
     preflight(inputs, model)
+
+
+def steps_clear(scene: str, cases: columns.Columns) -> np.ndarray:
+    """For each case (columns of inputs): True where ``check_step`` surely passes, from the
+    bounds of ``stable_at_any_n`` over the whole chunk at once (no modes; Galerkin rods).
+
+    The run's steps are at most t_end / dt + t_end / save_dt + 3 (each span between nodes
+    takes at most one step more than span / dt; the nodes are the samples, T and t_end).
+    A case within BOUND_SLACK of a limit is left to ``check_step``.
+    """
+    m = columns.length(cases)
+    value = {k: np.asarray(cases[k], dtype=float) for k in ("E0", "T", "eta_h", "eta_1")}
+    dt, t_end, save_dt, delta, alpha = (
+        np.asarray(cases[k], dtype=float) for k in ("dt", "t_end", "save_dt", "delta", "alpha")
+    )
+    eta = value["eta_h"] + value["eta_1"]
+    galerkin = np.asarray(cases.get("model", np.full(m, "galerkin"))) == "galerkin"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        turn = dt * np.abs(value["E0"]) * value["T"] / (math.pi * eta)
+        g = coupling_bound(delta, eta, 1.0 + alpha) * (1.0 + BOUND_SLACK)
+    n_steps = t_end / dt + t_end / save_dt + 3.0
+    growth = n_steps * RATE_FACTOR * g**2
+    lim = 1.0 - BOUND_SLACK
+    clear = (turn <= MAX_TURN * lim) & (g <= COUPLING_SKIP) & (growth <= math.log(GROWTH_MAX) * lim)
+    return galerkin & (eta > 0.0) & clear
+
+
+def _floats(cases: columns.Columns, name: str) -> list[float]:
+    """A column as Python floats (the per-case arithmetic is that of ``prepare``)."""
+    return [float(v) for v in np.asarray(cases[name]).tolist()]
+
+
+def _rods(cases: columns.Columns) -> tuple[list, np.ndarray]:
+    """Each distinct rod's (model, modes of ``_modes``) and each case's rod."""
+    m = columns.length(cases)
+    names = np.asarray(cases.get("model", np.full(m, "galerkin")))
+    first, rod_of = columns.distinct({**cases, "model": names}, MODEL_KEYS)
+    rods = []
+    for i in first.tolist():
+        model = common.build_model(columns.row({**cases, "model": names}, i))
+        rods.append((model, _modes(model)))
+    return rods, rod_of
+
+
+def _prepared(cases: columns.Columns, rods: list, rod_of: np.ndarray) -> list:
+    """Each case's ``Prepared``, as ``prepare`` makes it."""
+    preps = []
+    rows = zip(
+        *(_floats(cases, k) for k in ("E0", "T", "delta", "eta_h", "eta_1")),
+        rod_of.tolist(),
+        strict=True,
+    )
+    papa = [float(modes[2] @ modes[2]) for _, modes in rods]
+    for e0, T, delta, eta_h, eta_1, r in rows:
+        model, (omega, phi, pa, out_rows) = rods[r]
+        prm = np.zeros(layout.N_PARAMS)
+        prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = e0, T, delta
+        eta = eta_h + eta_1
+        prm[layout.P_JEFF] = eta + delta**2 * (model.m_t - papa[r])
+        j0 = eta + delta**2 * model.m_t
+        preps.append(Prepared(omega, phi, pa, out_rows[0], out_rows[1], prm, j0, model))
+    return preps
+
+
+def _grids(cases: columns.Columns) -> tuple[list, np.ndarray, list]:
+    """Each distinct time grid, each case's grid, and each grid's (h, n_steps) of its step
+    check (as ``checked_grid``)."""
+    first, grid_of = columns.distinct(cases, GRID_KEYS)
+    grids, checks = [], []
+    for i in first.tolist():
+        T, t_end, save_dt, dt = (float(np.asarray(cases[k])[i]) for k in GRID_KEYS)
+        grid = common.time_grid(t_end, save_dt, dt, (T,))
+        spans = np.diff(grid.nodes)
+        n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
+        grids.append(grid)
+        checks.append((min(dt, float(spans.max())), n_steps))
+    return grids, grid_of, checks
+
+
+def _checked(cases, preps, grid_of, checks) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """Which cases pass their step check, and the (index, message) of those that do not."""
+    run = steps_clear(torque.SCENE.name, cases)
+    errors = []
+    for i in np.flatnonzero(~run).tolist():
+        prep = preps[i]
+        h, n_steps = checks[grid_of[i]]
+        try:
+            check_growth(h, n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
+            run[i] = True
+        except StabilityError as exc:
+            errors.append((i, f"{type(exc).__name__}: {exc}"))
+    return run, errors
+
+
+def run_batch(cases: Sequence[Mapping] | columns.Columns, fields: Sequence[str]) -> dict:
+    """Run torque-scene cases of one N in one kernel call; each of ``fields`` stacked over
+    the cases, as ``execute.worker.run_chunk`` stacks ``simulate``'s outputs
+    (a refused case: CASE_ERROR, NaN, its message under CASE_ERRORS)."""
+    if not isinstance(cases, Mapping):
+        cases = columns.from_inputs(cases)
+    m = columns.length(cases)
+    rods, rod_of = _rods(cases)
+    n = {modes[0].shape[0] for _, modes in rods}
+    if len(n) != 1:
+        raise ValueError("a batch of the exponential method takes rods of one N")
+    n = n.pop()
+    preps = _prepared(cases, rods, rod_of)
+    grids, grid_of, checks = _grids(cases)
+    if len({g.tau.size for g in grids}) != 1:
+        raise ValueError("a batch of the exponential method takes runs of one sample count")
+    run, errors = _checked(cases, preps, grid_of, checks)
+    histories = any(f not in SUMMARY_FIELDS for f in fields)
+    n_save = grids[0].tau.size
+    save_rows = [g.save_rows if histories else np.where(g.save_rows == n_save - 1, 0, -1)
+                 for g in grids]  # fmt: skip
+    samples = np.full((m, n_save if histories else 1, N_SAMPLE_HEAD + 4 * n), np.nan)
+    peaks = np.zeros((m, len(common.MONITORED)))
+    status = np.zeros(m, dtype=np.int64)
+    stack = {k: np.stack([modes[j] for _, modes in rods]) for j, k in ((0, "omega"), (2, "pa"))}
+    out_rows = np.stack([modes[3] for _, modes in rods])
+    torque_exponential_batch(
+        np.stack([p.prm for p in preps]), np.array([p.j0 for p in preps]),
+        stack["omega"], stack["pa"], np.ascontiguousarray(out_rows[:, 0]),
+        np.ascontiguousarray(out_rows[:, 1]), rod_of, np.concatenate([g.nodes for g in grids]),
+        np.cumsum([0] + [g.nodes.size for g in grids]), np.concatenate(save_rows), grid_of,
+        np.asarray(cases["dt"], dtype=float), run, common.DIVERGENCE_BOUND, samples, peaks,
+        status, ANCHOR_EVERY,
+    )  # fmt: skip
+    return _outputs(preps, grids, grid_of, samples, peaks, status, run, errors, fields)
+
+
+def _outputs(preps, grids, grid_of, samples, peaks, status, run, errors, fields) -> dict:
+    """The cases' outputs stacked as the fields ask: from the kernel's arrays for summaries
+    (``_summaries``), else case by case (``case_outputs``)."""
+    if all(f in SUMMARY_FIELDS for f in fields):
+        out = _summaries(preps, grids, grid_of, samples, peaks, status, run)
+        out = {f: out[f] for f in fields}
+    else:
+        with_modal = "c" in fields or "e" in fields
+        results = [
+            case_outputs(
+                prep, grids[grid_of[i]], samples[i], peaks[i], int(status[i]), with_modal,
+                "state" in fields,
+            ) if run[i] else None
+            for i, prep in enumerate(preps)
+        ]  # fmt: skip
+        out = _stack(results, fields)
+    out[CASE_ERRORS] = errors
+    return out
+
+
+def _summaries(preps, grids, grid_of, samples, peaks, status, run) -> dict[str, np.ndarray]:
+    """The summaries of ``case_outputs`` for the whole chunk in numpy: the
+    peaks, the status with the linear-range flag and the residual amplitude from each
+    case's last sample (``modal_residuals``; NaN where ``residual_of_run``
+    gives NaN: a failed run, one that ends before the pulse, a state not finite)."""
+    out = {f"{name}_max": np.where(run, peaks[:, i], np.nan)
+           for i, name in enumerate(common.MONITORED)}  # fmt: skip
+    beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > common.LINEAR_BOUND
+    flagged = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
+    out["status"] = np.where(run, flagged, CASE_ERROR).astype(STATUS_DTYPE)
+    t_last = np.array([g.tau[-1] for g in grids])[grid_of]
+    T = np.array([p.prm[layout.P_T] for p in preps])
+    last = samples[:, -1]
+    ended = t_last >= T * (1.0 - residual.END_SLACK)
+    wanted = run & (status == OK) & ended & np.isfinite(last[:, 4:]).all(axis=1)
+    out["residual_amplitude"] = np.full(len(preps), np.nan)
+    rows = np.flatnonzero(wanted)
+    if rows.size:
+        n = preps[0].omega.shape[0]
+        modal_state = last[rows, N_SAMPLE_HEAD:].reshape(-1, 4, n)
+        chosen = [preps[i] for i in rows.tolist()]
+        out["residual_amplitude"][rows] = modal_residuals(chosen, modal_state)
+    return out
+
+
+def _stack(results: list[dict | None], fields: Sequence[str]) -> dict[str, np.ndarray]:
+    """Each field over the cases; a refused case (None) gets CASE_ERROR and its fill."""
+    declared = {o.name: o for o in torque.SCENE.outputs}
+    done = next((r for r in results if r is not None), None)
+    out = {}
+    for f in fields:
+        decl = declared[f]
+        shape = np.shape(done[f]) if done is not None else (0,) * len(decl.dims)
+        out[f] = np.full((len(results), *shape), decl.fill, decl.dtype)
+        for i, r in enumerate(results):
+            if r is not None:
+                out[f][i] = r[f]
+            elif f == "status":
+                out[f][i] = CASE_ERROR
+    return out

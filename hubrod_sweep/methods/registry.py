@@ -25,6 +25,11 @@ class Cost:
     """Rough wall time of one case on one core [s], for chunk sizes and progress.
 
     case + steps * (step + mode_step * N) * max(1, (N / n_ref)^power)
+
+    ``python``: of that, the seconds per case a ``batch`` method's chunk spends in Python
+    (holding the GIL: set-up and packing around its one kernel call), which decides whether
+    worker threads scale (``plan.chunks.python_share``); a method run case by case is
+    taken as Python-bound throughout.
     """
 
     case: float
@@ -32,6 +37,7 @@ class Cost:
     mode_step: float = 0.0
     n_ref: float = 4.0
     power: float = 0.0
+    python: float = 0.0
 
     def seconds(self, steps: float, n: int) -> float:
         scale = max(1.0, (n / self.n_ref) ** self.power) if self.power else 1.0
@@ -191,7 +197,7 @@ register(
         delta_linear=True,
         batch=True,
         default_for=("prescribed",),
-        cost=Cost(case=1e-5, step=3e-8, mode_step=8e-9),
+        cost=Cost(case=1e-5, step=3e-8, mode_step=8e-9, python=4e-6),
         probing=Probing(coarse_probes=True, batched_first_runs=True, model_size=5),
         ladder="modal_ladder",
     )
@@ -205,8 +211,9 @@ register(
         n_cap=96,
         summary="Krogstad's exponential RK4 in fixed axes; no step limit from the rod's modes",
         step_limit="the hub-rod coupling: the step's map linearised at rest must not grow",
+        batch=True,
         default_for=("torque",),
-        cost=Cost(case=5e-4, step=2.5e-7, power=2.0),
+        cost=Cost(case=3e-5, step=2.5e-7, mode_step=1.5e-8, python=3e-5),
         probing=Probing(
             n_time=5,
             measured_order=True,

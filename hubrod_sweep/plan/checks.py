@@ -6,9 +6,13 @@ is refused with the case named.
 
 from __future__ import annotations
 
-import itertools
+import math
 from typing import Any
 
+import numpy as np
+
+from hubrod_sweep import columns
+from hubrod_sweep.columns import CaseTable
 from hubrod_sweep.methods import case as methods
 from hubrod_sweep.methods import registry
 from hubrod_sweep.methods.step_limits import StabilityError
@@ -18,6 +22,8 @@ from hubrod_sweep.study.load import ConfigError, Study
 # (A grid here is a ``plan.grid.Grid``, which calls these checks: not imported, no cycle.)
 Grid = Any
 
+# Combinations whose step bounds are computed at once (``_steps_clear``): bounds memory.
+BOUND_BLOCK = 1 << 16
 # Inputs a step check (``methods.check_step``) reads.
 STABILITY_KEYS = (
     "model", "alpha", "beta", "N", "dt", "integrator", "substep",
@@ -93,7 +99,10 @@ def preflight(study: Study, grid: Grid) -> None:
         for k, updates in enumerate(grid.updates)
         if any(key in upd for upd in updates for key in STABILITY_KEYS)
     ]
-    for combo in itertools.product(*(range(len(grid.axes[k][1])) for k in axes)):
+    sizes = [len(grid.axes[k][1]) for k in axes]
+    clear = _steps_clear(grid, axes, sizes)
+    for flat in np.flatnonzero(~clear).tolist():
+        combo = tuple(int(j) for j in np.unravel_index(flat, sizes)) if sizes else ()
         inputs = dict(grid.base)
         for k, j in zip(axes, combo, strict=True):
             inputs.update(grid.updates[k][j])
@@ -106,6 +115,27 @@ def preflight(study: Study, grid: Grid) -> None:
             )
             problem = exc.problem + (f" (in the case {case})" if case else "")
             raise ConfigError(study.source, exc.key, exc.value, problem) from None
+
+
+def _steps_clear(grid: Grid, axes: list[int], sizes: list[int]) -> np.ndarray:
+    """For each combination of the ``axes`` values (C order), whether its step surely
+    passes, by the methods' bounds for many cases at once (``steps_clear``, if a method's
+    module has one), BOUND_BLOCK combinations at a time; the others are checked one by one."""
+    total = math.prod(sizes)
+    clear = np.zeros(total, dtype=bool)
+    updates = tuple(grid.updates[k] for k in axes)
+    for start in range(0, total, BOUND_BLOCK):
+        flat = np.arange(start, min(total, start + BOUND_BLOCK))
+        index = np.unravel_index(flat, sizes) if sizes else ()
+        positions = np.array(index, dtype=np.int64).reshape(len(sizes), flat.size)
+        cases = CaseTable(dict(grid.base), updates, positions).columns()
+        integrators = np.asarray(cases["integrator"])
+        for name in np.unique(integrators).tolist():
+            bound = getattr(registry.get(name).code(), "steps_clear", None)
+            if bound is not None:
+                rows = np.flatnonzero(integrators == name)
+                clear[flat[rows]] = bound(grid.scene, columns.take(cases, rows))
+    return clear
 
 
 def check_grid(study: Study, grid: Grid) -> None:

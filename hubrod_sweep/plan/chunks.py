@@ -73,6 +73,31 @@ def estimate_seconds(grid: Grid) -> float:
     return total
 
 
+def runs_batched(inputs: Mapping[str, Any]) -> bool:
+    """Whether cases like ``inputs`` run a chunk in one call of their method's ``run_batch``
+    (``execute.worker``: a ``batch`` method, shortcuts on, not tolerance mode)."""
+    return (
+        method_of(inputs).batch
+        and bool(inputs.get("shortcuts", True))
+        and (not inputs.get("target_error"))
+    )
+
+
+def python_share(grid: Grid) -> float:
+    """The share of the grid's estimated work (``estimate_seconds``) spent in Python, holding
+    the GIL: a batched chunk's ``Cost.python`` per case, all of a case run on its own."""
+    total = python = 0.0
+    for members in grid.groups():
+        inputs = grid.case_inputs(int(members[0]))
+        cases = members.size / delta_family_size(grid, inputs)
+        seconds = cases * estimate_case_seconds(grid.scene, inputs)
+        total += seconds
+        timed = SCENES[grid.scene].time_stepped
+        batched = timed and runs_batched(inputs)
+        python += cases * method_of(inputs).cost.python if batched else seconds
+    return python / total if total > 0 else 1.0
+
+
 def _family_order(grid: Grid, members: np.ndarray) -> np.ndarray:
     """``members`` reordered so that cases differing only in delta are adjacent."""
     k = grid.names.index("delta")

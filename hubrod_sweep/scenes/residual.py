@@ -83,6 +83,35 @@ def torque_residual(model: rod.RodModel, delta: float, j0: float, state: np.ndar
     return float(np.hypot(radial, tangential))
 
 
+def torque_modal_residuals(modal_state, omega, pa, tip_row, recoil) -> np.ndarray:
+    """``torque_residual`` of m runs at once, from their states in the rod's M-orthonormal
+    modes (K0 phi = M phi omega^2, phi^T M phi = I: c = phi x, e = phi s).
+
+    ``modal_state`` (m, 4, N): x, s, x', s' after the pulse; ``omega``, ``pa`` (phi^T a),
+    ``tip_row`` (tip @ phi) (m, N); ``recoil`` (m,): delta^2 / J0. The radial modes are the
+    rod's own; the tangential ones, of (K0, M - delta^2 a a^T / J0), are those of (diag
+    omega^2, I - recoil pa pa^T) in these coordinates, solved as scipy's generalised solver
+    does (Cholesky of the mass, then the ordinary symmetric problem), for all runs in one
+    batched call.
+    """
+    x, s, x_dot, s_dot = (modal_state[:, j] for j in range(4))
+    radial = np.sum(np.abs(tip_row) * np.hypot(x, x_dot / omega), axis=1)
+    n = omega.shape[1]
+    mass = np.eye(n) - recoil[:, None, None] * pa[:, :, None] * pa[:, None, :]
+    lower = np.linalg.cholesky(mass)
+    inverse = np.linalg.inv(lower)
+    stiffness = (inverse * (omega**2)[:, None, :]) @ np.swapaxes(inverse, 1, 2)
+    w2, z = np.linalg.eigh(stiffness)
+    shapes = np.swapaxes(inverse, 1, 2) @ z  # (the tangential modes in the rod's)
+    # q = shapes^T mass s = z^T lower^T s
+    back = np.swapaxes(lower, 1, 2)
+    q = np.einsum("mjk,mj->mk", z, np.einsum("mij,mj->mi", back, s))
+    q_dot = np.einsum("mjk,mj->mk", z, np.einsum("mij,mj->mi", back, s_dot))
+    tip = np.abs(np.einsum("mj,mjk->mk", tip_row, shapes))
+    tangential = np.sum(tip * np.hypot(q, q_dot / np.sqrt(np.maximum(w2, 0.0))), axis=1)
+    return np.hypot(radial, tangential)
+
+
 def residual_of_run(
     scene: Scene, inputs: Mapping, tau: np.ndarray, status: int, last_state, amplitude
 ) -> float:
