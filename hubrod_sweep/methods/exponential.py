@@ -346,36 +346,79 @@ def _floats(cases: columns.Columns, name: str) -> list[float]:
     return [float(v) for v in np.asarray(cases[name]).tolist()]
 
 
-def _rods(cases: columns.Columns) -> tuple[list, np.ndarray]:
-    """Each distinct rod's (model, modes of ``_modes``) and each case's rod."""
-    m = columns.length(cases)
-    names = np.asarray(cases.get("model", np.full(m, "galerkin")))
-    first, rod_of = columns.distinct({**cases, "model": names}, MODEL_KEYS)
-    rods = []
-    for i in first.tolist():
-        model = common.build_model(columns.row({**cases, "model": names}, i))
-        rods.append((model, _modes(model)))
-    return rods, rod_of
+def _rod(key: tuple):
+    """(model, ``_modes`` of it) of a rod (model name, alpha, beta, N), reused for a recent
+    one (the chunks of a sweep share their rods)."""
+
+    def build():
+        model = common.build_model(dict(zip(MODEL_KEYS, key, strict=True)))
+        return model, _modes(model)
+
+    return _RODS.get(key, build)
 
 
-def _prepared(cases: columns.Columns, rods: list, rod_of: np.ndarray) -> list:
-    """Each case's ``Prepared``, as ``prepare`` makes it."""
-    preps = []
-    rows = zip(
-        *(_floats(cases, k) for k in ("E0", "T", "delta", "eta_h", "eta_1")),
-        rod_of.tolist(),
-        strict=True,
-    )
-    papa = [float(modes[2] @ modes[2]) for _, modes in rods]
-    for e0, T, delta, eta_h, eta_1, r in rows:
-        model, (omega, phi, pa, out_rows) = rods[r]
-        prm = np.zeros(layout.N_PARAMS)
-        prm[layout.P_AMP], prm[layout.P_T], prm[layout.P_DELTA] = e0, T, delta
-        eta = eta_h + eta_1
-        prm[layout.P_JEFF] = eta + delta**2 * (model.m_t - papa[r])
-        j0 = eta + delta**2 * model.m_t
-        preps.append(Prepared(omega, phi, pa, out_rows[0], out_rows[1], prm, j0, model))
-    return preps
+# Recent rods of the chunks (``_rod``).
+_RODS = RecentValues(1024)
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """``prepare`` of a chunk's cases as arrays: each distinct rod's (model, modes) and
+    their stacks (n_rods, N), each case's rod, parameter vector (m, N_PARAMS) and J0 (m,)."""
+
+    rods: list
+    rod_of: np.ndarray
+    omega: np.ndarray
+    pa: np.ndarray
+    tip_row: np.ndarray
+    root_row: np.ndarray
+    prm: np.ndarray
+    j0: np.ndarray
+
+    @classmethod
+    def of(cls, cases: columns.Columns) -> Chunk:
+        m = columns.length(cases)
+        rods_of = {**cases, "model": np.asarray(cases.get("model", np.full(m, "galerkin")))}
+        first, rod_of = columns.distinct(rods_of, MODEL_KEYS)
+        keys = zip(*(np.asarray(rods_of[k])[first].tolist() for k in MODEL_KEYS), strict=True)
+        rods = [_rod(key) for key in keys]
+        if len({modes[0].shape[0] for _, modes in rods}) != 1:
+            raise ValueError("a batch of the exponential method takes rods of one N")
+        papa = [float(modes[2] @ modes[2]) for _, modes in rods]
+        m_t = [model.m_t for model, _ in rods]
+        e0, T, delta, eta_h, eta_1 = (
+            _floats(cases, k) for k in ("E0", "T", "delta", "eta_h", "eta_1")
+        )
+        eta = [h + e for h, e in zip(eta_h, eta_1, strict=True)]
+        which = rod_of.tolist()
+        prm = np.zeros((m, layout.N_PARAMS))
+        prm[:, layout.P_AMP], prm[:, layout.P_T], prm[:, layout.P_DELTA] = e0, T, delta
+        prm[:, layout.P_JEFF] = [
+            e + d**2 * (m_t[r] - papa[r]) for e, d, r in zip(eta, delta, which, strict=True)
+        ]
+        j0 = np.array([e + d**2 * m_t[r] for e, d, r in zip(eta, delta, which, strict=True)])
+        rows = np.stack([modes[3] for _, modes in rods])
+        return cls(
+            rods, rod_of, np.stack([modes[0] for _, modes in rods]),
+            np.stack([modes[2] for _, modes in rods]), np.ascontiguousarray(rows[:, 0]),
+            np.ascontiguousarray(rows[:, 1]), prm, j0,
+        )  # fmt: skip
+
+    def prep(self, i: int) -> Prepared:
+        """Case i's ``Prepared``, as ``prepare`` makes it."""
+        model, (omega, phi, pa, rows) = self.rods[self.rod_of[i]]
+        return Prepared(
+            omega, phi, pa, rows[0], rows[1], self.prm[i].copy(), float(self.j0[i]), model
+        )
+
+    def residuals(self, rows: np.ndarray, modal_state: np.ndarray) -> np.ndarray:
+        """``modal_residuals`` of the cases ``rows`` from their last states (m, 4, N)."""
+        delta = self.prm[rows, layout.P_DELTA].tolist()
+        recoil = np.array([d**2 / j for d, j in zip(delta, self.j0[rows].tolist(), strict=True)])
+        rod = self.rod_of[rows]
+        return residual.torque_modal_residuals(
+            modal_state, self.omega[rod], self.pa[rod], self.tip_row[rod], recoil
+        )
 
 
 def _grids(cases: columns.Columns) -> tuple[list, np.ndarray, list]:
@@ -390,15 +433,17 @@ def _grids(cases: columns.Columns) -> tuple[list, np.ndarray, list]:
         n_steps = int(np.ceil(spans / dt - 1e-9).clip(min=1).sum())
         grids.append(grid)
         checks.append((min(dt, float(spans.max())), n_steps))
+    if len({g.tau.size for g in grids}) != 1:
+        raise ValueError("a batch of the exponential method takes runs of one sample count")
     return grids, grid_of, checks
 
 
-def _checked(cases, preps, grid_of, checks) -> tuple[np.ndarray, list[tuple[int, str]]]:
+def _checked(cases, chunk: Chunk, grid_of, checks) -> tuple[np.ndarray, list[tuple[int, str]]]:
     """Which cases pass their step check, and the (index, message) of those that do not."""
     run = steps_clear(torque.SCENE.name, cases)
     errors = []
     for i in np.flatnonzero(~run).tolist():
-        prep = preps[i]
+        prep = chunk.prep(i)
         h, n_steps = checks[grid_of[i]]
         try:
             check_growth(h, n_steps, prep.omega, prep.pa, prep.prm, prep.j0)
@@ -409,84 +454,66 @@ def _checked(cases, preps, grid_of, checks) -> tuple[np.ndarray, list[tuple[int,
 
 
 def run_batch(cases: Sequence[Mapping] | columns.Columns, fields: Sequence[str]) -> dict:
-    """Run torque-scene cases of one N in one kernel call; each of ``fields`` stacked over
-    the cases, as ``execute.worker.run_chunk`` stacks ``simulate``'s outputs
-    (a refused case: CASE_ERROR, NaN, its message under CASE_ERRORS)."""
+    """Run torque-scene cases of one N and sample count in one kernel call; each of
+    ``fields`` stacked over the cases, as ``execute.worker.run_chunk`` stacks ``simulate``'s
+    outputs (a refused case: CASE_ERROR, NaN, its message under CASE_ERRORS)."""
     if not isinstance(cases, Mapping):
         cases = columns.from_inputs(cases)
     m = columns.length(cases)
-    rods, rod_of = _rods(cases)
-    n = {modes[0].shape[0] for _, modes in rods}
-    if len(n) != 1:
-        raise ValueError("a batch of the exponential method takes rods of one N")
-    n = n.pop()
-    preps = _prepared(cases, rods, rod_of)
+    chunk = Chunk.of(cases)
     grids, grid_of, checks = _grids(cases)
-    if len({g.tau.size for g in grids}) != 1:
-        raise ValueError("a batch of the exponential method takes runs of one sample count")
-    run, errors = _checked(cases, preps, grid_of, checks)
+    run, errors = _checked(cases, chunk, grid_of, checks)
     histories = any(f not in SUMMARY_FIELDS for f in fields)
     n_save = grids[0].tau.size
     save_rows = [g.save_rows if histories else np.where(g.save_rows == n_save - 1, 0, -1)
                  for g in grids]  # fmt: skip
-    samples = np.full((m, n_save if histories else 1, N_SAMPLE_HEAD + 4 * n), np.nan)
+    samples = np.full(
+        (m, n_save if histories else 1, N_SAMPLE_HEAD + 4 * chunk.omega.shape[1]), np.nan
+    )
     peaks = np.zeros((m, len(common.MONITORED)))
     status = np.zeros(m, dtype=np.int64)
-    stack = {k: np.stack([modes[j] for _, modes in rods]) for j, k in ((0, "omega"), (2, "pa"))}
-    out_rows = np.stack([modes[3] for _, modes in rods])
     torque_exponential_batch(
-        np.stack([p.prm for p in preps]), np.array([p.j0 for p in preps]),
-        stack["omega"], stack["pa"], np.ascontiguousarray(out_rows[:, 0]),
-        np.ascontiguousarray(out_rows[:, 1]), rod_of, np.concatenate([g.nodes for g in grids]),
-        np.cumsum([0] + [g.nodes.size for g in grids]), np.concatenate(save_rows), grid_of,
-        np.asarray(cases["dt"], dtype=float), run, common.DIVERGENCE_BOUND, samples, peaks,
-        status, ANCHOR_EVERY,
+        chunk.prm, chunk.j0, chunk.omega, chunk.pa, chunk.tip_row, chunk.root_row, chunk.rod_of,
+        np.concatenate([g.nodes for g in grids]), np.cumsum([0] + [g.nodes.size for g in grids]),
+        np.concatenate(save_rows), grid_of, np.asarray(cases["dt"], dtype=float), run,
+        common.DIVERGENCE_BOUND, samples, peaks, status, ANCHOR_EVERY,
     )  # fmt: skip
-    return _outputs(preps, grids, grid_of, samples, peaks, status, run, errors, fields)
-
-
-def _outputs(preps, grids, grid_of, samples, peaks, status, run, errors, fields) -> dict:
-    """The cases' outputs stacked as the fields ask: from the kernel's arrays for summaries
-    (``_summaries``), else case by case (``case_outputs``)."""
-    if all(f in SUMMARY_FIELDS for f in fields):
-        out = _summaries(preps, grids, grid_of, samples, peaks, status, run)
-        out = {f: out[f] for f in fields}
-    else:
+    if histories:
         with_modal = "c" in fields or "e" in fields
         results = [
             case_outputs(
-                prep, grids[grid_of[i]], samples[i], peaks[i], int(status[i]), with_modal,
-                "state" in fields,
+                chunk.prep(i), grids[grid_of[i]], samples[i], peaks[i], int(status[i]),
+                with_modal, "state" in fields,
             ) if run[i] else None
-            for i, prep in enumerate(preps)
+            for i in range(m)
         ]  # fmt: skip
         out = _stack(results, fields)
+    else:
+        out = _summaries(chunk, grids, grid_of, samples, peaks, status, run)
+        out = {f: out[f] for f in fields}
     out[CASE_ERRORS] = errors
     return out
 
 
-def _summaries(preps, grids, grid_of, samples, peaks, status, run) -> dict[str, np.ndarray]:
-    """The summaries of ``case_outputs`` for the whole chunk in numpy: the
-    peaks, the status with the linear-range flag and the residual amplitude from each
-    case's last sample (``modal_residuals``; NaN where ``residual_of_run``
-    gives NaN: a failed run, one that ends before the pulse, a state not finite)."""
+def _summaries(chunk: Chunk, grids, grid_of, samples, peaks, status, run) -> dict:
+    """The summaries of ``case_outputs`` for the whole chunk in numpy: the peaks, the status
+    with the linear-range flag and the residual amplitude from each case's last sample (NaN
+    where ``residual_of_run`` gives NaN: a failed run, one that ends before the pulse, a
+    state not finite)."""
     out = {f"{name}_max": np.where(run, peaks[:, i], np.nan)
            for i, name in enumerate(common.MONITORED)}  # fmt: skip
     beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > common.LINEAR_BOUND
     flagged = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     out["status"] = np.where(run, flagged, CASE_ERROR).astype(STATUS_DTYPE)
     t_last = np.array([g.tau[-1] for g in grids])[grid_of]
-    T = np.array([p.prm[layout.P_T] for p in preps])
     last = samples[:, -1]
-    ended = t_last >= T * (1.0 - residual.END_SLACK)
+    ended = t_last >= chunk.prm[:, layout.P_T] * (1.0 - residual.END_SLACK)
     wanted = run & (status == OK) & ended & np.isfinite(last[:, 4:]).all(axis=1)
-    out["residual_amplitude"] = np.full(len(preps), np.nan)
+    out["residual_amplitude"] = np.full(status.size, np.nan)
     rows = np.flatnonzero(wanted)
     if rows.size:
-        n = preps[0].omega.shape[0]
-        modal_state = last[rows, N_SAMPLE_HEAD:].reshape(-1, 4, n)
-        chosen = [preps[i] for i in rows.tolist()]
-        out["residual_amplitude"][rows] = modal_residuals(chosen, modal_state)
+        modal_state = last[rows, N_SAMPLE_HEAD:].reshape(rows.size, 4, -1)
+        out["residual_amplitude"][rows] = chunk.residuals(rows, modal_state)
     return out
 
 
