@@ -77,27 +77,36 @@ beta = { start = 0.2, stop = 1.0, num = 10 }
 SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
 
 
-def child(study: str, workers: int, output: str) -> None:
-    """Run the study in this process and print the phases' seconds as JSON."""
+def child(study: str, workers: int, output: str, kind: str) -> None:
+    """Run the study in this process and print the phases' seconds as JSON (``kind``:
+    "auto", the engine's choice of worker kind, or "threads" or "processes")."""
     start = time.perf_counter()
     from hubrod_sweep import api
 
     imported = time.perf_counter()
     prepared = api.prepare(study)
     ready = time.perf_counter()
-    ds, summary = api.execute(prepared, output=output, workers=workers)
+    processes = None if kind == "auto" else kind == "processes"
+    ds, summary = api.execute(prepared, output=output, workers=workers, processes=processes)
     ds.close()
     done = time.perf_counter()
     print(json.dumps({
         "import": imported - start, "prepare": ready - imported, "run": done - ready,
         "cases": summary.n_cases, "failed": summary.failed, "line": summary.line(),
+        "processes": processes if processes is not None else _chosen(prepared, workers),
     }))  # fmt: skip
 
 
-def run_child(python: str, study: Path, workers: int, output: Path) -> dict:
+def _chosen(prepared, workers: int) -> bool:
+    from hubrod_sweep.execute import cluster
+
+    return cluster.choose_processes(prepared.grid, workers)
+
+
+def run_child(python: str, study: Path, workers: int, output: Path, kind: str = "auto") -> dict:
     """``child`` in a fresh process of ``python``."""
     command = [python, str(Path(__file__).resolve()), "--child", str(study), str(workers)]
-    done = subprocess.run([*command, str(output)], capture_output=True, text=True, check=True)
+    done = subprocess.run([*command, str(output), kind], capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -179,10 +188,10 @@ def main() -> None:
     parser.add_argument("--check", type=int, default=12, help="cases of the error check")
     parser.add_argument("--main-python", help="Python of another install to time and compare")
     parser.add_argument("--wait-idle", type=float, default=0.0, metavar="S")
-    parser.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        child(args.child[0], int(args.child[1]), args.child[2])
+        child(args.child[0], int(args.child[1]), args.child[2], args.child[3])
         return
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -192,11 +201,14 @@ def main() -> None:
         print(f"error {error}", flush=True)
         load_before = wait_idle(args.wait_idle) if args.wait_idle else os.getloadavg()[0]
         runs: dict[int, list[dict]] = {1: [], 2: []}
+        other: list[dict] = []  # 2 workers of the kind the engine does not choose
         cli: dict[int, list[float]] = {1: [], 2: []}
         for r in range(args.rounds):
             order = (1, 2) if r % 2 == 0 else (2, 1)
             for k in order:
                 runs[k].append(run_child(sys.executable, study, k, work / f"w{k}.nc"))
+            kind = "threads" if runs[2][-1]["processes"] else "processes"
+            other.append(run_child(sys.executable, study, 2, work / "other.nc", kind))
             for k in order:
                 cli[k].append(run_cli(study, k, work / f"cli{k}.nc"))
             print(f"round {r}: run {[runs[k][-1]['run'] for k in (1, 2)]}, "
@@ -207,10 +219,11 @@ def main() -> None:
             for k in (1, 2):
                 main_runs[k] = run_child(args.main_python, study, k, work / f"main{k}.nc")
             differences = compare(work / "main2.nc", work / "w2.nc")
-    write_report(args, error, runs, cli, main_runs, differences, (load_before, load_after))
+    loads = (load_before, load_after)
+    write_report(args, error, runs, other, cli, main_runs, differences, loads)
 
 
-def write_report(args, error, runs, cli, main_runs, differences, loads) -> None:
+def write_report(args, error, runs, other, cli, main_runs, differences, loads) -> None:
     """results/benchmarks/torque_sweep.md."""
     run = {k: [r["run"] for r in runs[k]] for k in (1, 2)}
     ratio_run = [a / b for a, b in zip(run[1], run[2], strict=True)]
@@ -248,10 +261,15 @@ def write_report(args, error, runs, cli, main_runs, differences, loads) -> None:
         f"Times [s], median (min-max) over {args.rounds} interleaved rounds, each run in a fresh"
         " process:",
         "",
+        f"The engine chose {'processes' if runs[2][0]['processes'] else 'threads'} for 2 workers.",
+        "",
         "| | 1 worker | 2 workers | 1 / 2 (median of rounds) |",
         "| --- | --- | --- | --- |",
         f"| run (`api.execute`) | {spread(run[1])} | {spread(run[2])} | "
         f"{statistics.median(ratio_run):.2f} ({min(ratio_run):.2f}-{max(ratio_run):.2f}) |",
+        f"| run, 2 workers as {'threads' if other[0]['processes'] is False else 'processes'} "
+        f"(not the engine's choice) | | {spread([r['run'] for r in other])} | "
+        f"{statistics.median([a / r['run'] for a, r in zip(run[1], other, strict=True)]):.2f} |",
         f"| whole command | {spread(cli[1])} | {spread(cli[2])} | "
         f"{statistics.median(ratio_cli):.2f} ({min(ratio_cli):.2f}-{max(ratio_cli):.2f}) |",
         "",
