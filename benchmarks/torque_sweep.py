@@ -25,7 +25,8 @@ alpha 0-1, beta 0.2-1; delta 0.1, d/L 0.01), a pulse of T 10 over tau in [0, 15]
   and its NetCDF file is compared with this code's: the largest relative difference of
   every variable.
 
-Figures go to ``results/benchmarks/torque_sweep.md``.
+``--wait-idle S``: wait up to S seconds for two free cores before the rounds. Figures go to
+``results/benchmarks/torque_sweep.md``.
 """
 
 from __future__ import annotations
@@ -49,9 +50,11 @@ SPEEDUP_TARGET = 1.7
 ERROR_TARGET = 1e-6
 # Step refinements of the reference and of its own check.
 REFINE, REFINE_CHECK = 16, 32
-# Load average below which --wait-idle starts, and seconds between looks.
-IDLE_LOAD = 0.8
+# Parallel capacity (``parallel_capacity``) at which --wait-idle starts, seconds between looks.
+IDLE_CAPACITY = 1.8
 IDLE_POLL = 10.0
+# Iterations of the loop that measures the machine's parallel capacity (~0.1 s a thread).
+CAPACITY_LOOP = 60_000_000
 STUDY = """\
 [study]
 name = "torque_sweep"
@@ -170,10 +173,41 @@ def compare(path_a: Path, path_b: Path) -> dict[str, float]:
     return out
 
 
+def parallel_capacity(repeats: int = 3) -> float:
+    """How much faster two threads do twice the work of one, here and now: a trivial numba
+    loop that holds no GIL, timed in one thread and in two at once (2.0 on two idle cores;
+    1.0 when the machine gives this process one core's worth, whatever its threads)."""
+    import threading
+
+    import numba
+
+    @numba.njit(nogil=True, cache=False)
+    def spin(n):
+        s = 0.0
+        for i in range(n):
+            s += (i % 7) * 1e-9
+        return s
+
+    spin(10)
+    ratios = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        spin(CAPACITY_LOOP)
+        one = time.perf_counter() - start
+        threads = [threading.Thread(target=spin, args=(CAPACITY_LOOP,)) for _ in range(2)]
+        start = time.perf_counter()
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        ratios.append(2.0 * one / (time.perf_counter() - start))
+    return statistics.median(ratios)
+
+
 def wait_idle(seconds: float) -> float:
-    """Wait up to ``seconds`` for the 1-minute load average to fall below IDLE_LOAD."""
+    """Wait up to ``seconds`` for two free cores (``parallel_capacity`` >= IDLE_CAPACITY)."""
     end = time.monotonic() + seconds
-    while os.getloadavg()[0] > IDLE_LOAD and time.monotonic() < end:
+    while parallel_capacity(1) < IDLE_CAPACITY and time.monotonic() < end:
         time.sleep(IDLE_POLL)
     return os.getloadavg()[0]
 
@@ -200,6 +234,7 @@ def main() -> None:
         error = errors(study, args.check)
         print(f"error {error}", flush=True)
         load_before = wait_idle(args.wait_idle) if args.wait_idle else os.getloadavg()[0]
+        capacity_before = parallel_capacity()
         runs: dict[int, list[dict]] = {1: [], 2: []}
         other: list[dict] = []  # 2 workers of the kind the engine does not choose
         cli: dict[int, list[float]] = {1: [], 2: []}
@@ -214,12 +249,13 @@ def main() -> None:
             print(f"round {r}: run {[runs[k][-1]['run'] for k in (1, 2)]}, "
                   f"command {[cli[k][-1] for k in (1, 2)]}", flush=True)  # fmt: skip
         load_after = os.getloadavg()[0]
+        capacity = (capacity_before, parallel_capacity())
         main_runs, differences = {}, None
         if args.main_python:
             for k in (1, 2):
                 main_runs[k] = run_child(args.main_python, study, k, work / f"main{k}.nc")
             differences = compare(work / "main2.nc", work / "w2.nc")
-    loads = (load_before, load_after)
+    loads = (load_before, load_after, *capacity)
     write_report(args, error, runs, other, cli, main_runs, differences, loads)
 
 
@@ -255,8 +291,10 @@ def write_report(args, error, runs, other, cli, main_runs, differences, loads) -
         f"{error['peaks']:.2g} relative.",
         "",
         f"Machine: {os.cpu_count()} cores, Python {platform.python_version()}, load average "
-        f"{loads[0]:.2f} before the rounds and {loads[1]:.2f} after (shared with other jobs:"
-        " read the ratios).",
+        f"{loads[0]:.2f} before the rounds and {loads[1]:.2f} after, shared with other jobs."
+        " Two threads of a numba loop without the GIL ran "
+        f"{loads[2]:.2f}x and {loads[3]:.2f}x as fast as one, before and after the rounds"
+        " (2 on two free cores): the most any 2-worker run could gain here.",
         "",
         f"Times [s], median (min-max) over {args.rounds} interleaved rounds, each run in a fresh"
         " process:",

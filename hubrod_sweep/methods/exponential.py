@@ -357,8 +357,8 @@ def _rod(key: tuple):
     return _RODS.get(key, build)
 
 
-# Recent rods of the chunks (``_rod``).
-_RODS = RecentValues(1024)
+# Recent rods of the chunks (``_rod``; at N 96 a rod holds about 0.2 MB).
+_RODS = RecentValues(256)
 
 
 @dataclass(frozen=True)
