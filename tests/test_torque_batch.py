@@ -52,6 +52,7 @@ def test_batch_gives_the_case_by_case_numbers_and_statuses(monkeypatch, store):
         fields = [f for f in names if f.endswith("_max")] + ["residual_amplitude", "status"]
     else:
         fields = sorted(names - {"state"})  # (what store = "full" keeps)
+        monkeypatch.setattr(exponential, "HISTORY_BYTES", 3 * 8 * 61 * 22)  # (blocks of 3)
     batch = exponential.run_batch(columns.from_inputs(CHUNK), fields)  # (no fallback)
     alone = one_by_one(monkeypatch, CHUNK, fields)
     assert batch[worker.CASE_ERRORS] == alone[worker.CASE_ERRORS]

@@ -20,6 +20,7 @@ run, checked before the run (``check_growth``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -66,6 +67,8 @@ SUMMARY_FIELDS = (
     "residual_amplitude",
     "status",
 )
+# Most bytes of samples a batch with time histories holds at once (it runs in blocks).
+HISTORY_BYTES = 32 << 20
 # Key of ``run_batch``'s result that lists the cases' errors (``execute.worker.CASE_ERRORS``).
 CASE_ERRORS = "case_errors"
 
@@ -404,6 +407,12 @@ class Chunk:
             np.ascontiguousarray(rows[:, 1]), prm, j0,
         )  # fmt: skip
 
+    def take(self, rows: np.ndarray) -> Chunk:
+        """The cases ``rows`` (their rods' stacks kept whole)."""
+        return dataclasses.replace(
+            self, rod_of=self.rod_of[rows], prm=self.prm[rows], j0=self.j0[rows]
+        )
+
     def prep(self, i: int) -> Prepared:
         """Case i's ``Prepared``, as ``prepare`` makes it."""
         model, (omega, phi, pa, rows) = self.rods[self.rod_of[i]]
@@ -465,34 +474,47 @@ def run_batch(cases: Sequence[Mapping] | columns.Columns, fields: Sequence[str])
     run, errors = _checked(cases, chunk, grid_of, checks)
     histories = any(f not in SUMMARY_FIELDS for f in fields)
     n_save = grids[0].tau.size
-    save_rows = [g.save_rows if histories else np.where(g.save_rows == n_save - 1, 0, -1)
-                 for g in grids]  # fmt: skip
-    samples = np.full(
-        (m, n_save if histories else 1, N_SAMPLE_HEAD + 4 * chunk.omega.shape[1]), np.nan
-    )
+    width = N_SAMPLE_HEAD + 4 * chunk.omega.shape[1]
+    if not histories:  # (only the last sample row: its state gives the residual)
+        last = [np.where(g.save_rows == n_save - 1, 0, -1) for g in grids]
+        samples, peaks, status = _solve(chunk, grids, last, grid_of, cases, run, 1, width)
+        out = _summaries(chunk, grids, grid_of, samples, peaks, status, run)
+        out = {f: out[f] for f in fields}
+    else:  # (blocks of cases whose samples take at most HISTORY_BYTES)
+        with_modal = "c" in fields or "e" in fields
+        results: list[dict | None] = []
+        saves = [g.save_rows for g in grids]
+        block = max(1, HISTORY_BYTES // (8 * n_save * width))
+        for rows in np.array_split(np.arange(m), -(-m // block)):
+            own = (chunk.take(rows), grids, saves, grid_of[rows], columns.take(cases, rows))
+            samples, peaks, status = _solve(*own, run[rows], n_save, width)
+            for j, i in enumerate(rows.tolist()):
+                results.append(
+                    case_outputs(
+                        chunk.prep(i), grids[grid_of[i]], samples[j], peaks[j], int(status[j]),
+                        with_modal, "state" in fields,
+                    ) if run[i] else None
+                )  # fmt: skip
+        out = _stack(results, fields)
+    out[CASE_ERRORS] = errors
+    return out
+
+
+def _solve(chunk: Chunk, grids, save_rows, grid_of, cases, run, n_rows: int, width: int):
+    """One kernel call for the cases of ``chunk`` (``kernels.exponential.batch``) on their
+    grids with the sample rows ``save_rows`` (per grid): (samples, peaks, status)."""
+    m = run.size
+    samples = np.full((m, n_rows, width), np.nan)
     peaks = np.zeros((m, len(common.MONITORED)))
     status = np.zeros(m, dtype=np.int64)
     torque_exponential_batch(
         chunk.prm, chunk.j0, chunk.omega, chunk.pa, chunk.tip_row, chunk.root_row, chunk.rod_of,
         np.concatenate([g.nodes for g in grids]), np.cumsum([0] + [g.nodes.size for g in grids]),
-        np.concatenate(save_rows), grid_of, np.asarray(cases["dt"], dtype=float), run,
-        common.DIVERGENCE_BOUND, samples, peaks, status, ANCHOR_EVERY,
+        np.concatenate(save_rows), np.ascontiguousarray(grid_of),
+        np.asarray(cases["dt"], dtype=float), np.ascontiguousarray(run), common.DIVERGENCE_BOUND,
+        samples, peaks, status, ANCHOR_EVERY,
     )  # fmt: skip
-    if histories:
-        with_modal = "c" in fields or "e" in fields
-        results = [
-            case_outputs(
-                chunk.prep(i), grids[grid_of[i]], samples[i], peaks[i], int(status[i]),
-                with_modal, "state" in fields,
-            ) if run[i] else None
-            for i in range(m)
-        ]  # fmt: skip
-        out = _stack(results, fields)
-    else:
-        out = _summaries(chunk, grids, grid_of, samples, peaks, status, run)
-        out = {f: out[f] for f in fields}
-    out[CASE_ERRORS] = errors
-    return out
+    return samples, peaks, status
 
 
 def _summaries(chunk: Chunk, grids, grid_of, samples, peaks, status, run) -> dict:
