@@ -147,14 +147,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_const",
         const=True,
         help="local workers are processes (one thread each); the default for runs "
-        "estimated at 20 s or more of one-core work",
+        "estimated at 20 s or more of one-core work, unless their kernels take whole chunks "
+        "and Python is a small share of it",
     )
     kind.add_argument(
         "--threads",
         dest="processes",
         action="store_const",
         const=False,
-        help="local workers are threads of this process; the default for shorter runs, "
+        help="local workers are threads of this process; the default for other runs, "
         "except that a run estimated at under 0.5 s runs in this process without workers",
     )
     parser.add_argument(
