@@ -156,13 +156,14 @@ def errors(study: Path, n_check: int, seed: int = 1) -> dict:
 
 
 def compare(path_a: Path, path_b: Path) -> dict[str, float]:
-    """Largest relative difference of every variable of two output files (NaN where both)."""
+    """Largest relative difference of every variable the two output files share (inf where
+    their NaNs differ)."""
     import numpy as np
     import xarray as xr
 
     out = {}
     with xr.open_dataset(path_a) as a, xr.open_dataset(path_b) as b:
-        for name in a.data_vars:
+        for name in (v for v in a.data_vars if v in b.data_vars):
             x, y = a[name].values.astype(float), b[name].values.astype(float)
             if not np.array_equal(np.isnan(x), np.isnan(y)):
                 out[name] = float("inf")

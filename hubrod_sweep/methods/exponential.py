@@ -63,7 +63,7 @@ MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod and its modes
 GRID_KEYS = ("T", "t_end", "save_dt", "dt")  # fix a time grid
 # Outputs that need no time history (the kernel then keeps each case's last sample only).
 SUMMARY_FIELDS = (
-    *(f"{name}_max" for name in common.MONITORED),
+    *PEAK_NAMES,
     "residual_amplitude",
     "status",
 )
@@ -505,7 +505,7 @@ def _solve(chunk: Chunk, grids, save_rows, grid_of, cases, run, n_rows: int, wid
     grids with the sample rows ``save_rows`` (per grid): (samples, peaks, status)."""
     m = run.size
     samples = np.full((m, n_rows, width), np.nan)
-    peaks = np.zeros((m, len(common.MONITORED)))
+    peaks = np.zeros((m, len(PEAK_NAMES)))
     status = np.zeros(m, dtype=np.int64)
     torque_exponential_batch(
         chunk.prm, chunk.j0, chunk.omega, chunk.pa, chunk.tip_row, chunk.root_row, chunk.rod_of,
@@ -522,8 +522,7 @@ def _summaries(chunk: Chunk, grids, grid_of, samples, peaks, status, run) -> dic
     with the linear-range flag and the residual amplitude from each case's last sample (NaN
     where ``residual_of_run`` gives NaN: a failed run, one that ends before the pulse, a
     state not finite)."""
-    out = {f"{name}_max": np.where(run, peaks[:, i], np.nan)
-           for i, name in enumerate(common.MONITORED)}  # fmt: skip
+    out = {name: np.where(run, peaks[:, i], np.nan) for i, name in enumerate(PEAK_NAMES)}
     beyond = np.maximum(peaks[:, 0], peaks[:, 1]) > common.LINEAR_BOUND
     flagged = np.where((status == OK) & beyond, LINEAR_LIMIT, status)
     out["status"] = np.where(run, flagged, CASE_ERROR).astype(STATUS_DTYPE)

@@ -36,7 +36,7 @@ def torque_exponential_batch(
         Divergence bound on the monitored outputs.
     samples : ndarray, shape (m, n_rows, width)
         Case i's sample rows (``solve.torque_exponential_solve``).
-    peaks : ndarray, shape (m, 4)
+    peaks : ndarray, shape (m, 4) or (m, 5)
     status : ndarray of int64, shape (m,)
         Filled.
     anchor_every : int
