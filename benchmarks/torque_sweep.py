@@ -17,8 +17,10 @@ alpha 0-1, beta 0.2-1; delta 0.1, d/L 0.01), a pulse of T 10 over tau in [0, 15]
   from the reference's is recorded too.)
 - Time: each round runs the study on 1 and on 2 workers (threads or processes as the engine
   chooses by default), the order alternating from round to round, each in a fresh process:
-  the run (``api.execute``: its workers, the chunks, the NetCDF file) and, in another fresh
-  process, the whole command ``python -m hubrod_sweep`` (imports and the study's checks too).
+  the run (``api.execute``: its workers, the chunks, the NetCDF file; a fresh process's
+  first run also imports dask and loads the kernels), the same run again in that process,
+  and, in another fresh process, the whole command ``python -m hubrod_sweep`` (imports and
+  the study's checks too).
   Medians over the rounds, the spread (min-max) and the median of the rounds' 1 / 2 ratios.
 - ``--main-python``: the Python of another checkout's install (e.g. the main branch's venv)
   runs the same study once on each worker count (the same child code, its own package),
@@ -93,8 +95,12 @@ def child(study: str, workers: int, output: str, kind: str) -> None:
     ds, summary = api.execute(prepared, output=output, workers=workers, processes=processes)
     ds.close()
     done = time.perf_counter()
+    ds, _ = api.execute(prepared, output=output, workers=workers, processes=processes)
+    ds.close()
+    again = time.perf_counter() - done
     print(json.dumps({
         "import": imported - start, "prepare": ready - imported, "run": done - ready,
+        "again": again,
         "cases": summary.n_cases, "failed": summary.failed, "line": summary.line(),
         "processes": processes if processes is not None else _chosen(prepared, workers),
     }))  # fmt: skip
@@ -264,6 +270,8 @@ def write_report(args, error, runs, other, cli, main_runs, differences, loads) -
     """results/benchmarks/torque_sweep.md."""
     run = {k: [r["run"] for r in runs[k]] for k in (1, 2)}
     ratio_run = [a / b for a, b in zip(run[1], run[2], strict=True)]
+    warm = {k: [r["again"] for r in runs[k]] for k in (1, 2)}
+    ratio_warm = [a / b for a, b in zip(warm[1], warm[2], strict=True)]
     ratio_cli = [a / b for a, b in zip(cli[1], cli[2], strict=True)]
     prep = [r["prepare"] for k in (1, 2) for r in runs[k]]
     imports = [r["import"] for k in (1, 2) for r in runs[k]]
@@ -271,8 +279,10 @@ def write_report(args, error, runs, other, cli, main_runs, differences, loads) -
     verdict = (
         f"2 workers: {median_2:.2f} s (target <= {WALL_TARGET:g} s: "
         f"{'met' if median_2 <= WALL_TARGET else 'missed'}); 1 / 2 workers "
-        f"{statistics.median(ratio_run):.2f}x (target >= {SPEEDUP_TARGET:g}x: "
-        f"{'met' if statistics.median(ratio_run) >= SPEEDUP_TARGET else 'missed'})"
+        f"{statistics.median(ratio_run):.2f}x in a fresh process, "
+        f"{statistics.median(ratio_warm):.2f}x run again (target >= {SPEEDUP_TARGET:g}x: "
+        f"{'met' if statistics.median(ratio_run) >= SPEEDUP_TARGET else 'missed'}, "
+        f"{'met' if statistics.median(ratio_warm) >= SPEEDUP_TARGET else 'missed'})"
     )
     lines = [
         "# 10,000-case torque summaries sweep, 1 and 2 workers",
@@ -306,6 +316,8 @@ def write_report(args, error, runs, other, cli, main_runs, differences, loads) -
         "| --- | --- | --- | --- |",
         f"| run (`api.execute`) | {spread(run[1])} | {spread(run[2])} | "
         f"{statistics.median(ratio_run):.2f} ({min(ratio_run):.2f}-{max(ratio_run):.2f}) |",
+        f"| the run again in the same process | {spread(warm[1])} | {spread(warm[2])} | "
+        f"{statistics.median(ratio_warm):.2f} ({min(ratio_warm):.2f}-{max(ratio_warm):.2f}) |",
         f"| run, 2 workers as {'threads' if other[0]['processes'] is False else 'processes'} "
         f"(not the engine's choice) | | {spread([r['run'] for r in other])} | "
         f"{statistics.median([a / r['run'] for a, r in zip(run[1], other, strict=True)]):.2f} |",
