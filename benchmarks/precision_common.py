@@ -299,11 +299,11 @@ def kernel_call(case: Case, dt: float):
     n_mon = len(scenes.MONITORED)
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(n_mon)
-    y0 = np.zeros(probe.shape[1])
+    ny = probe.shape[1]
 
     def call():
-        rk4_modal_solve(
-            stepped.SCENE_IDS[case.scene], prm, w2, phi_a, y0, grid.nodes, grid.save_rows,
+        rk4_modal_solve(  # (from rest each time: the kernel integrates its state in place)
+            stepped.SCENE_IDS[case.scene], prm, w2, phi_a, np.zeros(ny), grid.nodes, grid.save_rows,
             dt, probe, n_mon, scenes.DIVERGENCE_BOUND, samples, peaks,
         )  # fmt: skip
         return samples

@@ -20,7 +20,8 @@ from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 
 def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
-    """Explicit Euler from rest on every node interval: (status, samples, peaks)."""
+    """Explicit Euler from rest on every node interval: (status, samples, peaks, end
+    state)."""
     A, b = model.derived()
     nq = probe.shape[1] // 2
     q, qd, acc = np.zeros(nq), np.zeros(nq), np.zeros(nq)
@@ -41,7 +42,7 @@ def integrate(scene: str, inputs: Mapping, model, prm, grid, probe):
         peaks[n_mon] = max(peaks[n_mon], float(np.hypot(row[2], row[3])))
         if grid.save_rows[k] >= 0:
             samples[grid.save_rows[k]] = row
-    return 0, samples, peaks
+    return 0, samples, peaks, np.concatenate([q, qd])
 
 
 def simulate(scene: str, inputs: Mapping, **options) -> dict:

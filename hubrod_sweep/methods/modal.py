@@ -188,12 +188,12 @@ def _run_block(
     each case's profile, ``first`` the first case of each (rows of ``first_of``, by default
     ``cases``); ``basis_of`` each case's rod in ``bases``; ``layout`` as ``run_batch``."""
     source = cases if first_of is None else first_of
-    values = [np.asarray(source[k], dtype=float)[first] for k in PROFILE_KEYS]
+    profiles = np.column_stack([np.asarray(source[k], dtype=float)[first] for k in PROFILE_KEYS])
     delta = np.asarray(cases["delta"], dtype=float)
     want_coordinates = any(f in fields for f in COORDINATE_FIELDS)
     want_samples = want_coordinates or any(f in fields for f in common.MONITORED)
     want_states = any(f in fields for f in STATE_FIELDS)
-    tables = forcing_tables(np.column_stack(values), with_theta=want_states)
+    tables = forcing_tables(profiles, with_theta=want_states)
     m = basis_of.shape[0]
     n = bases.omega.shape[1]
     n_save = tables.tau.shape[1]
@@ -234,7 +234,7 @@ def _run_block(
             n_peak, common.DIVERGENCE_BOUND, samples, peaks, status, states, residual,
         )  # fmt: skip
     speeds = {"tau": tables.tau, "gamma": tables.gamma, "gamma_dot": tables.gamma_dot}
-    ended = _motion_ended(np.column_stack(values))[profile_of]
+    ended = _motion_ended(profiles)[profile_of]
     out = _batch_outputs(samples, peaks, status, np.where(ended, residual, np.nan), speeds,
                          profile_of, fields)  # fmt: skip
     if want_coordinates:

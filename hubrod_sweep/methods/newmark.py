@@ -25,17 +25,19 @@ from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 
 def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe):
-    """Newmark on the coupled form from rest: (status, samples, peaks) of one run."""
+    """Newmark on the coupled form from rest: (status, samples, peaks, end state) of one
+    run (``stepped.Integrate``)."""
     A, b = model.derived()
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(PEAK_NAMES))
+    y = np.zeros(probe.shape[1])  # from rest; the kernel leaves the end state in it
     status = newmark_solve(
-        stepped.SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]),
+        stepped.SCENE_IDS[scene], prm, model.M, A, model.a, b, y,
         grid.nodes, grid.save_rows, float(inputs["dt"]), probe, len(common.MONITORED),
         common.DIVERGENCE_BOUND, NEWMARK_BETA, NEWMARK_GAMMA, NEWTON_TOL, NEWTON_MAX_ITER,
         samples, peaks,
     )  # fmt: skip
-    return int(status), samples, peaks
+    return int(status), samples, peaks, y
 
 
 def simulate(scene: str, inputs: Mapping, **options) -> dict:

@@ -36,17 +36,30 @@ MODAL_PROBES = {"prescribed": modal_probe, "torque": torque_modal_probe}
 
 
 def integrate(scene: str, inputs: Mapping, model: rod.RodModel, prm, grid, probe):
-    """RK4 in modal coordinates: (status, samples, peaks) of one run."""
+    """RK4 in modal coordinates: (status, samples, peaks, end state) of one run, the end
+    state physical (``stepped.Integrate``)."""
     w2, phi, phi_a = modal_decoupling(model.M, model.K0, model.a)
     dt = rk4_step(scene, inputs, model, omega_max_of(w2))
     samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
     peaks = np.zeros(len(PEAK_NAMES))
+    y = np.zeros(probe.shape[1])  # from rest; the kernel leaves the end state in it
     status = rk4_modal_solve(
-        stepped.SCENE_IDS[scene], prm, w2, phi_a, np.zeros(probe.shape[1]), grid.nodes,
+        stepped.SCENE_IDS[scene], prm, w2, phi_a, y, grid.nodes,
         grid.save_rows, dt, MODAL_PROBES[scene](probe, phi), len(common.MONITORED),
         common.DIVERGENCE_BOUND, samples, peaks,
     )  # fmt: skip
-    return int(status), samples, peaks
+    return int(status), samples, peaks, _physical(y, phi)
+
+
+def _physical(y: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """The physical state of a modal one: each block of N modal coordinates times phi (the
+    torque state's theta and gamma, the odd entries before the blocks, as they are)."""
+    n = phi.shape[0]
+    hub = (y.size - 4 * n) // 2  # 0 prescribed, 1 torque (theta before c, gamma before c')
+    out = y.copy()
+    for start in (hub, hub + n, 2 * hub + 2 * n, 2 * hub + 3 * n):
+        out[start : start + n] = phi @ y[start : start + n]
+    return out
 
 
 def simulate(scene: str, inputs: Mapping, **options) -> dict:

@@ -20,8 +20,9 @@ from hubrod_sweep.scenes.outputs import PEAK_NAMES
 
 # The kernels' id of each scene.
 SCENE_IDS = {"prescribed": layout.PRESCRIBED, "torque": layout.TORQUE}
-# integrate(scene, inputs, model, prm, grid, probe) -> (status, samples, peaks)
-Integrate = Callable[..., tuple[int, np.ndarray, np.ndarray]]
+# integrate(scene, inputs, model, prm, grid, probe) -> (status, samples, peaks, end state):
+# the end state is the physical state y at the run's end (the residual vibration's source)
+Integrate = Callable[..., tuple[int, np.ndarray, np.ndarray, np.ndarray]]
 
 
 def _pack(samples, peaks, status, n, with_modal, extra_rows=(), full_state=False):
@@ -67,17 +68,16 @@ def simulate_prescribed(
     n = model.n
     grid = _grid(prescribed.SCENE, inputs)
     probe = common.probes(model, 0, 2 * n, with_modal)
-    probe = np.vstack([probe, np.eye(4 * n)])  # the state: its last sample gives the residual
+    if full_state:
+        probe = np.vstack([probe, np.eye(4 * n)])
     prm = prescribed.forcing_params(inputs)
-    status, samples, peaks = integrate("prescribed", inputs, model, prm, grid, probe)
-    out = _pack(samples, peaks, status, n, with_modal, full_state=True)
+    status, samples, peaks, end = integrate("prescribed", inputs, model, prm, grid, probe)
+    out = _pack(samples, peaks, status, n, with_modal, full_state=full_state)
     out["tau"] = grid.tau
     out["residual_amplitude"] = residual.residual_of_run(
-        prescribed.SCENE, inputs, grid.tau, status, out["state"][-1],
+        prescribed.SCENE, inputs, grid.tau, status, end,
         lambda y: residual.prescribed_residual(model, y),
     )  # fmt: skip
-    if not full_state:
-        del out["state"]
     return prescribed.add_speed_samples(common.flag_linear_limit(out), inputs)
 
 
@@ -102,17 +102,15 @@ def simulate_torque(
     hub = np.zeros((2, 2 * nq))
     hub[0, 0] = 1.0  # theta
     hub[1, nq] = 1.0  # gamma
-    probe = np.vstack([probe, hub, np.eye(2 * nq)])  # (the state for the residual)
-    status, samples, peaks = integrate("torque", inputs, model, prm, grid, probe)
-    out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), True)
+    probe = np.vstack([probe, hub] + ([np.eye(2 * nq)] if full_state else []))
+    status, samples, peaks, end = integrate("torque", inputs, model, prm, grid, probe)
+    out = _pack(samples, peaks, status, n, with_modal, ("theta", "gamma"), full_state)
     out["tau"] = grid.tau
     j0 = residual.rigid_inertia(model, inputs)
     out["residual_amplitude"] = residual.residual_of_run(
-        torque.SCENE, inputs, grid.tau, status, out["state"][-1],
+        torque.SCENE, inputs, grid.tau, status, end,
         lambda y: residual.torque_residual(model, float(prm[layout.P_DELTA]), j0, y),
     )  # fmt: skip
-    if not full_state:
-        del out["state"]
     return common.flag_linear_limit(out)
 
 

@@ -16,7 +16,8 @@ from the state at any time after the end (``docs/model.md``, "Residual vibration
   directions then have different frequencies, and the supremum of |v + i w| is the hypot of
   the radial and tangential sums.
 
-These functions take the state stored at the last sample of a run (time-stepped methods).
+These functions take a run's end state: physical (the time-stepped methods'), or, for many
+runs at once, in the rod's modes (the exponential method's batch).
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.linalg import eigh
 
+from hubrod_sweep.kernels.dense_modes import modal_decoupling
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod
 from hubrod_sweep.scenes.outputs import Scene
@@ -41,29 +42,25 @@ def motion_ended(scene: Scene, inputs: Mapping, t_last: float) -> bool:
     return not ends or t_last >= max(ends) * (1.0 - END_SLACK)
 
 
-def _modes(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Frequencies and M-orthonormal mode shapes of (K, M)."""
-    w2, phi = eigh(K, M)
-    return np.sqrt(np.maximum(w2, 0.0)), phi
-
-
-def _mode_amplitudes(model: rod.RodModel, M, x, x_dot) -> np.ndarray:
-    """Largest tip deflection of each mode of (K0, M) in the free motion (x, x') (real)."""
-    omega, phi = _modes(model.K0, M)
-    q, q_dot = phi.T @ (M @ x), phi.T @ (M @ x_dot)
-    return np.abs(model.tip @ phi) * np.hypot(q, q_dot / omega)
+def _in_modes(model: rod.RodModel, blocks) -> tuple[np.ndarray, ...]:
+    """omega, Phi^T a, the tip row (tip @ Phi) and ``blocks`` (physical vectors) in the rod's
+    M-orthonormal modes (K0 Phi = M Phi omega^2, Phi^T M Phi = I): x = Phi^T M x_physical."""
+    w2, phi, pa = modal_decoupling(model.M, model.K0, model.a)
+    to_modes = phi.T @ model.M
+    omega = np.sqrt(np.maximum(w2, 0.0))
+    return omega, pa, model.tip @ phi, *(to_modes @ b for b in blocks)
 
 
 def prescribed_residual(model: rod.RodModel, state: np.ndarray) -> float:
-    """Residual tip amplitude from a state (c, e, c', e') with the hub at rest."""
+    """Residual tip amplitude from a state (c, e, c', e') with the hub at rest: the sum over
+    modes of |tip_k| (|A_k| + |B_k|) (``kernels.modal.batch.free_tip_amplitude``)."""
     n = model.n
     z = state[:n] + 1j * state[n : 2 * n]
     z_dot = state[2 * n : 3 * n] + 1j * state[3 * n :]
-    omega, phi = _modes(model.K0, model.M)
-    q, q_dot = phi.T @ (model.M @ z), phi.T @ (model.M @ z_dot)
+    omega, _, tip_row, q, q_dot = _in_modes(model, (z, z_dot))
     forward = np.abs(q - 1j * q_dot / omega)
     backward = np.abs(q + 1j * q_dot / omega)
-    return float(0.5 * np.sum(np.abs(model.tip @ phi) * (forward + backward)))
+    return float(0.5 * np.sum(np.abs(tip_row) * (forward + backward)))
 
 
 def rigid_inertia(model: rod.RodModel, inputs: Mapping) -> float:
@@ -73,14 +70,14 @@ def rigid_inertia(model: rod.RodModel, inputs: Mapping) -> float:
 
 def torque_residual(model: rod.RodModel, delta: float, j0: float, state: np.ndarray) -> float:
     """Residual tip amplitude from a state (theta, c, e, gamma, c', e') after the pulse;
-    ``j0``: ``rigid_inertia``."""
+    ``j0``: ``rigid_inertia`` (``torque_modal_residuals`` of the state in the rod's modes)."""
     n = model.n
     c, e = state[1 : 1 + n], state[1 + n : 1 + 2 * n]
     c_dot, e_dot = state[2 + 2 * n : 2 + 3 * n], state[2 + 3 * n :]
-    recoil = model.M - delta**2 * np.outer(model.a, model.a) / j0
-    radial = _mode_amplitudes(model, model.M, c, c_dot).sum()
-    tangential = _mode_amplitudes(model, recoil, e, e_dot).sum()
-    return float(np.hypot(radial, tangential))
+    omega, pa, tip_row, *modal = _in_modes(model, (c, e, c_dot, e_dot))
+    one = np.stack(modal)[None]
+    recoil = np.array([delta**2 / j0])
+    return float(torque_modal_residuals(one, omega[None], pa[None], tip_row[None], recoil)[0])
 
 
 def torque_modal_residuals(modal_state, omega, pa, tip_row, recoil) -> np.ndarray:

@@ -74,10 +74,13 @@ def coupled_integrate(scene, inputs, model, prm, grid, probe):
     """What ``methods.rk4.integrate`` returns, by RK4 on the coupled form."""
     A, b = model.derived()
     dt = step_limits.rk4_step(scene, inputs, model)
-    samples = np.full((grid.tau.size, probe.shape[0]), np.nan)
+    n_out, ny = probe.shape
+    with_state = np.vstack([probe, np.eye(ny)])  # (the last sample's state: the end state)
+    samples = np.full((grid.tau.size, n_out + ny), np.nan)
     peaks = np.zeros(len(PEAK_NAMES))
     status = rk4_solve(
-        SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(probe.shape[1]), grid.nodes,
-        grid.save_rows, dt, probe, len(common.MONITORED), common.DIVERGENCE_BOUND, samples, peaks,
+        SCENE_IDS[scene], prm, model.M, A, model.a, b, np.zeros(ny), grid.nodes,
+        grid.save_rows, dt, with_state, len(common.MONITORED), common.DIVERGENCE_BOUND,
+        samples, peaks,
     )  # fmt: skip
-    return int(status), samples, peaks
+    return int(status), samples[:, :n_out], peaks, samples[-1, n_out:]

@@ -128,7 +128,8 @@ def newmark_solve(
     M, A : ndarray, shape (N, N)
     a, b : ndarray, shape (N,)
     y0 : ndarray, shape (ny,)
-        Initial state (q, q').
+        Initial state (q, q'); it holds the state at the run's end (or after the last
+        step that converged) on return.
     t_nodes : ndarray, shape (n_nodes,)
         Increasing times the integration must land on.
     save_rows : ndarray of int, shape (n_nodes,)
@@ -176,7 +177,7 @@ def newmark_solve(
     piv = np.empty(nq, dtype=np.int64)
     jac_h = np.zeros(1)
     dx = np.empty(nq)
-    y = y0.copy()
+    y = y0  # (the state after each step: the caller reads the end state)
     lo, hi, status = start_outputs(probe, n_peak, y, bound, peaks, save_rows[0], samples)
     if status != OK:
         return status

@@ -60,7 +60,8 @@ def rk4_modal_solve(
         phi^T a.
     y0 : ndarray, shape (4N,) or (4N + 2,)
         Initial modal state: (z, s, z', s') (prescribed) or (theta, x, s, gamma, x', s')
-        (torque), with c = phi z (phi x), e = phi s.
+        (torque), with c = phi z (phi x), e = phi s; it holds the state at the run's end
+        (or at its failure) on return.
     t_nodes : ndarray, shape (n_nodes,)
         Increasing times the integration must land on.
     save_rows : ndarray of int, shape (n_nodes,)
@@ -90,7 +91,7 @@ def rk4_modal_solve(
     dp = np.empty(n)  # delta phi_a
     for i in range(n):
         dp[i] = prm[P_DELTA] * phi_a[i]
-    y = y0.copy()
+    y = y0  # (integrated in place: the caller reads the end state)
     # 2-D views of y's rod blocks, made once per run: [0, i] is z_i (z'_i), [1, i] s_i (s'_i);
     # the torque state has theta before them and gamma between
     hub = (ny - 4 * n) // 2
