@@ -528,7 +528,7 @@ def _summaries(chunk: Chunk, grids, grid_of, samples, peaks, status, run) -> dic
     out["status"] = np.where(run, flagged, CASE_ERROR).astype(STATUS_DTYPE)
     t_last = np.array([g.tau[-1] for g in grids])[grid_of]
     last = samples[:, -1]
-    ended = t_last >= chunk.prm[:, layout.P_T] * (1.0 - residual.END_SLACK)
+    ended = residual.reached(t_last, chunk.prm[:, layout.P_T])
     wanted = run & (status == OK) & ended & np.isfinite(last[:, 4:]).all(axis=1)
     out["residual_amplitude"] = np.full(status.size, np.nan)
     rows = np.flatnonzero(wanted)

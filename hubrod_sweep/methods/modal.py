@@ -27,7 +27,7 @@ from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_bas
 from hubrod_sweep.scenes import common
 from hubrod_sweep.scenes.outputs import PEAK_NAMES
 from hubrod_sweep.scenes.prescribed import CASE_FIELDS
-from hubrod_sweep.scenes.residual import END_SLACK
+from hubrod_sweep.scenes.residual import reached
 
 PROFILE_KEYS = ("gamma0", "T", "t_end", "save_dt", "dt")  # fix a speed profile's forcing table
 MODEL_KEYS = ("model", "alpha", "beta", "N")  # fix a rod model
@@ -285,7 +285,7 @@ def _motion_ended(profiles: np.ndarray) -> np.ndarray:
     motion, 3T (``scenes.residual.motion_ended``)? The residual amplitude needs it."""
     profiles = np.asarray(profiles, dtype=float).reshape(-1, len(PROFILE_KEYS))
     T, t_end = profiles[:, PROFILE_KEYS.index("T")], profiles[:, PROFILE_KEYS.index("t_end")]
-    return t_end >= 3.0 * T * (1.0 - END_SLACK)
+    return reached(t_end, 3.0 * T)
 
 
 def _batch_outputs(samples, peaks, status, residual, speeds, profile_of, fields) -> dict:

@@ -35,11 +35,17 @@ from hubrod_sweep.scenes.outputs import Scene
 END_SLACK = 1e-12
 
 
+def reached(t_last, end):
+    """Whether runs that stop at ``t_last`` reach the end of their motion ``end`` (within
+    END_SLACK; scalars or arrays)."""
+    return t_last >= end * (1.0 - END_SLACK)
+
+
 def motion_ended(scene: Scene, inputs: Mapping, t_last: float) -> bool:
     """Whether time ``t_last`` is at or after the end of the case's motion (its last
     breakpoint: 3T prescribed, T torque)."""
     ends = scene.breakpoints(inputs)
-    return not ends or t_last >= max(ends) * (1.0 - END_SLACK)
+    return not ends or bool(reached(t_last, max(ends)))
 
 
 def _in_modes(model: rod.RodModel, blocks) -> tuple[np.ndarray, ...]:
