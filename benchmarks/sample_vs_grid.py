@@ -112,7 +112,11 @@ def split(n: int, rounds: int = 5) -> str:
     """Where a sample's time goes, against the grid's, in one process (module docstring)."""
     import numpy as np
 
-    from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, MODE_LANES
+    from hubrod_sweep.kernels.modal.case_lanes import (
+        CASE_LANE_BLOCKS,
+        MODE_LANES,
+        OWN_TABLE_LANES,
+    )
     from hubrod_sweep.methods import modal
 
     sample, grid = _columns(n, True), _columns(n, False)
@@ -126,6 +130,9 @@ def split(n: int, rounds: int = 5) -> str:
         "grid (one profile; case lanes)": lambda: modal.run_batch(grid, SUMMARIES),
         "sample, mode lanes": lambda: modal.run_batch(sample, SUMMARIES, layout=MODE_LANES),
         "sample, case lanes": lambda: modal.run_batch(sample, SUMMARIES, layout=CASE_LANE_BLOCKS),
+        "sample, own-table lanes": lambda: modal.run_batch(
+            sample, SUMMARIES, layout=OWN_TABLE_LANES
+        ),
         "sample's forcing tables alone": tables,
     }
     times: dict[str, list[float]] = {k: [] for k in runs}

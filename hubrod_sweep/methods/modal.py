@@ -18,9 +18,15 @@ import numpy as np
 
 from hubrod_sweep import columns
 from hubrod_sweep.kernels.modal.batch import modal_batch_solve
-from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, case_lanes_solve, layout_of
+from hubrod_sweep.kernels.modal.case_lanes import (
+    CASE_LANE_BLOCKS,
+    OWN_TABLE_LANES,
+    case_lanes_solve,
+    layout_of,
+)
 from hubrod_sweep.kernels.modal.forcing_tables import profile_tables
 from hubrod_sweep.kernels.modal.galerkin_runs import N_ROWS, galerkin_runs
+from hubrod_sweep.kernels.modal.own_table_lanes import own_table_lanes_solve
 from hubrod_sweep.kernels.status import LINEAR_LIMIT, OK
 from hubrod_sweep.model import rod
 from hubrod_sweep.model.bases import Bases, bare_rows, galerkin_bases, modal_basis
@@ -131,9 +137,49 @@ def run_batch(
         cases = columns.from_inputs(cases)
     first, profile_of = columns.distinct(cases, PROFILE_KEYS)
     bases, basis_of = _bases(cases, models)
+    summaries_only = _summaries_only(fields, monitor)
+    if layout is None:
+        n = bases.omega.shape[1]
+        groups = np.unique(profile_of * (n + 1) + bases.n_modes[basis_of]).size
+        layout = layout_of(n, summaries_only, basis_of.size / groups)
+    if layout == OWN_TABLE_LANES and summaries_only and not set(fields) & set(PROFILE_FIELDS):
+        return _run_own_tables(cases, fields, bases, basis_of)
     if first.size > PROFILE_BLOCK:
         return _run_blocks(cases, fields, monitor, first, profile_of, bases, basis_of, layout)
     return _run_block(cases, fields, monitor, first, profile_of, bases, basis_of, layout=layout)
+
+
+def _summaries_only(fields: Sequence[str], monitor: bool | np.ndarray) -> bool:
+    """Do ``fields`` ask for summaries only (no samples or states), of cases all watched at
+    every step? Only then may the case lanes run them."""
+    stored = (*COORDINATE_FIELDS, *STATE_FIELDS, *common.MONITORED)
+    return not any(f in stored for f in fields) and bool(np.all(monitor))
+
+
+def _run_own_tables(
+    cases: columns.Columns, fields: Sequence[str], bases: Bases, basis_of: np.ndarray
+) -> dict[str, np.ndarray]:
+    """``run_batch``'s summaries of cases that share no forcing table: each case builds its
+    own in the kernel (``kernels.modal.own_table_lanes``), its tables never built here."""
+    m = basis_of.shape[0]
+    gamma0, T, t_end, save_dt, dt = (
+        np.ascontiguousarray(np.broadcast_to(np.asarray(cases[k], dtype=float), m))
+        for k in PROFILE_KEYS
+    )
+    delta = np.ascontiguousarray(np.broadcast_to(np.asarray(cases["delta"], dtype=float), m))
+    order = np.lexsort((T, save_dt, dt, bases.n_modes[basis_of]))
+    peaks = np.zeros((m, len(PEAK_NAMES)))
+    status = np.zeros(m, dtype=np.int64)
+    residual = np.empty(m)
+    own_table_lanes_solve(
+        bases.n_modes, bases.omega, bases.phi_a, bases.out_rows, basis_of, delta,
+        gamma0, T, t_end, save_dt, dt, common.NODE_MERGE, order, common.DIVERGENCE_BOUND,
+        peaks, status, residual,
+    )  # fmt: skip
+    residual = np.where(reached(t_end, 3.0 * T), residual, np.nan)
+    no_samples = np.empty((m, 0, 2 * N_ROWS))
+    out = _batch_outputs(no_samples, peaks, status, residual, {}, None, fields)
+    return {f: out[f] for f in fields}
 
 
 def _run_blocks(
@@ -210,9 +256,6 @@ def _run_block(
     else:
         n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
     summaries_only = not (want_samples or want_states) and bool(np.all(n_peak == N_ROWS))
-    if layout is None:
-        groups = np.unique(profile_of * (n + 1) + bases.n_modes[basis_of]).size
-        layout = layout_of(n, summaries_only, m / groups)
     if layout == CASE_LANE_BLOCKS and summaries_only:
         order = np.lexsort((bases.n_modes[basis_of], profile_of))
         case_lanes_solve(

@@ -21,6 +21,7 @@ from hubrod_sweep.kernels.modal.batch import (
     cubic_peak,
     lanes_of,
 )
+from hubrod_sweep.kernels.modal.case_lanes import CASE_LANE_BLOCKS, MODE_LANES
 from hubrod_sweep.kernels.modal.forcing_tables import forcing_table
 from hubrod_sweep.methods import modal as fixed_axes
 from hubrod_sweep.model import rod as modal
@@ -178,8 +179,12 @@ def test_one_forcing_table_per_profile_and_one_basis_per_rod(monkeypatch):
     monkeypatch.setattr(fixed_axes, "forcing_tables", count_tables)
     monkeypatch.setattr(fixed_axes, "galerkin_bases", count_bases)
     cases = [{**MODAL, "alpha": a, "gamma0": g} for a in (0.0, 0.1, 0.5) for g in (0.2, 0.4)] * 2
-    fixed_axes.run_batch(cases, SUMMARIES)
-    assert calls == {"tables": 2, "bases": 3}
+    # (the layouts that share tables: with 6 cases per table, layout_of would give each
+    # case its own table in the kernel, which costs less at so few cases per table)
+    for layout in (MODE_LANES, CASE_LANE_BLOCKS):
+        calls.update(tables=0, bases=0)
+        fixed_axes.run_batch(cases, SUMMARIES, layout=layout)
+        assert calls == {"tables": 2, "bases": 3}
 
 
 def test_refined_peaks_are_continuous_maxima_at_long_steps():

@@ -11,6 +11,7 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     CASE_LANE_BLOCKS,
     CASE_LANES,
     MODE_LANES,
+    OWN_TABLE_LANES,
     hermite_peak,
     layout_of,
 )
@@ -52,6 +53,39 @@ def test_case_lanes_give_the_mode_lanes_summaries_on_random_cases():
         assert np.all(modes[name][modes["status"] == status_codes.OK] > 0.0)
 
 
+def sampled_cases(n: int, seed: int) -> dict[str, np.ndarray]:
+    """``n`` random cases of a sampled design: every case its own profile, and cases that
+    differ in N, t_end (some ending before 3T), save_dt and dt; some diverge or are NaN."""
+    rng = np.random.default_rng(seed)
+    cases = random_cases(n, seed)
+    cases["gamma0"] = rng.uniform(0.05, 1.5, n)
+    cases["T"] = np.exp(rng.uniform(np.log(0.5), np.log(30.0), n))
+    cases["t_end"] = rng.choice([20.0, 60.0], n)
+    cases["save_dt"] = rng.choice([0.125, 0.1], n)
+    cases["dt"] = rng.choice([0.125, 0.05], n)
+    cases["delta"][rng.choice(n, 2, replace=False)] = np.nan
+    return cases
+
+
+def test_own_table_lanes_give_the_mode_lanes_summaries_on_sampled_cases():
+    cases = sampled_cases(240, seed=4)
+    fields = [*SUMMARIES, "residual_amplitude", "status"]
+    modes = modal.run_batch(cases, fields, layout=MODE_LANES)
+    lanes = modal.run_batch(cases, fields, layout=OWN_TABLE_LANES)
+    np.testing.assert_array_equal(lanes["status"], modes["status"])
+    assert (modes["status"] == status_codes.DIVERGED).sum() >= 4
+    assert (modes["status"] == status_codes.NONFINITE).sum() == 2
+    assert (modes["status"] == status_codes.OK).sum() > 100
+    for name in SUMMARIES:
+        np.testing.assert_allclose(lanes[name], modes[name], rtol=1e-12, atol=0.0)
+    residual = modes["residual_amplitude"]
+    assert 0 < np.isnan(residual).sum() < residual.size - 100  # (motion not ended, failed)
+    scale = np.nanmax(residual)
+    np.testing.assert_allclose(
+        lanes["residual_amplitude"], residual, rtol=1e-12, atol=1e-13 * scale
+    )
+
+
 def test_a_failing_case_leaves_the_other_cases_of_its_block_alone():
     cases = random_cases(CASE_LANES, seed=5)
     cases["delta"][:] = 0.01
@@ -70,7 +104,7 @@ def test_layout_follows_the_modes_and_what_is_stored():
     assert layout_of(4, True) == CASE_LANE_BLOCKS
     assert layout_of(4, False) == MODE_LANES  # samples or states: mode lanes only
     assert layout_of(40, True) == MODE_LANES
-    assert layout_of(4, True, cases_per_block=1.0) == MODE_LANES  # a table per case
+    assert layout_of(4, True, cases_per_block=1.0) == OWN_TABLE_LANES  # a table per case
 
 
 @pytest.mark.parametrize("seed", range(3))

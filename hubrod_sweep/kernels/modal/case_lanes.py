@@ -39,27 +39,31 @@ CASE_LANES = 32
 # mode lanes of ``batch`` cost less per case.
 CASE_LANES_BELOW = 16
 
-# Fewest cases per block, on average, for the case lanes to win: at 4 modes and 640 cases,
-# 8 cases per table ran 1.5x slower in case lanes than in mode lanes, 16 even, 32 at 0.26x.
+# Fewest cases per table, on average, for blocks that share a table to win over lanes with
+# their own tables: at 4 modes and 4096 cases, 8 cases per table ran 1.36x slower sharing,
+# 16 1.23x faster, 32 1.8x faster.
 CASE_LANES_FILL = 16
 
-# Layouts of a batch (``layout_of``).
+# Layouts of a batch (``layout_of``): a case's modes in the lanes, cases of one forcing table
+# in the lanes, cases each with its own table in the lanes (``own_table_lanes``).
 MODE_LANES = 0
 CASE_LANE_BLOCKS = 1
+OWN_TABLE_LANES = 2
 
 
 def layout_of(n_modes: int, summaries_only: bool, cases_per_block: float = CASE_LANES) -> int:
     """The layout a batch of cases of at most ``n_modes`` modes runs in, by measurement.
 
-    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes when their
-    blocks are full enough: ``cases_per_block`` is the batch's mean number of cases per
-    (forcing table, number of modes), and a block of fewer than CASE_LANES_FILL cases
-    leaves most lanes idle (a sampled design gives every case a table of its own)
-    (benchmarks/modal_throughput.py times both).
+    The case lanes hold summaries only; they win below CASE_LANES_BELOW modes.
+    ``cases_per_block`` is the batch's mean number of cases per (forcing table, number of
+    modes): from CASE_LANES_FILL on, cases that share a table fill the lanes of a block;
+    below it (a sampled design gives every case a table of its own) each lane takes its own
+    table (``own_table_lanes``), which costs a table per case but fills every block
+    (benchmarks/modal_throughput.py and benchmarks/sample_vs_grid.py --split time them).
     """
-    if summaries_only and n_modes < CASE_LANES_BELOW and cases_per_block >= CASE_LANES_FILL:
-        return CASE_LANE_BLOCKS
-    return MODE_LANES
+    if not summaries_only or n_modes >= CASE_LANES_BELOW:
+        return MODE_LANES
+    return CASE_LANE_BLOCKS if cases_per_block >= CASE_LANES_FILL else OWN_TABLE_LANES
 
 
 @kernel(inline=True)
@@ -101,13 +105,15 @@ def _kill_lane(lane, coef, state, prev):
 
 
 @kernel
-def _settle_lanes(out, prev, peaks, status, h, bound, coef, state):
-    """The peaks of a step in which some lane failed, lane by lane as ``batch`` does.
+def settle_lanes(out, prev, peaks, status, hs, bound, coef, state):
+    """The peaks of a step, lane by lane as ``batch`` does: a step in which some lane failed
+    (or whose lanes took steps of different lengths: ``hs`` holds each lane's).
 
     A lane that fails gets its status and is zeroed (``_kill_lane``); the rows before the
     failing one still raise their peaks, as in ``batch._solve_one``.
     """
     for lane in range(out.shape[2]):
+        h = hs[lane]
         for r in range(out.shape[0]):
             v = out[r, 0, lane]
             w = out[r, 1, lane]
@@ -182,11 +188,38 @@ def _propagate_block(cf, data, s, state):
 
 
 @kernel(inline=True)
-def _observe_block(rows, state, ct, st, g, bound, out):
+def propagate_lane(cf, lane_data, state, q, ln):
+    """``_propagate_block``'s step of one mode, at q, of the case in lane ``ln``, with that
+    lane's step data ``lane_data[:, :, ln]`` (2, N_DATA, lanes)."""
+    fer = 0.0
+    fei = 0.0
+    fdr = 0.0
+    fdi = 0.0
+    for d in range(N_DATA):
+        a = lane_data[0, d, ln]
+        b = lane_data[1, d, ln]
+        fer += cf[3 + d, q] * a
+        fei += cf[3 + d, q] * b
+        fdr += cf[3 + N_DATA + d, q] * a
+        fdi += cf[3 + N_DATA + d, q] * b
+    c = cf[0, q]
+    er = state[0, q]
+    ei = state[1, q]
+    dr = state[2, q]
+    di = state[3, q]
+    state[0, q] = c * er + cf[1, q] * dr + fer
+    state[1, q] = c * ei + cf[1, q] * di + fei
+    state[2, q] = cf[2, q] * er + c * dr + fdr
+    state[3, q] = cf[2, q] * ei + c * di + fdi
+
+
+@kernel(inline=True)
+def observe_block(rows, state, ct, st, g, bound, out):
     """(v, w, v', w') of every row and lane after a step; returns the lanes that failed.
 
-    Row sums run over the modes in order for each lane (no reassociation is needed: the
-    lanes are the vector).
+    ``ct``, ``st``, ``g`` (lanes): each lane's cos theta, sin theta and gamma at the step's
+    end. Row sums run over the modes in order for each lane (no reassociation is needed:
+    the lanes are the vector).
     """
     n_lanes = out.shape[2]
     failed = 0
@@ -208,12 +241,14 @@ def _observe_block(rows, state, ct, st, g, bound, out):
             # (batch._rotated, written out: a call in a lane loop stops its vectorising)
             zr = out[r, 0, ln]
             zi = out[r, 1, ln]
-            zdr = out[r, 2, ln] + g * zi
-            zdi = out[r, 3, ln] - g * zr
-            v = zr * ct + zi * st
-            w = zi * ct - zr * st
-            vd = zdr * ct + zdi * st
-            wd = zdi * ct - zdr * st
+            zdr = out[r, 2, ln] + g[ln] * zi
+            zdi = out[r, 3, ln] - g[ln] * zr
+            c = ct[ln]
+            s = st[ln]
+            v = zr * c + zi * s
+            w = zi * c - zr * s
+            vd = zdr * c + zdi * s
+            wd = zdi * c - zdr * s
             out[r, 0, ln] = v
             out[r, 1, ln] = w
             out[r, 2, ln] = vd
@@ -225,8 +260,9 @@ def _observe_block(rows, state, ct, st, g, bound, out):
 
 
 @kernel(inline=True)
-def _raise_peaks(out, prev, peaks, h, need):
-    """Every lane's peaks raised by the step (no lane failed in it).
+def raise_peaks(out, prev, peaks, hs, need):
+    """Every lane's peaks raised by the step (no lane failed in it; ``hs``: each lane's step
+    length).
 
     A vector pass tests every lane's bound (``batch._step_peak``); only the lanes whose
     bound passes their peak seek the critical points of their cubic (a square root and two
@@ -236,6 +272,7 @@ def _raise_peaks(out, prev, peaks, h, need):
     for r in range(out.shape[0]):
         count = 0
         for ln in range(n_lanes):
+            h = hs[ln]
             pv = peaks[2 * r, ln]
             pw = peaks[2 * r + 1, ln]
             bv = max(abs(prev[r, 0, ln]), abs(out[r, 0, ln])) + HERMITE_SLOPE_BOUND * h * (
@@ -250,6 +287,7 @@ def _raise_peaks(out, prev, peaks, h, need):
         if count:
             for ln in range(n_lanes):
                 if need[ln]:
+                    h = hs[ln]
                     peaks[2 * r, ln] = hermite_peak(
                         peaks[2 * r, ln], prev[r, 0, ln], out[r, 0, ln],
                         h * prev[r, 2, ln], h * out[r, 2, ln],
@@ -259,14 +297,14 @@ def _raise_peaks(out, prev, peaks, h, need):
                         h * prev[r, 3, ln], h * out[r, 3, ln],
                     )  # fmt: skip
         if r == MODULUS_ROW and peaks.shape[0] > 2 * out.shape[0]:
-            _raise_modulus(out, prev, peaks, 2 * out.shape[0], h, need)
+            _raise_modulus(out, prev, peaks, 2 * out.shape[0], hs, need)
         for i in range(4):
             for ln in range(n_lanes):
                 prev[r, i, ln] = out[r, i, ln]
 
 
 @kernel(inline=True)
-def _raise_modulus(out, prev, peaks, m, h, need):
+def _raise_modulus(out, prev, peaks, m, hs, need):
     """Every lane's peak of |v + i w| of row MODULUS_ROW raised by the step; ``peaks[m]``
     holds its square.
 
@@ -275,9 +313,9 @@ def _raise_modulus(out, prev, peaks, m, h, need):
     taken once); only the lanes where they pass it go on to ``modulus_peak``.
     """
     r = MODULUS_ROW
-    third_h = THIRD * h
     count = 0
     for ln in range(out.shape[2]):
+        third_h = THIRD * hs[ln]
         z1r = out[r, 0, ln]
         z1i = out[r, 1, ln]
         ar = prev[r, 0, ln] + third_h * prev[r, 2, ln]
@@ -292,6 +330,7 @@ def _raise_modulus(out, prev, peaks, m, h, need):
     if count:
         for ln in range(out.shape[2]):
             if need[ln]:
+                h = hs[ln]
                 best = modulus_peak(
                     math.sqrt(peaks[m, ln]), prev[r, 0, ln], prev[r, 1, ln], out[r, 0, ln],
                     out[r, 1, ln], h * prev[r, 2, ln], h * prev[r, 3, ln], h * out[r, 2, ln],
@@ -314,6 +353,10 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
     out = np.empty((n_rows, 4, n_lanes))
     prev = np.zeros((n_rows, 4, n_lanes))
     need = np.zeros(n_lanes, dtype=np.bool_)
+    hs = np.empty(n_lanes)  # (every lane's step length, cos theta, sin theta, gamma)
+    ct = np.empty(n_lanes)
+    st = np.empty(n_lanes)
+    g = np.empty(n_lanes)
     state[:] = 0.0
     peaks[:] = 0.0
     status[:] = OK
@@ -324,13 +367,16 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
         while stop < n_steps and hid[stop] == j:
             stop += 1
         cf = coef[j]
-        h = h_unique[j]
+        hs[:] = h_unique[j]
         for s in range(start, stop):
             _propagate_block(cf, data, s, state)
-            if _observe_block(rows, state, rot[s + 1, 0], rot[s + 1, 1], gam[s + 1], bound, out):
-                _settle_lanes(out, prev, peaks, status, h, bound, coef, state)
+            ct[:] = rot[s + 1, 0]
+            st[:] = rot[s + 1, 1]
+            g[:] = gam[s + 1]
+            if observe_block(rows, state, ct, st, g, bound, out):
+                settle_lanes(out, prev, peaks, status, hs, bound, coef, state)
             else:
-                _raise_peaks(out, prev, peaks, h, need)
+                raise_peaks(out, prev, peaks, hs, need)
         start = stop
     for q in range(state.shape[1]):  # (as batch: a state watched nowhere may be bad)
         for i in range(4):
@@ -373,45 +419,78 @@ def case_lanes_solve(
         ):
             stop += 1
         coef = np.zeros((n_h[p], N_COEF, nb * CASE_LANES))
-        rows = np.zeros((n_rows, nb * CASE_LANES))
+        rows = block_rows(out_rows, basis_of, order[start:stop], nb)
         for ln in range(stop - start):
             c = order[start + ln]
-            b = basis_of[c]
             for j in range(n_h[p]):
-                step_coefficients(
-                    omega[b, :nb], phi_a[b, :nb], delta[c], h_unique[p, j],
-                    prop[:, :nb], w_eta[:, :nb], w_deta[:, :nb], A, B,
+                lane_coefficients(
+                    coef[j], ln, omega[basis_of[c]], phi_a[basis_of[c]], delta[c],
+                    h_unique[p, j], nb, prop, w_eta, w_deta, A, B,
                 )  # fmt: skip
-                for k in range(nb):
-                    q = k * CASE_LANES + ln
-                    for i in range(3):
-                        coef[j, i, q] = prop[i, k]
-                    for i in range(N_DATA):
-                        coef[j, 3 + i, q] = w_eta[i, k]
-                        coef[j, 3 + N_DATA + i, q] = w_deta[i, k]
-            for i in range(n_rows):
-                for k in range(nb):
-                    rows[i, k * CASE_LANES + ln] = out_rows[b, i, k]
         state = np.empty((4, nb * CASE_LANES))
         _solve_block(
             coef, rows, h_unique[p], n_steps[p], hid[p], data[p], rot[p], gam[p],
             bound, state, block_peaks, block_status,
         )  # fmt: skip
-        for ln in range(stop - start):
-            c = order[start + ln]
-            status[c] = block_status[ln]
-            for i in range(min(peaks.shape[1], 2 * n_rows)):
-                peaks[c, i] = block_peaks[i, ln]
-            if peaks.shape[1] > 2 * n_rows:  # (room for the modulus)
-                peaks[c, 2 * n_rows] = math.sqrt(block_peaks[2 * n_rows, ln])
-            residual[c] = np.nan
-            if block_status[ln] == OK:
-                amplitude = 0.0
-                for k in range(nb):
-                    q = k * CASE_LANES + ln
-                    amplitude += free_tip_amplitude(
-                        state[0, q], state[1, q], state[2, q], state[3, q],
-                        omega[basis_of[c], k], out_rows[basis_of[c], 0, k],
-                    )  # fmt: skip
-                residual[c] = amplitude
+        store_block(
+            order[start:stop], block_status, block_peaks, state, omega, out_rows, basis_of, nb,
+            peaks, status, residual,
+        )  # fmt: skip
         start = stop
+
+
+@kernel
+def lane_coefficients(cf, ln, omega, phi_a, delta, h, nb, prop, w_eta, w_deta, A, B):
+    """The step coefficients (``fixed_axes.step_coefficients``) of length ``h`` of the
+    ``nb`` modes of the case in lane ``ln``, into ``cf`` (N_COEF, nb CASE_LANES)."""
+    step_coefficients(
+        omega[:nb], phi_a[:nb], delta, h, prop[:, :nb], w_eta[:, :nb], w_deta[:, :nb], A, B
+    )
+    for k in range(nb):
+        q = k * CASE_LANES + ln
+        for i in range(3):
+            cf[i, q] = prop[i, k]
+        for i in range(N_DATA):
+            cf[3 + i, q] = w_eta[i, k]
+            cf[3 + N_DATA + i, q] = w_deta[i, k]
+
+
+@kernel
+def block_rows(out_rows, basis_of, cases, nb):
+    """The output rows of a block's ``cases`` (at most CASE_LANES), mode k of lane l at
+    k CASE_LANES + l; lanes past the cases are 0."""
+    rows = np.zeros((out_rows.shape[1], nb * CASE_LANES))
+    for ln in range(cases.shape[0]):
+        b = basis_of[cases[ln]]
+        for i in range(out_rows.shape[1]):
+            for k in range(nb):
+                rows[i, k * CASE_LANES + ln] = out_rows[b, i, k]
+    return rows
+
+
+@kernel
+def store_block(
+    cases, block_status, block_peaks, state, omega, out_rows, basis_of, nb,
+    peaks, status, residual,
+):  # fmt: skip
+    """A block's status, peaks (the modulus from its square) and residual amplitudes (from
+    the end state, ``free_tip_amplitude``; NaN for a case that failed) into its cases'."""
+    n_rows = out_rows.shape[1]
+    for ln in range(cases.shape[0]):
+        c = cases[ln]
+        b = basis_of[c]
+        status[c] = block_status[ln]
+        for i in range(min(peaks.shape[1], 2 * n_rows)):
+            peaks[c, i] = block_peaks[i, ln]
+        if peaks.shape[1] > 2 * n_rows:  # (room for the modulus)
+            peaks[c, 2 * n_rows] = math.sqrt(block_peaks[2 * n_rows, ln])
+        residual[c] = np.nan
+        if block_status[ln] == OK:
+            amplitude = 0.0
+            for k in range(nb):
+                q = k * CASE_LANES + ln
+                amplitude += free_tip_amplitude(
+                    state[0, q], state[1, q], state[2, q], state[3, q], omega[b, k],
+                    out_rows[b, 0, k],
+                )  # fmt: skip
+            residual[c] = amplitude

@@ -132,7 +132,7 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
 
 
 @kernel
-def _grid(T, t_end, save_dt, min_gap):
+def profile_grid(T, t_end, save_dt, min_gap):
     """Nodes and sample rows of one profile: the grid of ``scenes.time_grid``."""
     n_save = int(math.floor(t_end / save_dt + 1e-9)) + 1
     extra = np.empty(N_BREAKS + 1)
@@ -172,7 +172,7 @@ def profile_tables(gamma0, T, t_end, save_dt, dt, node_merge, with_theta):
     n_steps = np.empty(k, dtype=np.int64)
     grids = []
     for p in range(k):
-        n_save[p], (nodes, rows) = _grid(T[p], t_end[p], save_dt[p], node_merge * dt[p])
+        n_save[p], (nodes, rows) = profile_grid(T[p], t_end[p], save_dt[p], node_merge * dt[p])
         n_nodes[p] = nodes.shape[0]
         n_steps[p] = count_steps(nodes, dt[p])
         grids.append((nodes, rows))
