@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.batch import (
@@ -213,13 +215,27 @@ def propagate_lane(cf, lane_data, state, q, ln):
     state[3, q] = cf[2, q] * ei + c * di + fdi
 
 
+def lane_value(x, ln):
+    """``x[ln]`` for an array of one value per lane, ``x`` for one value shared by all lanes
+    (compiled away: ``observe_block`` serves the blocks that share a table, whose lanes
+    share theta and gamma, and those that do not)."""
+    return x if np.ndim(x) == 0 else x[ln]
+
+
+@overload(lane_value, inline="always")
+def _lane_value(x, ln):
+    if isinstance(x, types.Array):
+        return lambda x, ln: x[ln]
+    return lambda x, ln: x
+
+
 @kernel(inline=True)
 def observe_block(rows, state, ct, st, g, bound, out):
     """(v, w, v', w') of every row and lane after a step; returns the lanes that failed.
 
-    ``ct``, ``st``, ``g`` (lanes): each lane's cos theta, sin theta and gamma at the step's
-    end. Row sums run over the modes in order for each lane (no reassociation is needed:
-    the lanes are the vector).
+    ``ct``, ``st``, ``g``: cos theta, sin theta and gamma at the step's end, of every
+    lane (arrays) or shared by all (floats). Row sums run over the modes in order for each
+    lane (no reassociation is needed: the lanes are the vector).
     """
     n_lanes = out.shape[2]
     failed = 0
@@ -241,10 +257,11 @@ def observe_block(rows, state, ct, st, g, bound, out):
             # (batch._rotated, written out: a call in a lane loop stops its vectorising)
             zr = out[r, 0, ln]
             zi = out[r, 1, ln]
-            zdr = out[r, 2, ln] + g[ln] * zi
-            zdi = out[r, 3, ln] - g[ln] * zr
-            c = ct[ln]
-            s = st[ln]
+            gl = lane_value(g, ln)
+            zdr = out[r, 2, ln] + gl * zi
+            zdi = out[r, 3, ln] - gl * zr
+            c = lane_value(ct, ln)
+            s = lane_value(st, ln)
             v = zr * c + zi * s
             w = zi * c - zr * s
             vd = zdr * c + zdi * s
@@ -353,10 +370,7 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
     out = np.empty((n_rows, 4, n_lanes))
     prev = np.zeros((n_rows, 4, n_lanes))
     need = np.zeros(n_lanes, dtype=np.bool_)
-    hs = np.empty(n_lanes)  # (every lane's step length, cos theta, sin theta, gamma)
-    ct = np.empty(n_lanes)
-    st = np.empty(n_lanes)
-    g = np.empty(n_lanes)
+    hs = np.empty(n_lanes)  # (every lane's step length)
     state[:] = 0.0
     peaks[:] = 0.0
     status[:] = OK
@@ -370,10 +384,7 @@ def _solve_block(coef, rows, h_unique, n_steps, hid, data, rot, gam, bound, stat
         hs[:] = h_unique[j]
         for s in range(start, stop):
             _propagate_block(cf, data, s, state)
-            ct[:] = rot[s + 1, 0]
-            st[:] = rot[s + 1, 1]
-            g[:] = gam[s + 1]
-            if observe_block(rows, state, ct, st, g, bound, out):
+            if observe_block(rows, state, rot[s + 1, 0], rot[s + 1, 1], gam[s + 1], bound, out):
                 settle_lanes(out, prev, peaks, status, hs, bound, coef, state)
             else:
                 raise_peaks(out, prev, peaks, hs, need)
