@@ -148,7 +148,7 @@ def start_outputs(probe, n_peak, y, bound, peaks, first_row, samples):
     return lo, hi, status
 
 
-@kernel
+@kernel(inline=True)
 def substeps(span, dt):
     """Number of equal steps of at most ``dt`` that cover ``span`` (at least one)."""
     n = int(math.ceil(span / dt - 1e-9))

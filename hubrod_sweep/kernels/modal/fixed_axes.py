@@ -96,36 +96,51 @@ def profile_phase(t, gamma0, T, phase):
     -------
     (theta, gamma, gamma_dot, gamma_ddot) : tuple of float
     """
-    if phase == 1:
-        s = TWO_PI * t / T
-        sn = math.sin(s)
-        cs = math.cos(s)
-        # 1 - cos s without cancellation near s = 0
-        one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
-        theta = gamma0 * t * t / (2.0 * T) - gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
-        gamma = gamma0 * t / T - gamma0 / TWO_PI * sn
-        return theta, gamma, gamma0 / T * one_m_cos, gamma0 * TWO_PI / (T * T) * sn
+    if phase == 1 or phase == 3:
+        r = spin_time(t, T, phase)
+        s = TWO_PI * r / T
+        return spin_values(r, math.sin(s), math.cos(s), gamma0, T, phase)
     if phase == 2:
         return gamma0 * (t - 0.5 * T), gamma0, 0.0, 0.0
-    if phase == 3:
-        r = t - 3.0 * T  # in [-T, 0]; 2 pi t / T and 2 pi r / T differ by 6 pi
-        s = TWO_PI * r / T
-        sn = math.sin(s)
-        cs = math.cos(s)
-        one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
-        theta = (
-            1.5 * gamma0 * T
-            - gamma0 * (r * r - T * T) / (2.0 * T)
-            + gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
-        )
-        gamma = -gamma0 * r / T + gamma0 / TWO_PI * sn
-        return theta, gamma, -gamma0 / T * one_m_cos, -gamma0 * TWO_PI / (T * T) * sn
     if phase == 4:
         return 2.0 * gamma0 * T, 0.0, 0.0, 0.0
     return 0.0, 0.0, 0.0, 0.0
 
 
-@kernel
+@kernel(inline=True)
+def spin_time(t, T, phase):
+    """Time r whose angle 2 pi r / T the formulas of spin-up (r = t) or spin-down use.
+
+    In spin-down r = t - 3T lies in [-T, 0]: 2 pi t / T and 2 pi r / T differ by 6 pi, and
+    the smaller angle keeps cos and sin accurate to round-off of the angle's own size.
+    """
+    return t if phase == 1 else t - 3.0 * T
+
+
+@kernel(inline=True)
+def spin_values(r, sn, cs, gamma0, T, phase):
+    """theta, gamma, gamma', gamma'' of spin-up (phase 1) or spin-down (phase 3) at r.
+
+    ``r`` from ``spin_time``; ``sn``, ``cs``: sin and cos of s = 2 pi r / T, given by the
+    caller (libm in ``profile_phase``, a rotation along a run of nodes in
+    ``forcing_walk``) so that both use the same formulas.
+    """
+    # 1 - cos s without cancellation near s = 0
+    one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
+    if phase == 1:
+        theta = gamma0 * r * r / (2.0 * T) - gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
+        gamma = gamma0 * r / T - gamma0 / TWO_PI * sn
+        return theta, gamma, gamma0 / T * one_m_cos, gamma0 * TWO_PI / (T * T) * sn
+    theta = (
+        1.5 * gamma0 * T
+        - gamma0 * (r * r - T * T) / (2.0 * T)
+        + gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
+    )
+    gamma = -gamma0 * r / T + gamma0 / TWO_PI * sn
+    return theta, gamma, -gamma0 / T * one_m_cos, -gamma0 * TWO_PI / (T * T) * sn
+
+
+@kernel(inline=True)
 def phase_of(t, T):
     """Phase (as in ``profile_phase``) that contains time ``t``; ends belong to the left."""
     if t <= 0.0:
@@ -272,6 +287,18 @@ def forcing_data(t, gamma0, T, phase):
     theta, g, gd, gdd = profile_phase(t, gamma0, T, phase)
     ct = math.cos(theta)
     st = math.sin(theta)
+    return (*forcing_from_rotation(ct, st, g, gd, gdd), ct, st, g)
+
+
+@kernel(inline=True)
+def forcing_from_rotation(ct, st, g, gd, gdd):
+    """H, F = H' and F' = H'' from e^{i theta} = (ct, st) and gamma, gamma', gamma''.
+
+    Returns
+    -------
+    tuple of float
+        (Re H, Im H, Re F, Im F, Re F', Im F').
+    """
     g2 = g * g
     a = 3.0 * g * gd
     b = g2 * g - gdd
@@ -282,7 +309,4 @@ def forcing_data(t, gamma0, T, phase):
         g2 * st - gd * ct,
         a * ct - b * st,
         a * st + b * ct,
-        ct,
-        st,
-        g,
     )

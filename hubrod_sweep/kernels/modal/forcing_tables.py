@@ -18,10 +18,11 @@ from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.fixed_axes import (
     N_DATA,
     STEP_REUSE_RTOL,
-    forcing_data,
+    forcing_from_rotation,
     phase_of,
     profile_samples,
 )
+from hubrod_sweep.kernels.modal.forcing_walk import ANCHOR_EVERY, anchor, walk
 from hubrod_sweep.kernels.ordering import stable_order
 from hubrod_sweep.kernels.output import substeps
 from hubrod_sweep.kernels.profiles import speed_samples
@@ -75,60 +76,149 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
     n_h : int
         Number of distinct step lengths.
     """
-    n_h = 0
-    s = 0
-    t_start = t_nodes[0]
-    phase = phase_of(t_start, T)
-    h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(t_start, gamma0, T, phase)
+    phase = phase_of(t_nodes[0], T)
+    theta, g, gd, gdd, cs, sn, ct, st = anchor(t_nodes[0], gamma0, T, phase)
+    left = forcing_from_rotation(ct, st, g, gd, gdd)
     rot[0, 0] = ct
     rot[0, 1] = st
     gam[0] = g
     save[0] = save_rows[0]
-    for kn in range(t_nodes.shape[0] - 1):
-        t0 = t_nodes[kn]
-        span = t_nodes[kn + 1] - t0
-        nsub = substeps(span, dt)
-        h = span / nsub
-        idx = -1
-        for j in range(n_h):
-            if abs(h - h_unique[j]) <= STEP_REUSE_RTOL * h:
-                idx = j
-                break
-        if idx < 0:
-            h_unique[n_h] = h
-            idx = n_h
-            n_h += 1
+    # theta, cos s, sin s, cos theta, sin theta; reference step (``forcing_walk.angle_step``)
+    state = (theta, cs, sn, ct, st, -1.0, 1.0, 0.0)
+    cursor = (0, 0, 0, -1.0, -1)  # span, step, n_h, length and index of the span before
+    while cursor[0] < t_nodes.shape[0] - 1:
+        kn = cursor[0]
+        h = (t_nodes[kn + 1] - t_nodes[kn]) / substeps(t_nodes[kn + 1] - t_nodes[kn], dt)
+        run_phase = phase_of(t_nodes[kn] + 0.5 * h, T)
+        if run_phase != phase:
+            # a breakpoint: the left data from this phase's formulas (one-sided gamma'')
+            phase = run_phase
+            theta, g, gd, gdd, cs, sn, ct, st = anchor(t_nodes[kn], gamma0, T, phase)
+            left = forcing_from_rotation(ct, st, g, gd, gdd)
+            state = (theta, cs, sn, ct, st, state[5], state[6], state[7])
+        cursor, left, state = phase_run(
+            phase, t_nodes, save_rows, dt, gamma0, T, cursor, left, state,
+            h_unique, hid, save, data, rot, gam,
+        )  # fmt: skip
+    return cursor[2]
+
+
+@kernel
+def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, left, state,
+              h_unique, hid, save, data, rot, gam):  # fmt: skip
+    """Fill ``forcing_table``'s rows from span ``cursor[0]`` on, while the spans' steps lie
+    in ``phase``.
+
+    ``left``: H, F, F' at the start (``fixed_axes.forcing_from_rotation``); ``state``: the
+    walk's state there (``forcing_walk.walk``), anchored at the start of the run. At rest
+    the data do not change and the loop (``rest_run``) holds no walk: kept apart, each
+    loop's body holds only its phase's work.
+
+    Returns
+    -------
+    (cursor, left, state) at the end of the run.
+    """
+    if phase == AT_REST:
+        cursor = rest_run(t_nodes, save_rows, dt, cursor, left, state,
+                          h_unique, hid, save, data, rot, gam)  # fmt: skip
+        return cursor, left, state
+    kn, s, n_h, h_prev, idx = cursor
+    h0r, h0i, f0r, f0i, g0r, g0i = left
+    theta, cs, sn, ct, st, d_ref, fc, fs = state
+    bound = phase * T
+    since_anchor = 0
+    while kn < t_nodes.shape[0] - 1:
+        nsub, h = span_steps(t_nodes[kn], t_nodes[kn + 1], dt)
+        if t_nodes[kn] + 0.5 * h > bound:
+            break
+        if h != h_prev:
+            idx, n_h = length_index(h, h_unique, n_h)
+            h_prev = h
         for j in range(nsub):
-            ta = t0 + j * h
+            ta = t_nodes[kn] + j * h
             tb = t_nodes[kn + 1] if j == nsub - 1 else ta + h
-            step_phase = phase_of(ta + 0.5 * h, T)
-            if step_phase != phase:
-                # a breakpoint: the left data from this step's phase (one-sided gamma'')
-                phase = step_phase
-                h0r, h0i, f0r, f0i, g0r, g0i, ct, st, g = forcing_data(ta, gamma0, T, phase)
-            if phase != AT_REST:
-                h1r, h1i, f1r, f1i, g1r, g1i, ct, st, g = forcing_data(tb, gamma0, T, phase)
+            since_anchor += 1
+            if since_anchor == ANCHOR_EVERY or phase == 0:
+                theta, g, gd, gdd, cs, sn, ct, st = anchor(tb, gamma0, T, phase)
+                since_anchor = 0
             else:
-                h1r, h1i, f1r, f1i, g1r, g1i = h0r, h0i, f0r, f0i, g0r, g0i
-            hh = h * h
-            data[s, 0, 0] = h1r - h0r
-            data[s, 1, 0] = h1i - h0i
-            data[s, 0, 1] = h * f0r
-            data[s, 1, 1] = h * f0i
-            data[s, 0, 2] = hh * g0r
-            data[s, 1, 2] = hh * g0i
-            data[s, 0, 3] = h * f1r
-            data[s, 1, 3] = h * f1i
-            data[s, 0, 4] = hh * g1r
-            data[s, 1, 4] = hh * g1i
-            hid[s] = idx
-            save[s + 1] = save_rows[kn + 1] if j == nsub - 1 else -1
-            rot[s + 1, 0] = ct
-            rot[s + 1, 1] = st
-            gam[s + 1] = g
+                theta, g, gd, gdd, cs, sn, ct, st, d_ref, fc, fs = walk(
+                    ta, tb, gamma0, T, phase, theta, cs, sn, ct, st, d_ref, fc, fs
+                )
+            h1r, h1i, f1r, f1i, g1r, g1i = forcing_from_rotation(ct, st, g, gd, gdd)
+            row = save_rows[kn + 1] if j == nsub - 1 else -1
+            store_step(data, hid, save, rot, gam, s, h, idx, row, ct, st, g,
+                       h0r, h0i, f0r, f0i, g0r, g0i, h1r, h1i, f1r, f1i, g1r, g1i)  # fmt: skip
             h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
             s += 1
-    return n_h
+        kn += 1
+    left = (h0r, h0i, f0r, f0i, g0r, g0i)
+    return (kn, s, n_h, h_prev, idx), left, (theta, cs, sn, ct, st, d_ref, fc, fs)
+
+
+@kernel
+def rest_run(t_nodes, save_rows, dt, cursor, left, state, h_unique, hid, save, data, rot, gam):
+    """``phase_run`` at rest after 3T, to the last node: the data of every step are those
+    of ``left`` (no forcing: gamma = 0), e^{i theta} that of ``state``."""
+    kn, s, n_h, h_prev, idx = cursor
+    h0r, h0i, f0r, f0i, g0r, g0i = left
+    ct, st = state[3], state[4]
+    g = gam[s]
+    while kn < t_nodes.shape[0] - 1:
+        nsub, h = span_steps(t_nodes[kn], t_nodes[kn + 1], dt)
+        if h != h_prev:
+            idx, n_h = length_index(h, h_unique, n_h)
+            h_prev = h
+        for j in range(nsub):
+            row = save_rows[kn + 1] if j == nsub - 1 else -1
+            store_step(data, hid, save, rot, gam, s, h, idx, row, ct, st, g,
+                       h0r, h0i, f0r, f0i, g0r, g0i, h0r, h0i, f0r, f0i, g0r, g0i)  # fmt: skip
+            s += 1
+        kn += 1
+    return kn, s, n_h, h_prev, idx
+
+
+@kernel(inline=True)
+def span_steps(t0, t1, dt):
+    """Number and length of the equal steps of at most ``dt`` from node ``t0`` to ``t1``."""
+    nsub = substeps(t1 - t0, dt)
+    return nsub, (t1 - t0) / nsub
+
+
+@kernel
+def length_index(h, h_unique, n_h):
+    """Index of ``h`` among the first ``n_h`` step lengths (within STEP_REUSE_RTOL), ``h``
+    appended if it is none of them, and the new n_h. (A call, not inlined: an array passed
+    to an inlined helper costs a reference count per call.)
+    """
+    for j in range(n_h):
+        if abs(h - h_unique[j]) <= STEP_REUSE_RTOL * h:
+            return j, n_h
+    h_unique[n_h] = h
+    return n_h, n_h + 1
+
+
+@kernel(inline=True)
+def store_step(data, hid, save, rot, gam, s, h, idx, row, ct, st, g,
+               h0r, h0i, f0r, f0i, g0r, g0i, h1r, h1i, f1r, f1i, g1r, g1i):  # fmt: skip
+    """Row ``s`` of the table: the step's data (``fixed_axes.HERMITE`` order) from H, F, F'
+    at its two ends, and the node after it."""
+    hh = h * h
+    data[s, 0, 0] = h1r - h0r
+    data[s, 1, 0] = h1i - h0i
+    data[s, 0, 1] = h * f0r
+    data[s, 1, 1] = h * f0i
+    data[s, 0, 2] = hh * g0r
+    data[s, 1, 2] = hh * g0i
+    data[s, 0, 3] = h * f1r
+    data[s, 1, 3] = h * f1i
+    data[s, 0, 4] = hh * g1r
+    data[s, 1, 4] = hh * g1i
+    hid[s] = idx
+    save[s + 1] = row
+    rot[s + 1, 0] = ct
+    rot[s + 1, 1] = st
+    gam[s + 1] = g
 
 
 @kernel
