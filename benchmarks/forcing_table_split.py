@@ -29,19 +29,19 @@ import numpy as np
 from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from hubrod_sweep.kernels.jit import kernel  # noqa: E402
-from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, forcing_data, phase_of  # noqa: E402
-from hubrod_sweep.kernels.modal.forcing_tables import (  # noqa: E402
+from hubrod_sweep.kernels.jit import kernel
+from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, forcing_data, phase_of
+from hubrod_sweep.kernels.modal.forcing_tables import (
     _grid,
     count_steps,
     forcing_table,
     profile_tables,
 )
-from hubrod_sweep.kernels.output import substeps  # noqa: E402
-from hubrod_sweep.kernels.profiles import speed_samples  # noqa: E402
-from hubrod_sweep.methods.modal import PROFILE_BLOCK  # noqa: E402
-from hubrod_sweep.scenes.common import NODE_MERGE  # noqa: E402
-from tests.kernels.test_forcing_tables_fast import reference_table  # noqa: E402
+from hubrod_sweep.kernels.output import substeps
+from hubrod_sweep.kernels.profiles import speed_samples
+from hubrod_sweep.methods.modal import PROFILE_BLOCK
+from hubrod_sweep.scenes.common import NODE_MERGE
+from tests.kernels.test_forcing_tables_fast import reference_table
 
 T_END, DT = 60.0, 0.125
 MIN_GAP = NODE_MERGE * DT

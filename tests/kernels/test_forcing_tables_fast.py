@@ -145,9 +145,7 @@ def test_tables_of_chosen_profiles(profile):
 def test_profile_tables_hold_each_profiles_table():
     profiles = random_profiles(8, seed=3)
     cols = [np.array(c) for c in zip(*profiles, strict=True)]
-    n_steps, n_h, h_unique, hid, save, data, rot, gam, *_ = profile_tables(
-        *cols, NODE_MERGE, False
-    )
+    n_steps, n_h, _, hid, save, data, rot, gam, *_ = profile_tables(*cols, NODE_MERGE, False)
     for p, profile in enumerate(profiles):
         ref = build(reference_table, *profile)
         n = n_steps[p]
@@ -155,6 +153,7 @@ def test_profile_tables_hold_each_profiles_table():
         assert np.array_equal(save[p, : n + 1], ref[3])
         assert np.allclose(data[p, :n], ref[4], rtol=ROUND_OFF, atol=ROUND_OFF * profile[0])
         assert np.allclose(rot[p, : n + 1], ref[5], rtol=0.0, atol=ROUND_OFF)
+        assert np.allclose(gam[p, : n + 1], ref[6], rtol=0.0, atol=ROUND_OFF * profile[0])
 
 
 def test_small_rotation_is_cos_and_sin_to_round_off():

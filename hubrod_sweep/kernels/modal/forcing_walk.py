@@ -36,6 +36,8 @@ ANCHOR_EVERY = 32
 # |x| up to which ``small_rotation`` uses its polynomial: the first term left out,
 # x^16 / 16!, is below 1e-18 there.
 POLY_BELOW = 0.5
+# |x| up to which the polynomials stop at x^8 and x^9 (x^10 / 10! < 1e-18 there).
+SHORT_POLY_BELOW = 0.07
 # A step length further than this (relative) from ``d_ref`` gets its own libm rotation; the
 # first-order correction's error (d - d_ref)^2 (2 pi / T)^2 / 2 stays below round-off.
 STEP_REFRESH_RTOL = 1e-9
@@ -48,10 +50,14 @@ S11, S13, S15 = -1.0 / 39916800.0, 1.0 / 6227020800.0, -1.0 / 1307674368000.0
 
 @kernel(inline=True)
 def small_rotation(x):
-    """cos x and sin x: Taylor polynomials for |x| <= POLY_BELOW, libm beyond."""
+    """cos x and sin x: Taylor polynomials for |x| <= POLY_BELOW (shorter ones for
+    |x| <= SHORT_POLY_BELOW), libm beyond."""
     if abs(x) > POLY_BELOW:
         return math.cos(x), math.sin(x)
     x2 = x * x
+    if abs(x) <= SHORT_POLY_BELOW:
+        c = 1.0 + x2 * (C2 + x2 * (C4 + x2 * (C6 + x2 * C8)))
+        return c, x * (1.0 + x2 * (S3 + x2 * (S5 + x2 * (S7 + x2 * S9))))
     c_high = C8 + x2 * (C10 + x2 * (C12 + x2 * C14))
     s_high = S9 + x2 * (S11 + x2 * (S13 + x2 * S15))
     c = 1.0 + x2 * (C2 + x2 * (C4 + x2 * (C6 + x2 * c_high)))
