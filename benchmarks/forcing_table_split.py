@@ -32,9 +32,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, forcing_data, phase_of
 from hubrod_sweep.kernels.modal.forcing_tables import (
-    _grid,
     count_steps,
     forcing_table,
+    profile_grid,
     profile_tables,
 )
 from hubrod_sweep.kernels.output import substeps
@@ -70,7 +70,7 @@ def node_formulas(t_nodes, dt, gamma0, T):
 
 def _grids(T):
     """Nodes (padded with their count) and sample rows of every profile."""
-    grids = [_grid(t, T_END, DT, MIN_GAP)[1] for t in T]
+    grids = [profile_grid(t, T_END, DT, MIN_GAP)[1] for t in T]
     width = max(nodes.size for nodes, _ in grids)
     nodes = np.zeros((len(grids), width))
     rows = np.full((len(grids), width), -1, np.int64)
@@ -82,10 +82,10 @@ def _grids(T):
 
 @kernel
 def all_grids(T):
-    """``_grid`` and ``count_steps`` of every profile."""
+    """``profile_grid`` and ``count_steps`` of every profile."""
     total = 0
     for p in range(T.shape[0]):
-        total += count_steps(_grid(T[p], T_END, DT, MIN_GAP)[1][0], DT)
+        total += count_steps(profile_grid(T[p], T_END, DT, MIN_GAP)[1][0], DT)
     return total
 
 

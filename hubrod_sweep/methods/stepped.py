@@ -41,7 +41,7 @@ def _pack(samples, peaks, status, n, with_modal, extra_rows=(), full_state=False
     return out
 
 
-def _grid(scene, inputs: Mapping) -> common.TimeGrid:
+def profile_grid(scene, inputs: Mapping) -> common.TimeGrid:
     return common.time_grid(
         float(inputs["t_end"]),
         float(inputs["save_dt"]),
@@ -66,7 +66,7 @@ def simulate_prescribed(
     """
     model = model or common.build_model(inputs)
     n = model.n
-    grid = _grid(prescribed.SCENE, inputs)
+    grid = profile_grid(prescribed.SCENE, inputs)
     probe = common.probes(model, 0, 2 * n, with_modal)
     if full_state:
         probe = np.vstack([probe, np.eye(4 * n)])
@@ -95,7 +95,7 @@ def simulate_torque(
     """
     model = model or common.build_model(inputs)
     n = model.n
-    grid = _grid(torque.SCENE, inputs)
+    grid = profile_grid(torque.SCENE, inputs)
     prm = torque.forcing_params(inputs, model)
     nq = 2 * n + 1
     probe = common.probes(model, 1, nq, with_modal)

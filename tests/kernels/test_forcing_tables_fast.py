@@ -19,9 +19,9 @@ from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, STEP_REUSE_RTOL, forcing_data, phase_of
 from hubrod_sweep.kernels.modal.forcing_tables import (
     AT_REST,
-    _grid,
     count_steps,
     forcing_table,
+    profile_grid,
     profile_tables,
 )
 from hubrod_sweep.kernels.modal.forcing_walk import POLY_BELOW, small_rotation
@@ -94,7 +94,7 @@ def random_profiles(n: int, seed: int = 0) -> list[tuple[float, float, float, fl
 
 def build(table, gamma0, T, t_end, save_dt, dt):
     """n_h and the filled arrays of one profile's table made by ``table``."""
-    _, (nodes, rows) = _grid(T, t_end, save_dt, NODE_MERGE * dt)
+    _, (nodes, rows) = profile_grid(T, t_end, save_dt, NODE_MERGE * dt)
     n = count_steps(nodes, dt)
     h_u, hid = np.zeros(nodes.size), np.zeros(n, np.int64)
     save, data = np.zeros(n + 1, np.int64), np.zeros((n, 2, N_DATA))
