@@ -85,7 +85,10 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
     save[0] = save_rows[0]
     # theta, cos s, sin s, cos theta, sin theta; reference step (``forcing_walk.angle_step``)
     state = (theta, cs, sn, ct, st, -1.0, 1.0, 0.0)
-    cursor = (0, 0, 0, -1.0, -1)  # span, step, n_h, length and index of the span before
+    # span, step, n_h, length and index of the span before (int64, not literals: one
+    # signature of phase_run for the first call and the others)
+    zero = np.int64(0)
+    cursor = (zero, zero, zero, -1.0, zero - 1)
     while cursor[0] < t_nodes.shape[0] - 1:
         kn = cursor[0]
         h = (t_nodes[kn + 1] - t_nodes[kn]) / substeps(t_nodes[kn + 1] - t_nodes[kn], dt)
