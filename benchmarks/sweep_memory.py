@@ -153,11 +153,11 @@ def one_run(cases: int, store: str, workers: int, mode: str) -> dict:
     ``mode`` is ``threads``, ``processes`` or ``auto`` (the engine's default choice).
     """
     from hubrod_sweep import api
-    from hubrod_sweep.execute import cluster as sweep
+    from hubrod_sweep.plan import chunks
 
     prepared = api.prepare(benchmark_study(cases, store))
     processes = {"threads": False, "processes": True, "auto": None}[mode]
-    chosen = sweep.choose_processes(prepared.grid, workers) if processes is None else processes
+    chosen = chunks.choose_processes(prepared.grid, workers) if processes is None else processes
     clock = None if chosen else KernelClock()
     # compile or load the kernels before timing (cache=True makes this a load)
     api.run(benchmark_study(1, store) | {"sweep": {}}, workers=1)

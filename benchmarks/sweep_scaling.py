@@ -147,7 +147,7 @@ def write_markdown(path: pathlib.Path, s: dict) -> None:
         "the difference of the median walls over the cases added; reported: the run time on "
         "the command's last line (its imports and checks left out) over the cases. The "
         "engine picks threads or worker processes by the run's estimated cost "
-        "(`execute/cluster.py`, `choose_processes`): the process tree peak shows which. "
+        "(`plan/chunks.py`, `choose_processes`): the process tree peak shows which. "
         f"Error of the summaries on {acc.get('checked_cases', 0)} random cases of the first "
         "run: "
         f"{acc.get('max_relative_error_of_summaries', float('nan')):.1e} (max relative, "

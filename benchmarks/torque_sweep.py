@@ -107,9 +107,9 @@ def child(study: str, workers: int, output: str, kind: str) -> None:
 
 
 def _chosen(prepared, workers: int) -> bool:
-    from hubrod_sweep.execute import cluster
+    from hubrod_sweep.plan import chunks
 
-    return cluster.choose_processes(prepared.grid, workers)
+    return chunks.choose_processes(prepared.grid, workers)
 
 
 def run_child(python: str, study: Path, workers: int, output: Path, kind: str = "auto") -> dict:

@@ -20,7 +20,7 @@ from hubrod_sweep.execute import casestore, inprocess
 from hubrod_sweep.execute.progress import Progress, format_seconds
 from hubrod_sweep.kernels.status import FLAGS, describe
 from hubrod_sweep.output import netcdf
-from hubrod_sweep.plan.chunks import plan_chunks
+from hubrod_sweep.plan.chunks import choose_processes, plan_chunks
 from hubrod_sweep.plan.grid import Grid, make_grid
 from hubrod_sweep.plan.layout import Layout, error_attrs, make_layout
 from hubrod_sweep.study.limits import format_bytes
@@ -248,15 +248,17 @@ def _run_chunks(run: Any, store: Any, bar: Progress) -> None:
         bar.close()
 
 
-def _run_here(prepared: Prepared, path: Path | None, options: dict) -> tuple[Any, int]:
-    """Every chunk run in this process (``execute.inprocess``); returns the filled store
-    and how many of its cases a resumed run reused. ``options``: chunk_size, progress and
-    resume of :func:`execute`."""
-    chunks = plan_chunks(prepared.grid, 1, options["chunk_size"])
+def _run_here(
+    prepared: Prepared, path: Path | None, options: dict, threads: int
+) -> tuple[Any, int]:
+    """Every chunk run on ``threads`` threads of this process (``execute.inprocess``);
+    returns the filled store and how many of its cases a resumed run reused. ``options``:
+    chunk_size, progress and resume of :func:`execute`."""
+    chunks = plan_chunks(prepared.grid, threads, options["chunk_size"])
     store = _open_store(prepared.study, prepared.layout, path, chunks, options["resume"])
     reused = _reused(store)
     bar = Progress(prepared.grid.n_cases, enabled=options["progress"], done=reused)
-    _run_chunks(lambda: inprocess.execute(prepared.layout, store, bar.advance), store, bar)
+    _run_chunks(lambda: inprocess.execute(prepared.layout, store, bar.advance, threads), store, bar)
     return store, reused
 
 
@@ -274,7 +276,7 @@ def _run_on_dask(
 
     grid, layout = prepared.grid, prepared.layout
     if processes is None:
-        processes = cluster.choose_processes(grid, workers)
+        processes = choose_processes(grid, workers)
     timeout = cluster.WORKER_TIMEOUT if worker_timeout is None else worker_timeout
     with cluster.connect(workers, scheduler, processes) as client:
         chunks = plan_chunks(grid, sum(client.nthreads().values()), options["chunk_size"])
@@ -315,10 +317,11 @@ def execute(
     couple of seconds. ``resume`` reuses the chunks an interrupted run writing the same
     ``output`` finished (without its sidecar the whole grid runs). ``chunk_size`` is cases
     per chunk (default: chosen per group from the estimated case cost). ``processes``: local
-    workers are processes or threads; by default a run of little work goes in this process
-    without workers (``inprocess.runs_in_process``), a longer one by
-    ``cluster.choose_processes``. ``worker_timeout``: seconds without any worker before the
-    run gives up (``cluster.NoWorkers``; default ``cluster.WORKER_TIMEOUT``).
+    workers are dask processes or threads; by default a run goes in this process without
+    dask, on one thread for little work and on ``workers`` threads where threads suit it
+    (``inprocess.local_threads``), else on dask processes (``chunks.choose_processes``).
+    ``worker_timeout``: seconds without any worker before the run gives up
+    (``cluster.NoWorkers``; default ``cluster.WORKER_TIMEOUT``).
     ``open_result``: False makes no Dataset (None is returned in its place). Raises
     ConfigError for an unusable ``output``, or with ``resume`` when the sidecar was left by
     a run of another study (changed text, inputs, grid or engine version).
@@ -336,8 +339,9 @@ def execute(
         _make_parent(study, path)
         netcdf.remove_stale_temporaries(path)
     options = {"chunk_size": chunk_size, "progress": progress, "resume": resume}
-    if inprocess.runs_in_process(grid, scheduler, processes):
-        store, reused = _run_here(prepared, path, options)
+    threads = inprocess.local_threads(grid, workers, scheduler, processes)
+    if threads:
+        store, reused = _run_here(prepared, path, options, threads)
     else:
         where = (workers, scheduler, processes, worker_timeout)
         store, reused = _run_on_dask(prepared, path, options, *where)

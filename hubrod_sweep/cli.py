@@ -155,8 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
         dest="processes",
         action="store_const",
         const=False,
-        help="local workers are threads of this process; the default for other runs, "
-        "except that a run estimated at under 0.5 s runs in this process without workers",
+        help="local workers are dask threads of this process. By default, runs that threads "
+        "suit go on a pool of this process's threads without dask (one thread for a run "
+        "estimated at under 0.5 s)",
     )
     parser.add_argument(
         "--chunk-size",

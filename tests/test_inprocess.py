@@ -1,8 +1,9 @@
-"""Small runs in this process, without a cluster: the same output, the same crash safety.
+"""Runs in this process, without a cluster: the same output, the same crash safety.
 
-A run of little estimated work names no scheduler and no kind of worker goes through
-``execute.inprocess``; these tests hold it to the cluster path's file and to its record of
-finished chunks when the process is killed or interrupted.
+A run that names no scheduler and no kind of worker goes through ``execute.inprocess``: on
+one thread for little estimated work, on a pool of threads where threads suit it; these
+tests hold both to the cluster path's file and to its record of finished chunks when the
+process is killed or interrupted.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import xarray as xr
 
 from hubrod_sweep import api, cli
 from hubrod_sweep.execute import casestore, cluster, inprocess
+from hubrod_sweep.plan import chunks
 from tests.sweep_studies import PRESCRIBED, TORQUE, study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,6 +79,34 @@ def test_the_choice_follows_the_estimated_work_and_explicit_workers(monkeypatch)
     assert not inprocess.runs_in_process(grid)
 
 
+def test_a_longer_run_takes_a_pool_of_threads_here_and_gives_the_cluster_s_dataset(
+    monkeypatch,
+):
+    base = study(PRESCRIBED, {"alpha": [0.0, 0.2, 0.4], "delta": [0.05, 0.1], "N": [2, 4]})
+    grid = api.prepare(base).grid
+    monkeypatch.setattr(inprocess, "IN_PROCESS_SECONDS", 0.0)  # (as if the work were long)
+    assert inprocess.local_threads(grid, workers=2) == 2
+    with monkeypatch.context() as patched:
+        patched.setattr(cluster, "connect", _no_cluster)
+        here = api.run(base, workers=2, chunk_size=1)
+    on_dask = api.run(base, workers=2, processes=False, chunk_size=3)
+    xr.testing.assert_identical(here, on_dask)
+
+
+def test_the_pool_is_taken_only_where_threads_suit_the_run(monkeypatch):
+    grid = api.prepare(study(PRESCRIBED, {"alpha": [0.0, 0.1]})).grid
+    assert inprocess.local_threads(grid, workers=4) == 1  # (little work: one thread)
+    monkeypatch.setattr(inprocess, "IN_PROCESS_SECONDS", 0.0)
+    assert inprocess.local_threads(grid, workers=3) == 3
+    assert inprocess.local_threads(grid, workers=None) == (os.cpu_count() or 1)
+    assert inprocess.local_threads(grid, scheduler="tcp://127.0.0.1:1") == 0
+    assert inprocess.local_threads(grid, processes=False) == 0  # (asked for dask threads)
+    assert inprocess.local_threads(grid, processes=True) == 0
+    monkeypatch.setattr(chunks, "AUTO_PROCESSES_SECONDS", 0.0)  # long, and in Python:
+    monkeypatch.setattr(chunks, "THREADS_PYTHON_SHARE", -1.0)  # processes win
+    assert inprocess.local_threads(grid, workers=2) == 0
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory) -> Path:
     """The study file and its output written through a (thread) cluster."""
@@ -88,11 +118,14 @@ def workdir(tmp_path_factory) -> Path:
     return directory
 
 
-# A run whose process gets ``signal`` once STOP_AFTER chunks are stored.
+# A run whose process gets ``signal`` once STOP_AFTER chunks are stored (on a pool of
+# ``threads`` threads: the run counts as long).
 STOPPED_RUN = """\
 import os, signal, sys
 from hubrod_sweep import cli
-from hubrod_sweep.execute import casestore
+from hubrod_sweep.execute import casestore, inprocess
+if {threads} > 1:
+    inprocess.IN_PROCESS_SECONDS = 0.0
 write = casestore.DiskStore.write
 def stopping(self, *args, **kwargs):
     write(self, *args, **kwargs)
@@ -103,13 +136,15 @@ sys.exit(cli.main(sys.argv[1:]))
 """
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("stop", ["SIGKILL", "SIGINT"])
 def test_a_killed_or_interrupted_run_in_process_keeps_its_chunks_for_resume(
-    workdir, tmp_path, capsys, monkeypatch, stop
+    workdir, tmp_path, capsys, monkeypatch, stop, threads
 ):
     target = tmp_path / "x.nc"
-    code = STOPPED_RUN.format(stop=STOP_AFTER, signal=stop)
+    code = STOPPED_RUN.format(stop=STOP_AFTER, signal=stop, threads=threads)
     argv = ["study.toml", "--output", str(target), "--chunk-size", "1", "--quiet"]
+    argv += ["--workers", str(threads)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run(
         [sys.executable, "-c", code, *argv],
@@ -122,12 +157,16 @@ def test_a_killed_or_interrupted_run_in_process_keeps_its_chunks_for_resume(
         assert done.stderr == "error: interrupted; rerun with --resume to continue\n"
     sidecar = api.sidecar(target)
     assert [p.name for p in tmp_path.iterdir()] == [sidecar.name]  # no file, no temporary
-    assert (sidecar / casestore.DONE_LOG).read_text().count("\n") == STOP_AFTER
+    stored = (sidecar / casestore.DONE_LOG).read_text().count("\n")
+    if threads == 1 or stop == "SIGKILL":
+        assert stored == STOP_AFTER
+    else:  # (the chunks running at Ctrl-C are finished and stored too)
+        assert STOP_AFTER <= stored < N_CHUNKS
 
     monkeypatch.chdir(workdir)
     assert cli.main([*argv, "--resume"]) == cli.EXIT_OK
     out = capsys.readouterr().out
-    assert f"{N_CHUNKS} cases ({STOP_AFTER} reused from an interrupted run)" in out
+    assert f"{N_CHUNKS} cases ({stored} reused from an interrupted run)" in out
     assert [p.name for p in tmp_path.iterdir()] == ["x.nc"]
     with xr.open_dataset(target) as a, xr.open_dataset(workdir / "reference.nc") as b:
         xr.testing.assert_identical(a.load(), b.load())

@@ -11,6 +11,7 @@ from hubrod_sweep.execute import casestore, worker
 from hubrod_sweep.execute import cluster as sweep
 from hubrod_sweep.execute.worker import simulate
 from hubrod_sweep.kernels import status
+from hubrod_sweep.plan import chunks
 from hubrod_sweep.plan.chunks import estimate_seconds, plan_chunks
 from tests.sweep_studies import MODES, PRESCRIBED, TORQUE, assert_same_arrays, study
 
@@ -123,11 +124,11 @@ def test_long_runs_on_several_workers_default_to_processes(monkeypatch):
     g = api.prepare(study(PRESCRIBED, {"gamma0": list(np.linspace(0.0, 0.3, 200))})).grid
     work = estimate_seconds(g)
     assert work > 0
-    monkeypatch.setattr(sweep, "AUTO_PROCESSES_SECONDS", 0.99 * work)
-    assert sweep.choose_processes(g, workers=2)
-    assert not sweep.choose_processes(g, workers=1)
-    monkeypatch.setattr(sweep, "AUTO_PROCESSES_SECONDS", 1.01 * work)
-    assert not sweep.choose_processes(g, workers=2)
+    monkeypatch.setattr(chunks, "AUTO_PROCESSES_SECONDS", 0.99 * work)
+    assert chunks.choose_processes(g, workers=2)
+    assert not chunks.choose_processes(g, workers=1)
+    monkeypatch.setattr(chunks, "AUTO_PROCESSES_SECONDS", 1.01 * work)
+    assert not chunks.choose_processes(g, workers=2)
 
 
 def test_worker_module_stays_light():

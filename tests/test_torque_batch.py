@@ -1,6 +1,6 @@
 """The exponential method's batch path (``exponential.run_batch``): the numbers of the
 case-by-case path, a refused case that does not stop its chunk, and the worker kind it
-gets (``cluster.choose_processes``)."""
+gets (``chunks.choose_processes``)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from hubrod_sweep import api, columns
-from hubrod_sweep.execute import cluster, worker
+from hubrod_sweep.execute import worker
 from hubrod_sweep.kernels import status
 from hubrod_sweep.methods import exponential, registry
 from hubrod_sweep.methods.case import check_step
 from hubrod_sweep.methods.step_limits import StabilityError
+from hubrod_sweep.plan import chunks
 from hubrod_sweep.scenes import torque
 
 BASE = {
@@ -103,15 +104,15 @@ def test_worker_threads_for_batched_chunks_processes_for_python_bound_ones(monke
     batched = api.prepare(TORQUE_STUDY).grid
     by_case = api.prepare({**TORQUE_STUDY, "time": {**TORQUE_STUDY["time"], "integrator": "rk4",
                                                    "dt": 0.005}}).grid  # fmt: skip
-    assert cluster.python_share(batched) < cluster.THREADS_PYTHON_SHARE
-    assert cluster.python_share(by_case) == 1.0
-    monkeypatch.setattr(cluster, "AUTO_PROCESSES_SECONDS", 0.0)  # (any run is long enough)
-    assert not cluster.choose_processes(batched, workers=2)
-    assert cluster.choose_processes(by_case, workers=2)
-    assert not cluster.choose_processes(by_case, workers=1)
+    assert chunks.python_share(batched) < chunks.THREADS_PYTHON_SHARE
+    assert chunks.python_share(by_case) == 1.0
+    monkeypatch.setattr(chunks, "AUTO_PROCESSES_SECONDS", 0.0)  # (any run is long enough)
+    assert not chunks.choose_processes(batched, workers=2)
+    assert chunks.choose_processes(by_case, workers=2)
+    assert not chunks.choose_processes(by_case, workers=1)
     tolerance = {
         **TORQUE_STUDY,
         "system": {"delta": 0.1, "eta_h": 10.0},
         "time": {"t_end": 15.0, "save_dt": 0.05, "target_error": 1e-4},
     }
-    assert cluster.choose_processes(api.prepare(tolerance).grid, workers=2)
+    assert chunks.choose_processes(api.prepare(tolerance).grid, workers=2)

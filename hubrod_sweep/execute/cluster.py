@@ -31,8 +31,6 @@ from distributed.comm.core import CommClosedError
 
 from hubrod_sweep.execute.interrupts import deferred_interrupt, in_main_thread
 from hubrod_sweep.execute.worker import case_errors, run_chunk, task_arguments
-from hubrod_sweep.plan.chunks import estimate_seconds, python_share
-from hubrod_sweep.plan.grid import Grid
 from hubrod_sweep.plan.layout import Layout
 
 # Chunks submitted ahead per worker thread: keeps workers busy, bounds results in memory.
@@ -42,11 +40,6 @@ CONNECT_TIMEOUT = 20  # seconds, connecting to an existing scheduler
 CLUSTER_LOG_LEVEL = logging.ERROR
 # Where the local scheduler serves its HTTP endpoints (port 0: any free port, not 8787).
 SCHEDULER_HTTP_ADDRESS = "127.0.0.1:0"
-# Estimated one-core work [s] from which local workers are processes rather than threads:
-# processes cost ~2 s to start but do not share the GIL with the Python work around kernels
-# (unless that work is at most THREADS_PYTHON_SHARE of the whole: then threads scale).
-AUTO_PROCESSES_SECONDS = 20.0
-THREADS_PYTHON_SHARE = 0.3
 # A forked worker inherits the imported modules instead of importing numpy, numba, dask and
 # the package again (dask's default is spawn); safe, as the workers use none of this
 # process's other threads' state. Spawn where there is no fork.
@@ -75,15 +68,6 @@ class SchedulerLost(RunFailed):
 
 class NoWorkers(RunFailed):
     """No worker was connected for ``worker_timeout`` seconds."""
-
-
-def choose_processes(grid: Grid, workers: int | None = None) -> bool:
-    """Whether local workers should be processes: several workers, a long enough run, and
-    more of it in Python than threads would share well (``chunks.python_share``)."""
-    k = workers or os.cpu_count() or 1
-    if k <= 1 or estimate_seconds(grid) < AUTO_PROCESSES_SECONDS:
-        return False
-    return python_share(grid) > THREADS_PYTHON_SHARE
 
 
 @contextlib.contextmanager

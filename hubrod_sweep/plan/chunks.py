@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -23,6 +24,11 @@ MIN_CHUNKS_PER_WORKER = 4  # per group, so that workers finish together
 MAX_CHUNK_CASES = 5000  # whatever the estimate says
 # Cost of one modes case (a 4N x 4N eigenproblem) at N = 8 [s]; scales with N^3.
 MODES_CASE_SECONDS = 6e-4
+# Estimated one-core work [s] from which local workers are processes rather than threads:
+# processes cost ~2 s to start but do not share the GIL with the Python work around kernels
+# (unless that work is at most THREADS_PYTHON_SHARE of the whole: then threads scale).
+AUTO_PROCESSES_SECONDS = 20.0
+THREADS_PYTHON_SHARE = 0.3
 
 
 def estimate_case_seconds(scene: str, inputs: Mapping[str, Any]) -> float:
@@ -159,3 +165,12 @@ def plan_chunks(grid: Grid, workers: int = 1, chunk_size: int | None = None) -> 
         size = chunk_size or auto_chunk_size(grid.scene, inputs, members.size, workers)
         chunks.extend(members[i : i + size] for i in range(0, members.size, size))
     return chunks
+
+
+def choose_processes(grid: Grid, workers: int | None = None) -> bool:
+    """Whether local workers should be processes: several workers, a long enough run, and
+    more of it in Python than threads would share well (``python_share``)."""
+    k = workers or os.cpu_count() or 1
+    if k <= 1 or estimate_seconds(grid) < AUTO_PROCESSES_SECONDS:
+        return False
+    return python_share(grid) > THREADS_PYTHON_SHARE
