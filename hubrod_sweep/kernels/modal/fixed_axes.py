@@ -140,7 +140,7 @@ def spin_values(r, sn, cs, gamma0, T, phase):
     return theta, gamma, -gamma0 / T * one_m_cos, -gamma0 * TWO_PI / (T * T) * sn
 
 
-@kernel(inline=True)
+@kernel
 def phase_of(t, T):
     """Phase (as in ``profile_phase``) that contains time ``t``; ends belong to the left."""
     if t <= 0.0:

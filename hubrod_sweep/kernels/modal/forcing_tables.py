@@ -76,58 +76,51 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
     n_h : int
         Number of distinct step lengths.
     """
-    phase = phase_of(t_nodes[0], T)
-    theta, g, gd, gdd, cs, sn, ct, st = anchor(t_nodes[0], gamma0, T, phase)
-    left = forcing_from_rotation(ct, st, g, gd, gdd)
-    rot[0, 0] = ct
-    rot[0, 1] = st
-    gam[0] = g
+    start = anchor(t_nodes[0], gamma0, T, phase_of(t_nodes[0], T))
+    rot[0, 0] = start[6]
+    rot[0, 1] = start[7]
+    gam[0] = start[1]
     save[0] = save_rows[0]
-    # theta, cos s, sin s, cos theta, sin theta; reference step (``forcing_walk.angle_step``)
-    state = (theta, cs, sn, ct, st, -1.0, 1.0, 0.0)
     # span, step, n_h, length and index of the span before (int64, not literals: one
     # signature of phase_run for the first call and the others)
     zero = np.int64(0)
     cursor = (zero, zero, zero, -1.0, zero - 1)
+    ref = (-1.0, 1.0, 0.0)  # reference step of ``forcing_walk.angle_step``
     while cursor[0] < t_nodes.shape[0] - 1:
         kn = cursor[0]
-        h = (t_nodes[kn + 1] - t_nodes[kn]) / substeps(t_nodes[kn + 1] - t_nodes[kn], dt)
-        run_phase = phase_of(t_nodes[kn] + 0.5 * h, T)
-        if run_phase != phase:
-            # a breakpoint: the left data from this phase's formulas (one-sided gamma'')
-            phase = run_phase
-            theta, g, gd, gdd, cs, sn, ct, st = anchor(t_nodes[kn], gamma0, T, phase)
-            left = forcing_from_rotation(ct, st, g, gd, gdd)
-            state = (theta, cs, sn, ct, st, state[5], state[6], state[7])
-        cursor, left, state = phase_run(
-            phase, t_nodes, save_rows, dt, gamma0, T, cursor, left, state,
+        h = span_steps(t_nodes[kn], t_nodes[kn + 1], dt)[1]
+        cursor, ref = phase_run(
+            phase_of(t_nodes[kn] + 0.5 * h, T), t_nodes, save_rows, dt, gamma0, T, cursor, ref,
             h_unique, hid, save, data, rot, gam,
         )  # fmt: skip
     return cursor[2]
 
 
-@kernel
-def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, left, state,
+@kernel(internal=True)
+def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, ref,
               h_unique, hid, save, data, rot, gam):  # fmt: skip
     """Fill ``forcing_table``'s rows from span ``cursor[0]`` on, while the spans' steps lie
     in ``phase``.
 
-    ``left``: H, F, F' at the start (``fixed_axes.forcing_from_rotation``); ``state``: the
-    walk's state there (``forcing_walk.walk``), anchored at the start of the run. At rest
-    the data do not change and the loop (``rest_run``) holds no walk: kept apart, each
-    loop's body holds only its phase's work.
+    The run starts from libm values of this phase's formulas at its first node (at a
+    breakpoint, the one-sided gamma''); ``ref`` is the walk's reference step
+    (``forcing_walk.angle_step``), kept from run to run. At rest the data do not change and
+    the loop (``rest_run``) holds no walk: kept apart, each loop's body holds only its
+    phase's work.
 
     Returns
     -------
-    (cursor, left, state) at the end of the run.
+    (cursor, ref) at the end of the run.
     """
-    if phase == AT_REST:
-        cursor = rest_run(t_nodes, save_rows, dt, cursor, left, state,
-                          h_unique, hid, save, data, rot, gam)  # fmt: skip
-        return cursor, left, state
     kn, s, n_h, h_prev, idx = cursor
-    h0r, h0i, f0r, f0i, g0r, g0i = left
-    theta, cs, sn, ct, st, d_ref, fc, fs = state
+    d_ref, fc, fs = ref
+    theta, g, gd, gdd, cs, sn, ct, st = anchor(t_nodes[kn], gamma0, T, phase)
+    h0r, h0i, f0r, f0i, g0r, g0i = forcing_from_rotation(ct, st, g, gd, gdd)
+    if phase == AT_REST:
+        left = (h0r, h0i, f0r, f0i, g0r, g0i)
+        cursor = rest_run(t_nodes, save_rows, dt, cursor, left, ct, st, g,
+                          h_unique, hid, save, data, rot, gam)  # fmt: skip
+        return cursor, ref
     bound = phase * T
     since_anchor = 0
     while kn < t_nodes.shape[0] - 1:
@@ -155,18 +148,16 @@ def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, left, state,
             h0r, h0i, f0r, f0i, g0r, g0i = h1r, h1i, f1r, f1i, g1r, g1i
             s += 1
         kn += 1
-    left = (h0r, h0i, f0r, f0i, g0r, g0i)
-    return (kn, s, n_h, h_prev, idx), left, (theta, cs, sn, ct, st, d_ref, fc, fs)
+    return (kn, s, n_h, h_prev, idx), (d_ref, fc, fs)
 
 
-@kernel
-def rest_run(t_nodes, save_rows, dt, cursor, left, state, h_unique, hid, save, data, rot, gam):
+@kernel(internal=True)
+def rest_run(t_nodes, save_rows, dt, cursor, left, ct, st, g,
+             h_unique, hid, save, data, rot, gam):  # fmt: skip
     """``phase_run`` at rest after 3T, to the last node: the data of every step are those
-    of ``left`` (no forcing: gamma = 0), e^{i theta} that of ``state``."""
+    of ``left`` (no forcing), e^{i theta} and gamma (0) those at 3T."""
     kn, s, n_h, h_prev, idx = cursor
     h0r, h0i, f0r, f0i, g0r, g0i = left
-    ct, st = state[3], state[4]
-    g = gam[s]
     while kn < t_nodes.shape[0] - 1:
         nsub, h = span_steps(t_nodes[kn], t_nodes[kn + 1], dt)
         if h != h_prev:
@@ -181,14 +172,14 @@ def rest_run(t_nodes, save_rows, dt, cursor, left, state, h_unique, hid, save, d
     return kn, s, n_h, h_prev, idx
 
 
-@kernel(inline=True)
+@kernel(internal=True)
 def span_steps(t0, t1, dt):
     """Number and length of the equal steps of at most ``dt`` from node ``t0`` to ``t1``."""
     nsub = substeps(t1 - t0, dt)
     return nsub, (t1 - t0) / nsub
 
 
-@kernel
+@kernel(internal=True)
 def length_index(h, h_unique, n_h):
     """Index of ``h`` among the first ``n_h`` step lengths (within STEP_REUSE_RTOL), ``h``
     appended if it is none of them, and the new n_h. (A call, not inlined: an array passed
