@@ -99,7 +99,7 @@ def profile_phase(t, gamma0, T, phase):
     if phase == 1 or phase == 3:
         r = spin_time(t, T, phase)
         s = TWO_PI * r / T
-        return spin_values(r, math.sin(s), math.cos(s), gamma0, T, phase)
+        return spin_values(r, math.sin(s), math.cos(s), spin_coefficients(gamma0, T), phase)
     if phase == 2:
         return gamma0 * (t - 0.5 * T), gamma0, 0.0, 0.0
     if phase == 4:
@@ -118,26 +118,39 @@ def spin_time(t, T, phase):
 
 
 @kernel(inline=True)
-def spin_values(r, sn, cs, gamma0, T, phase):
+def spin_coefficients(gamma0, T):
+    """The constants of a profile's spin formulas (``spin_values``), computed once per
+    profile: gamma0 / (2T), gamma0 T / (2 pi)^2, gamma0 / T, gamma0 / (2 pi),
+    2 pi gamma0 / T^2, 1.5 gamma0 T and T^2."""
+    return (
+        gamma0 / (2.0 * T),
+        gamma0 * T / (TWO_PI * TWO_PI),
+        gamma0 / T,
+        gamma0 / TWO_PI,
+        gamma0 * TWO_PI / (T * T),
+        1.5 * gamma0 * T,
+        T * T,
+    )
+
+
+@kernel(inline=True)
+def spin_values(r, sn, cs, coef, phase):
     """theta, gamma, gamma', gamma'' of spin-up (phase 1) or spin-down (phase 3) at r.
 
     ``r`` from ``spin_time``; ``sn``, ``cs``: sin and cos of s = 2 pi r / T, given by the
     caller (libm in ``profile_phase``, a rotation along a run of nodes in
-    ``forcing_walk``) so that both use the same formulas.
+    ``forcing_walk``) so that both use the same formulas; ``coef``: ``spin_coefficients``.
     """
+    half_rate, theta_amp, rate, gamma_amp, accel_amp, theta_mid, t2 = coef
     # 1 - cos s without cancellation near s = 0
     one_m_cos = sn * sn / (1.0 + cs) if cs > 0.0 else 1.0 - cs
     if phase == 1:
-        theta = gamma0 * r * r / (2.0 * T) - gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
-        gamma = gamma0 * r / T - gamma0 / TWO_PI * sn
-        return theta, gamma, gamma0 / T * one_m_cos, gamma0 * TWO_PI / (T * T) * sn
-    theta = (
-        1.5 * gamma0 * T
-        - gamma0 * (r * r - T * T) / (2.0 * T)
-        + gamma0 * T / (TWO_PI * TWO_PI) * one_m_cos
-    )
-    gamma = -gamma0 * r / T + gamma0 / TWO_PI * sn
-    return theta, gamma, -gamma0 / T * one_m_cos, -gamma0 * TWO_PI / (T * T) * sn
+        theta = half_rate * (r * r) - theta_amp * one_m_cos
+        gamma = rate * r - gamma_amp * sn
+        return theta, gamma, rate * one_m_cos, accel_amp * sn
+    theta = theta_mid - half_rate * (r * r - t2) + theta_amp * one_m_cos
+    gamma = gamma_amp * sn - rate * r
+    return theta, gamma, -rate * one_m_cos, -accel_amp * sn
 
 
 @kernel

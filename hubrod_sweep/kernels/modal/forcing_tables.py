@@ -21,6 +21,7 @@ from hubrod_sweep.kernels.modal.fixed_axes import (
     forcing_from_rotation,
     phase_of,
     profile_samples,
+    spin_coefficients,
 )
 from hubrod_sweep.kernels.modal.forcing_walk import ANCHOR_EVERY, anchor, walk
 from hubrod_sweep.kernels.ordering import stable_order
@@ -122,6 +123,7 @@ def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, ref,
                           h_unique, hid, save, data, rot, gam)  # fmt: skip
         return cursor, ref
     bound = phase * T
+    coef = spin_coefficients(gamma0, T)
     since_anchor = 0
     while kn < t_nodes.shape[0] - 1:
         nsub, h = span_steps(t_nodes[kn], t_nodes[kn + 1], dt)
@@ -139,7 +141,7 @@ def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, ref,
                 since_anchor = 0
             else:
                 theta, g, gd, gdd, cs, sn, ct, st, d_ref, fc, fs = walk(
-                    ta, tb, gamma0, T, phase, theta, cs, sn, ct, st, d_ref, fc, fs
+                    ta, tb, gamma0, T, coef, phase, theta, cs, sn, ct, st, d_ref, fc, fs
                 )
             h1r, h1i, f1r, f1i, g1r, g1i = forcing_from_rotation(ct, st, g, gd, gdd)
             row = save_rows[kn + 1] if j == nsub - 1 else -1

@@ -27,6 +27,7 @@ from hubrod_sweep.kernels.jit import kernel
 from hubrod_sweep.kernels.modal.fixed_axes import (
     TWO_PI,
     profile_phase,
+    spin_coefficients,
     spin_time,
     spin_values,
 )
@@ -87,7 +88,7 @@ def anchor(t, gamma0, T, phase):
         s = TWO_PI * r / T
         sn = math.sin(s)
         cs = math.cos(s)
-        theta, g, gd, gdd = spin_values(r, sn, cs, gamma0, T, phase)
+        theta, g, gd, gdd = spin_values(r, sn, cs, spin_coefficients(gamma0, T), phase)
     else:
         theta, g, gd, gdd = profile_phase(t, gamma0, T, phase)
     return theta, g, gd, gdd, cs, sn, math.cos(theta), math.sin(theta)
@@ -109,11 +110,12 @@ def angle_step(d, T, d_ref, fc, fs):
 
 
 @kernel(inline=True)
-def walk(ta, tb, gamma0, T, phase, theta, cs, sn, ct, st, d_ref, fc, fs):
+def walk(ta, tb, gamma0, T, coef, phase, theta, cs, sn, ct, st, d_ref, fc, fs):
     """The profile at ``tb`` from its state at ``ta`` (same phase, 1, 2 or 3).
 
-    ``theta``, ``cs``, ``sn``, ``ct``, ``st``: theta, cos s, sin s, cos theta, sin theta at
-    ``ta``; ``d_ref``, ``fc``, ``fs``: the reference step of ``angle_step``.
+    ``coef``: ``fixed_axes.spin_coefficients`` of the profile; ``theta``, ``cs``, ``sn``,
+    ``ct``, ``st``: theta, cos s, sin s, cos theta, sin theta at ``ta``; ``d_ref``, ``fc``,
+    ``fs``: the reference step of ``angle_step``.
 
     Returns
     -------
@@ -126,7 +128,7 @@ def walk(ta, tb, gamma0, T, phase, theta, cs, sn, ct, st, d_ref, fc, fs):
     else:
         rc, rs, d_ref, fc, fs = angle_step(tb - ta, T, d_ref, fc, fs)
         cs, sn = rotate(cs, sn, rc, rs)
-        theta_b, g, gd, gdd = spin_values(spin_time(tb, T, phase), sn, cs, gamma0, T, phase)
+        theta_b, g, gd, gdd = spin_values(spin_time(tb, T, phase), sn, cs, coef, phase)
     dc, ds = small_rotation(theta_b - theta)
     ct, st = rotate(ct, st, dc, ds)
     return theta_b, g, gd, gdd, cs, sn, ct, st, d_ref, fc, fs
