@@ -20,22 +20,15 @@ JIT_OPTIONS = {
 SUM_OPTIONS = {**JIT_OPTIONS, "fastmath": {"reassoc", "contract"}}
 
 
-def kernel(fn=None, *, sums: bool = False, inline: bool = False, internal: bool = False):
+def kernel(fn=None, *, sums: bool = False, inline: bool = False):
     """Compile ``fn`` with the package-wide options.
 
     ``sums``: SUM_OPTIONS. ``inline``: numba inlines the body into its callers (a helper
-    called once per step, whose call would cost more than its work). ``internal``: a helper
-    only other kernels call, compiled without the wrappers a call from Python goes through
-    (the CPython and C wrappers of a function with tuple and array arguments are as much
-    code as its body, lowered, optimized and cached for nothing). Calling such a kernel
-    from Python crashes the process: use it for helpers no test or caller outside the
-    kernels imports.
+    called once per step, whose call would cost more than its work).
     """
     options = SUM_OPTIONS if sums else JIT_OPTIONS
     if inline:
         options = {**options, "inline": "always"}
-    if internal:
-        options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
     if fn is None:
         return lambda f: numba.njit(**options)(f)
     return numba.njit(**options)(fn)

@@ -97,7 +97,7 @@ def forcing_table(t_nodes, save_rows, dt, gamma0, T, h_unique, hid, save, data, 
     return cursor[2]
 
 
-@kernel(internal=True)
+@kernel
 def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, ref,
               h_unique, hid, save, data, rot, gam):  # fmt: skip
     """Fill ``forcing_table``'s rows from span ``cursor[0]`` on, while the spans' steps lie
@@ -153,7 +153,7 @@ def phase_run(phase, t_nodes, save_rows, dt, gamma0, T, cursor, ref,
     return (kn, s, n_h, h_prev, idx), (d_ref, fc, fs)
 
 
-@kernel(internal=True)
+@kernel
 def rest_run(t_nodes, save_rows, dt, cursor, left, ct, st, g,
              h_unique, hid, save, data, rot, gam):  # fmt: skip
     """``phase_run`` at rest after 3T, to the last node: the data of every step are those
@@ -174,14 +174,14 @@ def rest_run(t_nodes, save_rows, dt, cursor, left, ct, st, g,
     return kn, s, n_h, h_prev, idx
 
 
-@kernel(internal=True)
+@kernel
 def span_steps(t0, t1, dt):
     """Number and length of the equal steps of at most ``dt`` from node ``t0`` to ``t1``."""
     nsub = substeps(t1 - t0, dt)
     return nsub, (t1 - t0) / nsub
 
 
-@kernel(internal=True)
+@kernel
 def length_index(h, h_unique, n_h):
     """Index of ``h`` among the first ``n_h`` step lengths (within STEP_REUSE_RTOL), ``h``
     appended if it is none of them, and the new n_h. (A call, not inlined: an array passed

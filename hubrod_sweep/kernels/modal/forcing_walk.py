@@ -72,7 +72,7 @@ def rotate(c, s, fc, fs):
     return c * fc - s * fs, s * fc + c * fs
 
 
-@kernel(internal=True)
+@kernel
 def anchor(t, gamma0, T, phase):
     """The profile at ``t`` from libm, as ``fixed_axes.forcing_data`` evaluates it.
 
