@@ -49,11 +49,11 @@ SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
 
 DESCRIPTION = """\
 Run a hubrod_sweep study: every case of the study's [sweep] grid (the Cartesian product of
-the swept inputs, in the order the file lists them), in parallel on dask workers (a run of
-under half a second of estimated work in this process), written to one labelled NetCDF file. To
-draw its figures afterwards: python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot
---help); Sobol indices of a [sample] design = 'saltelli' study:
-python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
+the swept inputs, in the order the file lists them) or [sample] design, in parallel on this
+process's threads (on dask worker processes where long work is mostly Python, or on a named
+scheduler), written to one labelled NetCDF file. To draw its figures afterwards:
+python -m hubrod_sweep plot FILE.nc [--output-dir DIR] (see plot --help); Sobol indices of
+a [sample] design = 'saltelli' study: python -m hubrod_sweep sensitivity FILE.nc --of NAME."""
 
 EPILOG = f"""\
 output file:
