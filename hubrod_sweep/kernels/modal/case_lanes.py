@@ -407,15 +407,7 @@ def case_lanes_solve(
     cases sorted by forcing table, then by modes (a block takes consecutive cases of one
     table and one number of modes).
     """
-    n = omega.shape[1]
-    n_rows = out_rows.shape[1]
-    prop = np.empty((3, n))
-    w_eta = np.empty((N_DATA, n))
-    w_deta = np.empty((N_DATA, n))
-    A = np.empty(N_MOMENTS)
-    B = np.empty(N_MOMENTS)
-    block_peaks = np.zeros((2 * n_rows + 1, CASE_LANES))  # (and the modulus peak squared)
-    block_status = np.zeros(CASE_LANES, dtype=np.int64)
+    prop, w_eta, w_deta, A, B, block_peaks, block_status = block_scratch(omega, out_rows)
     m = order.shape[0]
     start = 0
     while start < m:
@@ -448,6 +440,17 @@ def case_lanes_solve(
             peaks, status, residual,
         )  # fmt: skip
         start = stop
+
+
+@kernel
+def block_scratch(omega, out_rows):
+    """Work arrays of a block's set-up (``lane_coefficients``) and of its peaks (a row more:
+    the modulus peak squared) and status."""
+    n = omega.shape[1]
+    block_peaks = np.zeros((2 * out_rows.shape[1] + 1, CASE_LANES))
+    block_status = np.zeros(CASE_LANES, dtype=np.int64)
+    scratch = (np.empty((3, n)), np.empty((N_DATA, n)), np.empty((N_DATA, n)))
+    return (*scratch, np.empty(N_MOMENTS), np.empty(N_MOMENTS), block_peaks, block_status)
 
 
 @kernel

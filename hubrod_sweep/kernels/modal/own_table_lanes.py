@@ -32,6 +32,7 @@ from hubrod_sweep.kernels.modal.batch import N_COEF
 from hubrod_sweep.kernels.modal.case_lanes import (
     CASE_LANES,
     block_rows,
+    block_scratch,
     lane_coefficients,
     observe_block,
     propagate_lane,
@@ -39,7 +40,7 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     settle_lanes,
     store_block,
 )
-from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, N_MOMENTS, STEP_REUSE_RTOL
+from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, STEP_REUSE_RTOL
 from hubrod_sweep.kernels.modal.forcing_tables import count_steps, forcing_table, profile_grid
 from hubrod_sweep.kernels.status import NONFINITE, OK
 
@@ -60,15 +61,7 @@ def own_table_lanes_solve(
     of a shared table, and ``order``: the cases sorted by number of modes, dt, save_dt and
     then T (a block takes consecutive cases of one number of modes, dt and save_dt).
     """
-    n_rows = out_rows.shape[1]
-    n = omega.shape[1]
-    prop = np.empty((3, n))
-    w_eta = np.empty((N_DATA, n))
-    w_deta = np.empty((N_DATA, n))
-    A = np.empty(N_MOMENTS)
-    B = np.empty(N_MOMENTS)
-    block_peaks = np.zeros((2 * n_rows + 1, CASE_LANES))
-    block_status = np.zeros(CASE_LANES, dtype=np.int64)
+    prop, w_eta, w_deta, A, B, block_peaks, block_status = block_scratch(omega, out_rows)
     m = order.shape[0]
     start = 0
     while start < m:
