@@ -12,9 +12,9 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     CASE_LANES,
     MODE_LANES,
     OWN_TABLE_LANES,
-    hermite_peak,
     layout_of,
 )
+from hubrod_sweep.kernels.modal.lane_peaks import hermite_peak
 from hubrod_sweep.methods import modal
 from hubrod_sweep.scenes.outputs import PEAK_NAMES
 

@@ -36,12 +36,11 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     lane_coefficients,
     observe_block,
     propagate_lane,
-    raise_peaks,
-    settle_lanes,
     store_block,
 )
 from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, STEP_REUSE_RTOL
 from hubrod_sweep.kernels.modal.forcing_tables import count_steps, forcing_table, profile_grid
+from hubrod_sweep.kernels.modal.lane_peaks import raise_peaks, settle_lanes
 from hubrod_sweep.kernels.status import NONFINITE, OK
 
 # A lane's step after its table's last: it stands still (``_gather_step``).
