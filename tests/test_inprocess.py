@@ -172,17 +172,22 @@ def test_a_killed_or_interrupted_run_in_process_keeps_its_chunks_for_resume(
         xr.testing.assert_identical(a.load(), b.load())
 
 
-def test_the_command_line_of_a_small_run_imports_no_cluster_or_xarray(tmp_path):
-    """Neither importing the command line nor a whole small run loads distributed, dask,
-    xarray or scipy.optimize (numba's own start loads parts of scipy)."""
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_command_line_of_a_run_here_imports_no_cluster_or_xarray(tmp_path, threads):
+    """Neither importing the command line nor a whole run in this process (small, on one
+    thread; or taken as long, on a pool of two) loads distributed, dask, xarray or
+    scipy.optimize (numba's own start loads parts of scipy)."""
     (tmp_path / "s.toml").write_text(STUDY)
     heavy = ("distributed", "dask", "xarray", "pandas", "scipy.optimize")
     code = (
         "import sys\n"
         "import hubrod_sweep.cli as cli\n"
+        "from hubrod_sweep.execute import inprocess\n"
+        f"inprocess.IN_PROCESS_SECONDS = {0.5 if threads == 1 else 0.0}\n"
         f"heavy = {heavy!r}\n"
         "print(sorted(m for m in heavy if m in sys.modules))\n"
-        "assert cli.main(['s.toml', '--output', 'o.nc', '--quiet']) == 0\n"
+        f"argv = ['s.toml', '--output', 'o.nc', '--quiet', '--workers', '{threads}']\n"
+        "assert cli.main(argv) == 0\n"
         "print(sorted(m for m in heavy if m in sys.modules))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}

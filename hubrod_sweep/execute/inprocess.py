@@ -123,6 +123,8 @@ def _drain(layout, store, on_chunk, pool, pending, todo, interrupted) -> None:
                 stop = stop or error
                 continue
             _store(store, chunk_id, future.result(), on_chunk)
+            if stop is None and interrupted():  # (Ctrl-C while it was stored)
+                stop = KeyboardInterrupt()
             next_id = next(todo, None) if stop is None else None
             if next_id is not None:
                 pending[pool.submit(_run, layout, store, next_id)] = next_id
