@@ -1,4 +1,4 @@
-"""The exponential method's batch path (``exponential.run_batch``): the numbers of the
+"""The exponential method's batch path (``exponential_batch.run_batch``): the numbers of the
 case-by-case path, a refused case that does not stop its chunk, and the worker kind it
 gets (``chunks.choose_processes``)."""
 
@@ -12,7 +12,7 @@ import pytest
 from hubrod_sweep import api, columns
 from hubrod_sweep.execute import worker
 from hubrod_sweep.kernels import status
-from hubrod_sweep.methods import exponential, registry
+from hubrod_sweep.methods import exponential, exponential_batch, registry
 from hubrod_sweep.methods.case import check_step
 from hubrod_sweep.methods.step_limits import StabilityError
 from hubrod_sweep.plan import chunks
@@ -53,8 +53,8 @@ def test_batch_gives_the_case_by_case_numbers_and_statuses(monkeypatch, store):
         fields = [f for f in names if f.endswith("_max")] + ["residual_amplitude", "status"]
     else:
         fields = sorted(names - {"state"})  # (what store = "full" keeps)
-        monkeypatch.setattr(exponential, "HISTORY_BYTES", 3 * 8 * 61 * 22)  # (blocks of 3)
-    batch = exponential.run_batch(columns.from_inputs(CHUNK), fields)  # (no fallback)
+        monkeypatch.setattr(exponential_batch, "HISTORY_BYTES", 3 * 8 * 61 * 22)  # (blocks of 3)
+    batch = exponential_batch.run_batch(columns.from_inputs(CHUNK), fields)  # (no fallback)
     alone = one_by_one(monkeypatch, CHUNK, fields)
     assert batch[worker.CASE_ERRORS] == alone[worker.CASE_ERRORS]
     [(refused, message)] = batch[worker.CASE_ERRORS]

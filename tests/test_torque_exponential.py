@@ -218,7 +218,7 @@ def test_galerkin_modes_by_the_secular_equation_are_the_dense_ones():
     for alpha, beta, n in ((0.4, 0.75, 25), (0.0, 0.5, 8), (20.0, 1.0, 12), (3.0, 0.2, 40)):
         m = modal.galerkin(alpha, beta, n)
         assert _is_rank_one(m)
-        omega, phi, pa, rows = torque_exponential._modes(m)
+        omega, phi, pa, rows = torque_exponential.rod_modes(m)
         w2, _, pa_dense = modal_decoupling(m.M, m.K0, m.a)
         assert np.allclose(omega**2, w2, rtol=1e-12, atol=0.0)
         assert np.abs(phi.T @ m.M @ phi - np.eye(n)).max() < 1e-13
@@ -230,7 +230,7 @@ def test_galerkin_modes_by_the_secular_equation_are_the_dense_ones():
     mass[0, 1] = mass[1, 0] = mass[0, 1] + 1e-6
     bent = modal.RodModel(M=mass, K0=m.K0, a=m.a, m_t=m.m_t, tip=m.tip, root_moment=m.root_moment)
     assert not _is_rank_one(bent)
-    omega, phi, _, rows = torque_exponential._modes(bent)
+    omega, phi, _, rows = torque_exponential.rod_modes(bent)
     assert np.abs(phi.T @ mass @ phi - np.eye(5)).max() < 1e-13
     assert np.allclose(rows, np.stack([m.tip, m.root_moment]) @ phi, rtol=0.0, atol=1e-12)
 

@@ -108,7 +108,7 @@ def _run_cases(scene: str, table: columns.Columns, fields: Sequence[str]) -> dic
     method = methods.method_of(first)
     if method.batch and first.get("shortcuts", True) and not first.get("target_error"):
         try:
-            out = method.code().run_batch(table, fields)
+            out = method.batch_code().run_batch(table, fields)
             out["status"] = out["status"].astype(STATUS_DTYPE)
             return out
         except Exception:  # (one by one below: the failing cases get their own status)

@@ -6,7 +6,8 @@ Each method is a module named by its record in ``registry`` and gives:
   one case from rest, its outputs as plain arrays keyed by name (``scenes.outputs``);
 - ``check_step(scene, inputs, model=None)``: raise ``StabilityError`` if the case's step
   is beyond the method's limit (a no-op for a method any step of which is stable);
-- ``run_batch(cases, fields)`` if its record says ``batch``: a chunk of cases in one call;
+- ``run_batch(cases, fields)`` if its record says ``batch`` (in the record's
+  ``batch_module`` if it names one): a chunk of cases in one call;
 - ``steps_clear(scene, cases)`` optionally: for columns of case inputs, where the step
   surely passes ``check_step``, by bounds for all the cases at once (a grid's checks run
   ``check_step`` only on the others, ``plan.checks``);

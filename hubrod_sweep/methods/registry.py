@@ -89,7 +89,8 @@ class Method:
       grid's worst case covers every case.
     - ``delta_linear``: its prescribed-scene response is a linear map of the forcing, so
       exactly (to round-off) proportional to delta: a delta axis shares one solve.
-    - ``batch``: a chunk of cases runs in one call of its ``run_batch``.
+    - ``batch``: a chunk of cases runs in one call of its ``run_batch``, in ``batch_module``
+      (a module under ``hubrod_sweep.methods``; "" for ``module`` itself).
     - ``default_for``: the scenes whose tolerance mode uses it unless a study names a method.
     - ``ladder``: module under ``hubrod_sweep.methods`` of its fast runs for tolerance mode (a
       ``Ladder`` class), or "" (runs through ``simulate``).
@@ -106,6 +107,7 @@ class Method:
     worst_case_checkable: bool = False
     delta_linear: bool = False
     batch: bool = False
+    batch_module: str = ""
     default_for: tuple[str, ...] = ()
     probing: Probing = Probing()
     ladder: str = ""
@@ -114,6 +116,12 @@ class Method:
         """The module that implements the method (imported on first use)."""
         path = self.module if "." in self.module else f"hubrod_sweep.methods.{self.module}"
         return importlib.import_module(path)
+
+    def batch_code(self) -> ModuleType:
+        """The module of the method's ``run_batch`` (``batch_module``, else ``code()``)."""
+        if not self.batch_module:
+            return self.code()
+        return importlib.import_module(f"hubrod_sweep.methods.{self.batch_module}")
 
     def ladder_code(self) -> ModuleType:
         """The module of the method's fast runs for tolerance mode (``ladder``)."""
@@ -212,6 +220,7 @@ register(
         summary="Krogstad's exponential RK4 in fixed axes; no step limit from the rod's modes",
         step_limit="the hub-rod coupling: the step's map linearised at rest must not grow",
         batch=True,
+        batch_module="exponential_batch",
         default_for=("torque",),
         cost=Cost(case=3e-5, step=2.5e-7, mode_step=1.5e-8, python=3e-5),
         probing=Probing(
