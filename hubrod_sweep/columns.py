@@ -38,11 +38,17 @@ class CaseTable:
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every input as an array over the cases, shape (n_cases,) ."""
+        # the inputs each axis sets (an axis of sampled points sets the same few in every
+        # update: the other inputs need no look at its thousands of updates)
+        axes = [
+            (updates, where, set().union(*updates))
+            for updates, where in zip(self.updates, self.positions, strict=True)
+        ]
         out = {}
         for name, value in self.base.items():
             column = np.full(len(self), value)
-            for updates, where in zip(self.updates, self.positions, strict=True):
-                if any(name in u for u in updates):
+            for updates, where, keys in axes:
+                if name in keys:
                     sets = np.array([name in u for u in updates])[where]
                     values = np.array([u.get(name, value) for u in updates])[where]
                     column = np.where(sets, values, column)
