@@ -38,8 +38,15 @@ from hubrod_sweep.kernels.modal.case_lanes import (
     propagate_lane,
     store_block,
 )
-from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, STEP_REUSE_RTOL
-from hubrod_sweep.kernels.modal.forcing_tables import count_steps, forcing_table, profile_grid
+from hubrod_sweep.kernels.modal.fixed_axes import N_DATA, STEP_REUSE_RTOL, phase_of
+from hubrod_sweep.kernels.modal.forcing_tables import (
+    AT_REST,
+    count_steps,
+    forcing_table,
+    length_index,
+    profile_grid,
+    span_steps,
+)
 from hubrod_sweep.kernels.modal.lane_peaks import raise_peaks, settle_lanes
 from hubrod_sweep.kernels.status import NONFINITE, OK
 
@@ -73,7 +80,7 @@ def own_table_lanes_solve(
                 break
             stop += 1
         cases = order[start:stop]
-        n_steps, n_h, h_unique, hid, data, rot, gam = _lane_tables(
+        n_steps, n_motion, n_h, h_unique, hid, data, rot, gam = _lane_tables(
             cases, gamma0, T, t_end, save_dt, dt, node_merge
         )
         common = _common_length(h_unique[0], hid[0, : n_steps[0]], n_h[0])
@@ -100,8 +107,8 @@ def own_table_lanes_solve(
         rows = block_rows(out_rows, basis_of, cases, nb)
         state = np.empty((4, nb * CASE_LANES))
         _solve_own_block(
-            coef, rows, cases.shape[0], n_steps, h_unique, hid, length_of, data, rot, gam,
-            bound, state, block_peaks, block_status,
+            coef, rows, cases.shape[0], n_steps, n_motion, h_unique, hid, length_of,
+            data, rot, gam, bound, state, block_peaks, block_status,
         )  # fmt: skip
         store_block(
             cases, block_status, block_peaks, state, omega, out_rows, basis_of, nb,
@@ -113,32 +120,68 @@ def own_table_lanes_solve(
 @kernel
 def _lane_tables(cases, gamma0, T, t_end, save_dt, dt, node_merge):
     """The forcing table of every case of a block, lane-major (``forcing_table``'s arrays
-    with a leading lane axis, padded to the block's longest)."""
+    with a leading lane axis, padded to the block's longest), and each lane's steps in
+    motion (``n_motion``).
+
+    After 3T the hub is at rest: the step data are 0, theta and gamma stay those of 3T, so a
+    table holds the motion's steps only, and of the steps at rest just their lengths
+    (``hid``, as ``forcing_table`` would give them).
+    """
     grids = []
     n_steps = np.zeros(CASE_LANES, dtype=np.int64)
+    n_motion = np.zeros(CASE_LANES, dtype=np.int64)
+    rest_from = np.zeros(CASE_LANES, dtype=np.int64)
     most_nodes = 1
     for ln in range(cases.shape[0]):
         c = cases[ln]
         nodes, rows = profile_grid(T[c], t_end[c], save_dt[c], node_merge * dt[c])[1]
         grids.append((nodes, rows))
-        n_steps[ln] = count_steps(nodes, dt[c])
+        rest_from[ln] = _rest_node(nodes, dt[c], T[c])
+        n_motion[ln] = count_steps(nodes[: rest_from[ln] + 1], dt[c])
+        n_steps[ln] = n_motion[ln] + count_steps(nodes[rest_from[ln] :], dt[c])
         most_nodes = max(most_nodes, nodes.shape[0])
     steps = max(1, n_steps.max())
     n_h = np.zeros(CASE_LANES, dtype=np.int64)
     h_unique = np.zeros((CASE_LANES, most_nodes))
     hid = np.zeros((CASE_LANES, steps), dtype=np.int64)
     save = np.empty(steps + 1, dtype=np.int64)  # (sample rows: not needed here)
-    data = np.empty((CASE_LANES, steps, 2, N_DATA))
-    rot = np.empty((CASE_LANES, steps + 1, 2))
-    gam = np.empty((CASE_LANES, steps + 1))
+    data = np.empty((CASE_LANES, max(1, n_motion.max()), 2, N_DATA))
+    rot = np.empty((CASE_LANES, max(1, n_motion.max()) + 1, 2))
+    gam = np.empty((CASE_LANES, max(1, n_motion.max()) + 1))
     for ln in range(cases.shape[0]):
         c = cases[ln]
         nodes, rows = grids[ln]
+        k = rest_from[ln] + 1
         n_h[ln] = forcing_table(
-            nodes, rows, dt[c], gamma0[c], T[c],
+            nodes[:k], rows[:k], dt[c], gamma0[c], T[c],
             h_unique[ln], hid[ln], save, data[ln], rot[ln], gam[ln],
         )  # fmt: skip
-    return n_steps, n_h, h_unique, hid, data, rot, gam
+        n_h[ln] = _rest_lengths(nodes, k - 1, dt[c], n_motion[ln], h_unique[ln], n_h[ln], hid[ln])
+    return n_steps, n_motion, n_h, h_unique, hid, data, rot, gam
+
+
+@kernel
+def _rest_node(nodes, dt, T):
+    """The node from which the hub is at rest (the first span whose steps lie after 3T, as
+    ``forcing_table`` tells the phases apart), or the last node."""
+    for kn in range(nodes.shape[0] - 1):
+        h = span_steps(nodes[kn], nodes[kn + 1], dt)[1]
+        if phase_of(nodes[kn] + 0.5 * h, T) == AT_REST:
+            return kn
+    return nodes.shape[0] - 1
+
+
+@kernel
+def _rest_lengths(nodes, first, dt, s, h_unique, n_h, hid):
+    """``hid`` of the steps at rest, from node ``first`` on and from step ``s`` on (the step
+    lengths as ``forcing_table`` finds them); returns the new n_h."""
+    for kn in range(first, nodes.shape[0] - 1):
+        nsub, h = span_steps(nodes[kn], nodes[kn + 1], dt)
+        j, n_h = length_index(h, h_unique, n_h)
+        for _ in range(nsub):
+            hid[s] = j
+            s += 1
+    return n_h
 
 
 @kernel
@@ -151,30 +194,53 @@ def _common_length(h_unique, hid, n_h):
 
 
 @kernel(inline=True)
-def _gather_step(s, n_used, n_steps, h_unique, hid, length_of, data, rot, gam, lane_data,
-                 ct, st, g, hs, which):  # fmt: skip
-    """Step s of every lane's table into lane vectors; returns the lanes whose step is not
-    of the common length (``which``: 1 + the index of its length, or STANDS_STILL; else 0)."""
+def _gather_step(s, n_used, n_steps, n_motion, h_unique, hid, length_of, data, rot, gam,
+                 lane_data, ct, st, g, hs, which):  # fmt: skip
+    """Step s of every lane's table into lane vectors (a lane at rest: data 0, theta that
+    of 3T, gamma 0); returns the lanes whose step is not of the common length (``which``:
+    1 + the index of its length, or STANDS_STILL; else 0) and the lanes in motion."""
     odd = 0
+    moving = 0
     for ln in range(n_used):
-        if s < n_steps[ln]:
-            j = hid[ln, s]
+        if s < n_motion[ln]:
             for i in range(2):
                 for d in range(N_DATA):
                     lane_data[i, d, ln] = data[ln, s, i, d]
             ct[ln] = rot[ln, s + 1, 0]
             st[ln] = rot[ln, s + 1, 1]
             g[ln] = gam[ln, s + 1]
-            hs[ln] = h_unique[ln, j]
-            which[ln] = length_of[ln, j]
-        else:  # (data 0; theta and gamma stay those of the lane's end)
+            moving += 1
+        elif s == n_motion[ln]:  # (at rest from here on: these stay)
             for i in range(2):
                 for d in range(N_DATA):
                     lane_data[i, d, ln] = 0.0
+            ct[ln] = rot[ln, s, 0]
+            st[ln] = rot[ln, s, 1]
+            g[ln] = 0.0 if s < n_steps[ln] else gam[ln, s]  # (a run ending in motion)
+        if s < n_steps[ln]:
+            j = hid[ln, s]
+            hs[ln] = h_unique[ln, j]
+            which[ln] = length_of[ln, j]
+        else:
             hs[ln] = 0.0
             which[ln] = STANDS_STILL
         odd += 1 if which[ln] != 0 else 0
-    return odd
+    return odd, moving
+
+
+@kernel(inline=True)
+def _propagate_free(cf, state):
+    """One step of every mode of every lane without forcing (every lane at rest)."""
+    for q in range(state.shape[1]):
+        c = cf[0, q]
+        er = state[0, q]
+        ei = state[1, q]
+        dr = state[2, q]
+        di = state[3, q]
+        state[0, q] = c * er + cf[1, q] * dr
+        state[1, q] = c * ei + cf[1, q] * di
+        state[2, q] = cf[2, q] * er + c * dr
+        state[3, q] = cf[2, q] * ei + c * di
 
 
 @kernel(inline=True)
@@ -206,14 +272,14 @@ def _restep_lanes(coef, lane_data, which, before, state):
 
 @kernel
 def _solve_own_block(
-    coef, rows, n_used, n_steps, h_unique, hid, length_of, data, rot, gam,
+    coef, rows, n_used, n_steps, n_motion, h_unique, hid, length_of, data, rot, gam,
     bound, state, peaks, status,
 ):  # fmt: skip
     """One block of cases from rest, each over its own table: peaks and status per lane.
 
     ``coef[0]`` holds every lane's coefficients of the common length, ``coef[1 + j]`` those
     of a lane's own length j (``length_of``); ``state``, ``peaks`` and ``status`` as in
-    ``case_lanes._solve_block``.
+    ``case_lanes._solve_block``. Once every lane is at rest, a step has no forcing terms.
     """
     n_rows = rows.shape[0]
     n_modes = state.shape[1] // CASE_LANES
@@ -232,9 +298,9 @@ def _solve_own_block(
     status[:] = OK
     cf = coef[0]
     for s in range(n_steps.max()):
-        odd = _gather_step(
-            s, n_used, n_steps, h_unique, hid, length_of, data, rot, gam, lane_data,
-            ct, st, g, hs, which,
+        odd, moving = _gather_step(
+            s, n_used, n_steps, n_motion, h_unique, hid, length_of, data, rot, gam,
+            lane_data, ct, st, g, hs, which,
         )  # fmt: skip
         if odd:
             for ln in range(CASE_LANES):
@@ -242,7 +308,10 @@ def _solve_own_block(
                     for k in range(n_modes):
                         for i in range(4):
                             before[i, k, ln] = state[i, k * CASE_LANES + ln]
-        _propagate_own(cf, lane_data, state)
+        if moving:
+            _propagate_own(cf, lane_data, state)
+        else:
+            _propagate_free(cf, state)
         if odd:
             _restep_lanes(coef, lane_data, which, before, state)
         if observe_block(rows, state, ct, st, g, bound, out):
