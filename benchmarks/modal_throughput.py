@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import subprocess
@@ -49,6 +48,7 @@ from hubrod_sweep.kernels.modal.fixed_axes import (  # noqa: E402
     N_MOMENTS,
     step_coefficients,
 )
+from hubrod_sweep.kernels.modal.lane_peaks import hermite_peak  # noqa: E402
 
 RESULT_FILE = ROOT / "results" / "benchmarks" / "modal_throughput.json"
 SUMMARIES = ("tip_v_max", "tip_w_max", "root_mv_max", "root_mw_max")
@@ -100,22 +100,6 @@ def reference_loop(cases: dict) -> tuple:
         tables.rot[0], tables.gam[0], REFERENCE_LANES,
     )  # fmt: skip
     return peaks, time.process_time() - t0
-
-
-@kernel(inline=True)
-def _peak(peak, x0, x1, m0, m1):
-    """The largest |p| of a step's cubic Hermite p and ``peak``, branch-free (batch.py's)."""
-    a = 2.0 * x0 + m0 - 2.0 * x1 + m1
-    b = -3.0 * x0 - 2.0 * m0 + 3.0 * x1 - m1
-    disc = b * b - 3.0 * a * m0
-    q = -(b + math.copysign(math.sqrt(max(disc, 0.0)), b))
-    u1 = q / (3.0 * a)
-    u2 = m0 / q
-    p1 = abs(((a * u1 + b) * u1 + m0) * u1 + x0)
-    p2 = abs(((a * u2 + b) * u2 + m0) * u2 + x0)
-    p1 = p1 if (disc >= 0.0) & (a != 0.0) & (u1 > 0.0) & (u1 < 1.0) else 0.0
-    p2 = p2 if (disc >= 0.0) & (q != 0.0) & (u2 > 0.0) & (u2 < 1.0) else 0.0
-    return max(max(peak, abs(x0)), max(abs(x1), max(p1, p2)))
 
 
 @kernel
@@ -191,12 +175,14 @@ def _reference(omega, phi_a, out_rows, basis_of, delta, n_steps, h_unique, hid, 
                         max(abs(pv[r, 0, ln]), abs(v)) + SLOPE * (abs(m0v) + abs(m1v))
                         > pk[2 * r, ln]
                     ):
-                        pk[2 * r, ln] = _peak(pk[2 * r, ln], pv[r, 0, ln], v, m0v, m1v)
+                        pk[2 * r, ln] = hermite_peak(pk[2 * r, ln], pv[r, 0, ln], v, m0v, m1v)
                     if (
                         max(abs(pv[r, 1, ln]), abs(w)) + SLOPE * (abs(m0w) + abs(m1w))
                         > pk[2 * r + 1, ln]
                     ):
-                        pk[2 * r + 1, ln] = _peak(pk[2 * r + 1, ln], pv[r, 1, ln], w, m0w, m1w)
+                        pk[2 * r + 1, ln] = hermite_peak(
+                            pk[2 * r + 1, ln], pv[r, 1, ln], w, m0w, m1w
+                        )
                     pv[r, 0, ln], pv[r, 1, ln], pv[r, 2, ln], pv[r, 3, ln] = v, w, vd, wdt
         for ln in range(min(L, m - c0)):
             for i in range(2 * n_rows):

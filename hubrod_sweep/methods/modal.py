@@ -255,8 +255,7 @@ def _run_block(
         n_peak = np.full(m, N_ROWS if monitor else 0, dtype=np.int64)
     else:
         n_peak = np.where(np.asarray(monitor, dtype=bool), N_ROWS, 0).astype(np.int64)
-    summaries_only = not (want_samples or want_states) and bool(np.all(n_peak == N_ROWS))
-    if layout == CASE_LANE_BLOCKS and summaries_only:
+    if layout == CASE_LANE_BLOCKS and _summaries_only(fields, monitor):
         order = np.lexsort((bases.n_modes[basis_of], profile_of))
         case_lanes_solve(
             bases.n_modes, bases.omega, bases.phi_a, bases.out_rows, basis_of, profile_of,
